@@ -1,0 +1,752 @@
+//! Every message the services exchange. Units: metres, radians, seconds unless a field's name
+//! says otherwise (`_ms`, `_ns`, `_deg`). Poses are in the map frame: x right, y up, θ
+//! counter-clockwise from +x, as in ROS `map`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::codec::Message;
+
+fn finite(name: &str, values: &[f64]) -> Result<(), String> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!("{name} has a non-finite value"))
+    }
+}
+
+fn non_empty(name: &str, text: &str, max: usize) -> Result<(), String> {
+    let t = text.trim();
+    if t.is_empty() {
+        Err(format!("{name} is empty"))
+    } else if t.len() > max {
+        Err(format!(
+            "{name} is {} bytes, over the {max}-byte limit",
+            t.len()
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Longest free text (appearance, clue) accepted anywhere.
+pub const MAX_TEXT_BYTES: usize = 2048;
+
+// ---------------------------------------------------------------- geometry
+
+/// A planar pose in the map frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose2D {
+    pub x: f64,
+    pub y: f64,
+    /// Heading, radians, counter-clockwise from +x.
+    pub theta: f64,
+}
+
+impl Pose2D {
+    pub const fn new(x: f64, y: f64, theta: f64) -> Self {
+        Self { x, y, theta }
+    }
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
+    }
+    /// Euclidean distance between the positions.
+    pub fn distance(&self, other: &Pose2D) -> f64 {
+        (self.x - other.x).hypot(self.y - other.y)
+    }
+    fn check(&self, name: &str) -> Result<(), String> {
+        finite(name, &[self.x, self.y, self.theta])
+    }
+}
+
+/// Planar body-frame velocity: forward `vx`, left `vy` (m/s), counter-clockwise `omega` (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Twist2D {
+    pub vx: f64,
+    pub vy: f64,
+    pub omega: f64,
+}
+
+impl Twist2D {
+    pub const ZERO: Twist2D = Twist2D {
+        vx: 0.0,
+        vy: 0.0,
+        omega: 0.0,
+    };
+    fn check(&self, name: &str) -> Result<(), String> {
+        finite(name, &[self.vx, self.vy, self.omega])
+    }
+}
+
+/// An axis-aligned box in image pixels, `x1 < x2`, `y1 < y2`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BoundingBox {
+    pub x1: f32,
+    pub y1: f32,
+    pub x2: f32,
+    pub y2: f32,
+}
+
+impl BoundingBox {
+    pub fn width(&self) -> f32 {
+        self.x2 - self.x1
+    }
+    pub fn height(&self) -> f32 {
+        self.y2 - self.y1
+    }
+    fn check(&self, name: &str) -> Result<(), String> {
+        let v = [self.x1, self.y1, self.x2, self.y2].map(f64::from);
+        finite(name, &v)?;
+        if self.x2 < self.x1 || self.y2 < self.y1 {
+            return Err(format!("{name} has its corners swapped"));
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------- robot
+
+/// A velocity command. The robot applies it for at most `ttl_ms` after it arrives (and never
+/// longer than its own deadman, 300 ms by default), then stops: safety never trusts the network.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VelocityCommand {
+    pub twist: Twist2D,
+    /// How long the command stays valid after it is received, milliseconds.
+    pub ttl_ms: u32,
+}
+
+impl Message for VelocityCommand {
+    const KIND: &'static str = "VelocityCommand";
+    const MAX_BYTES: usize = 256;
+    fn validate(&self) -> Result<(), String> {
+        self.twist.check("twist")
+    }
+}
+
+/// Commands that change the robot's safety state. They bypass every planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RobotControl {
+    /// Stop now and refuse motion until [`RobotControl::Reset`].
+    EStop { reason: String },
+    /// Clear a latched E-stop.
+    Reset,
+}
+
+impl Message for RobotControl {
+    const KIND: &'static str = "RobotControl";
+    const MAX_BYTES: usize = 4096;
+}
+
+/// The robot's state, published at ≥ 20 Hz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    pub pose: Pose2D,
+    /// Body-frame velocity actually applied.
+    pub velocity: Twist2D,
+    /// E-stop latched.
+    pub estopped: bool,
+    /// A fresh velocity command is being applied (false: the deadman has stopped the robot).
+    pub command_fresh: bool,
+    /// The last step was blocked by an obstacle.
+    pub bumped: bool,
+    /// Distance travelled since start, metres.
+    pub odometer_m: f64,
+    /// Backend name (`sim`, `spot`).
+    pub backend: String,
+    /// Backend time of this state, nanoseconds.
+    pub stamp_ns: u64,
+}
+
+impl Message for RobotState {
+    const KIND: &'static str = "RobotState";
+    const MAX_BYTES: usize = 1024;
+    fn validate(&self) -> Result<(), String> {
+        self.pose.check("pose")?;
+        self.velocity.check("velocity")?;
+        finite("odometer_m", &[self.odometer_m])
+    }
+}
+
+/// A navigation goal for the robot's local controller (`socrates goto`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NavGoal {
+    pub goal: Pose2D,
+    /// Accept the goal within this distance, metres.
+    pub tolerance_m: f64,
+}
+
+impl Message for NavGoal {
+    const KIND: &'static str = "NavGoal";
+    const MAX_BYTES: usize = 256;
+    fn validate(&self) -> Result<(), String> {
+        self.goal.check("goal")?;
+        finite("tolerance_m", &[self.tolerance_m])
+    }
+}
+
+// ---------------------------------------------------------------- sensors
+
+/// How [`Image::data`] is laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ImageEncoding {
+    /// Row-major 8-bit RGB, `width * height * 3` bytes.
+    Rgb8,
+    /// A JPEG file.
+    Jpeg,
+    /// A PNG file.
+    Png,
+}
+
+/// An image, raw or compressed.
+#[derive(Clone, PartialEq, Serialize, Deserialize)]
+pub struct Image {
+    pub encoding: ImageEncoding,
+    pub width: u32,
+    pub height: u32,
+    #[serde(with = "serde_bytes_compat")]
+    pub data: Vec<u8>,
+}
+
+impl std::fmt::Debug for Image {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Image")
+            .field("encoding", &self.encoding)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("bytes", &self.data.len())
+            .finish()
+    }
+}
+
+impl Image {
+    fn check(&self) -> Result<(), String> {
+        if self.encoding == ImageEncoding::Rgb8 {
+            let expected = self.width as usize * self.height as usize * 3;
+            if self.data.len() != expected {
+                return Err(format!(
+                    "Rgb8 image {}x{} needs {expected} bytes, has {}",
+                    self.width,
+                    self.height,
+                    self.data.len()
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Serialises `Vec<u8>` as one length-prefixed byte string instead of a sequence of varints.
+mod serde_bytes_compat {
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_bytes(v)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Vec<u8>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a byte string")
+            }
+            fn visit_bytes<E>(self, v: &[u8]) -> Result<Vec<u8>, E> {
+                Ok(v.to_vec())
+            }
+            fn visit_byte_buf<E>(self, v: Vec<u8>) -> Result<Vec<u8>, E> {
+                Ok(v)
+            }
+        }
+        d.deserialize_byte_buf(V)
+    }
+}
+
+/// Pinhole intrinsics, pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraIntrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+/// A depth image aligned with the RGB image, millimetres (0 = no return).
+#[derive(Clone, PartialEq, Serialize, Deserialize)]
+pub struct DepthImage {
+    pub width: u32,
+    pub height: u32,
+    pub millimetres: Vec<u16>,
+}
+
+impl std::fmt::Debug for DepthImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "DepthImage({}x{})", self.width, self.height)
+    }
+}
+
+/// Ground-truth attributes of a person, as a scenario file states them.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct PersonAttributes {
+    /// Upper-body colour name from the documented palette (`white`, `striped` is a pattern).
+    pub upper_colour: String,
+    /// Garment word (`shirt`, `sweater`, `jacket`...).
+    pub upper_garment: String,
+    /// `plain`, `striped`, ...
+    pub pattern: String,
+    /// Hair colour name (`black`, `brown`, `blonde`, `gray`, `white`, `red`).
+    pub hair_colour: String,
+    /// Headwear, if any (`cap`, `hat`, `beanie`).
+    pub hat: Option<String>,
+}
+
+/// A person the simulator drew into a frame. Present only on simulator frames: perception's sim
+/// oracle is the one reader, and nothing else may use it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimPersonInView {
+    pub person_id: String,
+    /// Where the person is drawn, pixels.
+    pub bbox: BoundingBox,
+    /// Distance from the camera, metres.
+    pub distance_m: f64,
+    /// Bearing from the optical axis, radians (positive: to the left).
+    pub bearing_rad: f64,
+    /// Share of the person's columns not hidden by walls or other people.
+    pub visible_fraction: f32,
+    /// The person's heading relative to the camera: 0 = facing the camera, radians.
+    pub facing_rad: f64,
+    pub attributes: PersonAttributes,
+}
+
+/// A camera frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraFrame {
+    pub image: Image,
+    pub depth: Option<DepthImage>,
+    pub intrinsics: CameraIntrinsics,
+    /// Camera pose in the map at capture time.
+    pub pose: Pose2D,
+    /// Capture time, nanoseconds (backend clock).
+    pub stamp_ns: u64,
+    /// Ground truth of the people in view — **simulator frames only**; `None` on real cameras.
+    pub sim_truth: Option<Vec<SimPersonInView>>,
+}
+
+impl Message for CameraFrame {
+    const KIND: &'static str = "CameraFrame";
+    const MAX_BYTES: usize = crate::codec::MAX_PAYLOAD_BYTES;
+    fn validate(&self) -> Result<(), String> {
+        self.pose.check("pose")?;
+        self.image.check()?;
+        if let Some(d) = &self.depth {
+            if d.millimetres.len() != d.width as usize * d.height as usize {
+                return Err("depth size does not match its dimensions".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A planar laser scan, counter-clockwise from `angle_min` in the robot frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LaserScan {
+    /// Sensor pose in the map at capture time.
+    pub pose: Pose2D,
+    pub angle_min: f64,
+    pub angle_increment: f64,
+    pub range_max: f64,
+    /// Ranges, metres; `range_max` means no return.
+    pub ranges: Vec<f32>,
+    pub stamp_ns: u64,
+}
+
+impl Message for LaserScan {
+    const KIND: &'static str = "LaserScan";
+    const MAX_BYTES: usize = 256 * 1024;
+    fn validate(&self) -> Result<(), String> {
+        self.pose.check("pose")?;
+        finite(
+            "scan angles",
+            &[self.angle_min, self.angle_increment, self.range_max],
+        )
+    }
+}
+
+// ---------------------------------------------------------------- perception
+
+/// An image for perception, with the simulator's ground truth when it came from the simulator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerceptionInput {
+    pub image: Image,
+    pub sim_truth: Option<Vec<SimPersonInView>>,
+}
+
+/// One detected person.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PersonDetection {
+    pub bbox: BoundingBox,
+    /// Detector confidence in [0, 1].
+    pub score: f32,
+}
+
+/// One measured piece of evidence behind an appearance answer ("upper: white 0.82").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    /// What was checked (`upper_colour`, `hair_colour`, `hat`, `pattern`, `garment`).
+    pub attribute: String,
+    /// What the description asked for.
+    pub wanted: String,
+    /// What was measured.
+    pub measured: String,
+    /// Where it was measured (`torso`, `hair`, `head top`...).
+    pub region: String,
+    /// Agreement in [0, 1].
+    pub score: f32,
+    /// False when the description used a word this model cannot check.
+    pub verifiable: bool,
+}
+
+/// The answer to "Is a person [appearance]?" for one person.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AppearanceAnswer {
+    pub matches: bool,
+    /// Calibrated score in [0, 1]; `matches` is `score >= t_c`.
+    pub score: f32,
+    /// The person the answer is about.
+    pub bbox: Option<BoundingBox>,
+    pub evidence: Vec<Evidence>,
+}
+
+/// Face orientation of one person.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Gaze {
+    pub face: BoundingBox,
+    /// Head yaw, degrees, 0 = facing the camera.
+    pub yaw_deg: f32,
+    /// The paper's rule: |yaw| < 40°.
+    pub looking_at_robot: bool,
+}
+
+/// A request to the perception service. One request may carry a batch of images.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PerceptionRequest {
+    /// Find every person in each image.
+    Detect { inputs: Vec<PerceptionInput> },
+    /// Check one appearance text against each image (or the given person box in it).
+    Appearance {
+        inputs: Vec<PerceptionInput>,
+        person: Option<BoundingBox>,
+        appearance: String,
+    },
+    /// Describe the person (box) in each image in one sentence.
+    Caption {
+        inputs: Vec<PerceptionInput>,
+        person: Option<BoundingBox>,
+        area: Option<String>,
+    },
+    /// Head yaw of the person (box) in each image.
+    Gaze {
+        inputs: Vec<PerceptionInput>,
+        person: Option<BoundingBox>,
+    },
+}
+
+impl Message for PerceptionRequest {
+    const KIND: &'static str = "PerceptionRequest";
+    const MAX_BYTES: usize = crate::codec::MAX_PAYLOAD_BYTES;
+    fn validate(&self) -> Result<(), String> {
+        let (inputs, person) = match self {
+            Self::Detect { inputs } => (inputs, None),
+            Self::Appearance {
+                inputs,
+                person,
+                appearance,
+            } => {
+                non_empty("appearance", appearance, MAX_TEXT_BYTES)?;
+                (inputs, person.as_ref())
+            }
+            Self::Caption { inputs, person, .. } | Self::Gaze { inputs, person } => {
+                (inputs, person.as_ref())
+            }
+        };
+        if inputs.is_empty() {
+            return Err("no images in the request".into());
+        }
+        if let Some(b) = person {
+            b.check("person")?;
+        }
+        inputs.iter().try_for_each(|i| i.image.check())
+    }
+}
+
+/// Why perception could not answer for one image.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PerceptionErrorKind {
+    /// The bytes are not a decodable image.
+    CorruptImage,
+    /// Zero-size or larger than the service accepts.
+    ImageSize,
+    /// An encoding the backend cannot read.
+    UnsupportedFormat,
+    /// The appearance text is empty or too long.
+    BadText,
+    /// The person box lies outside the image.
+    BoxOutsideImage,
+    /// The backend failed (model error, VLM server down).
+    Backend,
+}
+
+/// A typed perception failure.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PerceptionError {
+    pub kind: PerceptionErrorKind,
+    pub message: String,
+}
+
+/// Per-image results of a [`PerceptionRequest`], in request order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PerceptionReply {
+    Detect(Vec<Result<Vec<PersonDetection>, PerceptionError>>),
+    Appearance(Vec<Result<AppearanceAnswer, PerceptionError>>),
+    Caption(Vec<Result<String, PerceptionError>>),
+    Gaze(Vec<Result<Option<Gaze>, PerceptionError>>),
+    /// The whole request was refused.
+    Refused(PerceptionError),
+}
+
+impl Message for PerceptionReply {
+    const KIND: &'static str = "PerceptionReply";
+    const MAX_BYTES: usize = 4 * 1024 * 1024;
+}
+
+// ---------------------------------------------------------------- mission
+
+/// Search strategy (paper Table II).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchMethod {
+    /// Distance-only cost, direct search (CoW).
+    Cow,
+    /// Distance-only cost, indirect search.
+    CowIndirect,
+    /// Language prior, direct search.
+    KnowledgePrior,
+    /// Language prior and indirect search (the paper's method).
+    Socrates,
+}
+
+/// Approach strategy (paper Table III).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ApproachMethod {
+    Baseline,
+    Lfd,
+    Kd,
+    Hybrid,
+}
+
+/// What the user asks for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionRequest {
+    /// Chosen by the caller; unique per mission.
+    pub mission_id: String,
+    /// Appearance t1, e.g. "wearing a white shirt with black hair".
+    pub appearance: String,
+    /// Location clue t2, e.g. "student that works with robots".
+    pub clue: String,
+    /// Map name (folder name under the maps directory).
+    pub map: String,
+    pub search: SearchMethod,
+    pub approach: ApproachMethod,
+}
+
+/// Commands to the mission service (a query; the reply is a [`MissionReply`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum MissionCommand {
+    Start(MissionRequest),
+    Cancel { mission_id: String },
+    Pause { mission_id: String },
+    Resume { mission_id: String },
+}
+
+impl Message for MissionCommand {
+    const KIND: &'static str = "MissionCommand";
+    const MAX_BYTES: usize = 16 * 1024;
+    fn validate(&self) -> Result<(), String> {
+        match self {
+            Self::Start(r) => {
+                non_empty("mission_id", &r.mission_id, 128)?;
+                non_empty("appearance", &r.appearance, MAX_TEXT_BYTES)?;
+                non_empty("clue", &r.clue, MAX_TEXT_BYTES)?;
+                non_empty("map", &r.map, 256)
+            }
+            Self::Cancel { mission_id }
+            | Self::Pause { mission_id }
+            | Self::Resume { mission_id } => non_empty("mission_id", mission_id, 128),
+        }
+    }
+}
+
+/// The mission service's answer to a [`MissionCommand`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum MissionReply {
+    Accepted { mission_id: String },
+    Rejected { reason: String },
+}
+
+impl Message for MissionReply {
+    const KIND: &'static str = "MissionReply";
+    const MAX_BYTES: usize = 16 * 1024;
+}
+
+/// Where a mission is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum MissionPhase {
+    Idle,
+    /// Computing the search prior.
+    Planning,
+    /// Driving to the next area.
+    GlobalSearch {
+        area: String,
+    },
+    /// Looking for people inside an area.
+    LocalSearch {
+        area: String,
+    },
+    /// Moving to a viewpoint and checking a candidate's appearance.
+    Verifying,
+    /// Waiting for the operator's answer.
+    AwaitingOperator,
+    /// Walking up to the confirmed person.
+    Approaching,
+    Paused,
+    Succeeded,
+    Failed {
+        reason: String,
+    },
+    Cancelled,
+}
+
+/// Where the search prior came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PriorSource {
+    /// M answers of an LLM, word-embedding similarity.
+    Llm,
+    /// Embedding similarity between clue and labels (no LLM configured, or it failed).
+    Embedding,
+    /// No prior (CoW): every area equal.
+    Uniform,
+}
+
+/// Search prior for one area label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AreaPrior {
+    pub label: String,
+    pub probability: f64,
+}
+
+/// Mission state, published on change and at 2 Hz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionStatus {
+    pub mission_id: String,
+    pub phase: MissionPhase,
+    pub prior_source: Option<PriorSource>,
+    pub prior: Vec<AreaPrior>,
+    pub path_length_m: f64,
+    pub false_detections: u32,
+    /// Waypoints visited so far.
+    pub waypoints: Vec<Pose2D>,
+    /// Current planned path.
+    pub plan: Vec<Pose2D>,
+    pub stamp_ns: u64,
+}
+
+impl Message for MissionStatus {
+    const KIND: &'static str = "MissionStatus";
+    const MAX_BYTES: usize = 1024 * 1024;
+}
+
+/// How much attention an event needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Severity {
+    Info,
+    Warning,
+    Error,
+}
+
+/// Something that happened during a mission (for the console's timeline and the mission log).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionEvent {
+    pub mission_id: String,
+    pub severity: Severity,
+    /// Short machine-readable kind (`prior`, `area_selected`, `person_seen`, `operator_answer`...).
+    pub kind: String,
+    pub message: String,
+    pub pose: Option<Pose2D>,
+    pub stamp_ns: u64,
+}
+
+impl Message for MissionEvent {
+    const KIND: &'static str = "MissionEvent";
+    const MAX_BYTES: usize = 64 * 1024;
+}
+
+/// "Is this the person?" — asked of the operator as a query; the reply is an [`OperatorAnswer`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatorQuestion {
+    pub question_id: String,
+    pub mission_id: String,
+    pub appearance: String,
+    /// The candidate, cropped from the camera frame.
+    pub crop: Image,
+    pub score: f32,
+    pub evidence: Vec<Evidence>,
+    /// Where the candidate is estimated to stand.
+    pub candidate_pose: Option<Pose2D>,
+}
+
+impl Message for OperatorQuestion {
+    const KIND: &'static str = "OperatorQuestion";
+    const MAX_BYTES: usize = 16 * 1024 * 1024;
+}
+
+/// The operator's answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatorAnswer {
+    pub question_id: String,
+    pub is_target: bool,
+    /// Who answered (console user, `cli`, `sim`).
+    pub operator: String,
+}
+
+impl Message for OperatorAnswer {
+    const KIND: &'static str = "OperatorAnswer";
+    const MAX_BYTES: usize = 4096;
+}
+
+// ---------------------------------------------------------------- health
+
+/// Coarse health of a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HealthState {
+    Starting,
+    Ready,
+    /// Serving, but something it depends on is missing (LLM unreachable, camera stale...).
+    Degraded,
+    Stopping,
+}
+
+/// Published by every service on start, on change and every few seconds. Liveliness tokens say
+/// whether a service is there; this says how it is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServiceHealth {
+    pub service: String,
+    pub instance: String,
+    pub state: HealthState,
+    pub detail: String,
+    /// Messages rejected by the codec since start.
+    pub rejected_messages: u64,
+    pub stamp_ns: u64,
+}
+
+impl Message for ServiceHealth {
+    const KIND: &'static str = "ServiceHealth";
+    const MAX_BYTES: usize = 16 * 1024;
+}

@@ -1,0 +1,343 @@
+//! The codec: every message round-trips; everything malformed is refused with the right error.
+
+use proptest::prelude::*;
+use socrates_proto::codec::{MAX_PAYLOAD_BYTES, WIRE_VERSION};
+use socrates_proto::*;
+
+fn meta<M: Message>() -> Meta {
+    Meta::new::<M>("test/1", 7).with_traceparent(Some(
+        "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01".into(),
+    ))
+}
+
+fn finite() -> impl Strategy<Value = f64> {
+    -1.0e6..1.0e6f64
+}
+
+fn pose() -> impl Strategy<Value = Pose2D> {
+    (finite(), finite(), -10.0..10.0f64).prop_map(|(x, y, theta)| Pose2D { x, y, theta })
+}
+
+fn frame() -> impl Strategy<Value = CameraFrame> {
+    (
+        1u32..16,
+        1u32..16,
+        pose(),
+        any::<u64>(),
+        proptest::option::of("[a-z]{1,8}"),
+    )
+        .prop_flat_map(|(w, h, pose, stamp, id)| {
+            proptest::collection::vec(any::<u8>(), (w * h * 3) as usize).prop_map(move |data| {
+                CameraFrame {
+                    image: Image {
+                        encoding: ImageEncoding::Rgb8,
+                        width: w,
+                        height: h,
+                        data,
+                    },
+                    depth: None,
+                    intrinsics: CameraIntrinsics {
+                        fx: 320.0,
+                        fy: 320.0,
+                        cx: 320.0,
+                        cy: 240.0,
+                    },
+                    pose,
+                    stamp_ns: stamp,
+                    sim_truth: id.clone().map(|person_id| {
+                        vec![SimPersonInView {
+                            person_id,
+                            bbox: BoundingBox {
+                                x1: 1.0,
+                                y1: 2.0,
+                                x2: 3.0,
+                                y2: 4.0,
+                            },
+                            distance_m: 3.0,
+                            bearing_rad: 0.1,
+                            visible_fraction: 1.0,
+                            facing_rad: 0.0,
+                            attributes: PersonAttributes {
+                                upper_colour: "white".into(),
+                                hair_colour: "black".into(),
+                                ..Default::default()
+                            },
+                        }]
+                    }),
+                }
+            })
+        })
+}
+
+fn round_trip<M: Message + PartialEq + std::fmt::Debug>(msg: &M) {
+    let m = meta::<M>();
+    let wire = encode(msg, &m).unwrap();
+    let (back, back_meta) = decode::<M>(&wire.payload, Some(&wire.attachment)).unwrap();
+    assert_eq!(&back, msg);
+    assert_eq!(back_meta, m);
+}
+
+proptest! {
+    #[test]
+    fn velocity_round_trips(vx in -3.0..3.0f64, vy in -3.0..3.0f64, omega in -3.0..3.0f64, ttl_ms in any::<u32>()) {
+        round_trip(&VelocityCommand { twist: Twist2D { vx, vy, omega }, ttl_ms });
+    }
+
+    #[test]
+    fn frames_round_trip(f in frame()) {
+        round_trip(&f);
+    }
+
+    #[test]
+    fn mission_commands_round_trip(appearance in "[a-z ]{1,40}[a-z]", clue in "[a-z]{1,40}", id in "[a-z0-9]{1,12}") {
+        round_trip(&MissionCommand::Start(MissionRequest {
+            mission_id: id, appearance, clue, map: "house".into(),
+            search: SearchMethod::Socrates, approach: ApproachMethod::Hybrid,
+        }));
+    }
+
+    #[test]
+    fn state_round_trips(p in pose(), odo in 0.0..1e4f64, estopped in any::<bool>()) {
+        round_trip(&RobotState {
+            pose: p, velocity: Twist2D::ZERO, estopped, command_fresh: !estopped, bumped: false,
+            odometer_m: odo, backend: "sim".into(), stamp_ns: 1,
+        });
+    }
+
+    /// Any byte string as payload, with a valid attachment, either decodes or is refused with a
+    /// typed error: never a panic.
+    #[test]
+    fn arbitrary_payloads_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        let m = meta::<RobotState>();
+        let wire = encode(&RobotState {
+            pose: Pose2D::default(), velocity: Twist2D::ZERO, estopped: false, command_fresh: true,
+            bumped: false, odometer_m: 0.0, backend: "sim".into(), stamp_ns: 0,
+        }, &m).unwrap();
+        let _ = decode::<RobotState>(&bytes, Some(&wire.attachment));
+        let _ = decode::<MissionCommand>(&bytes, Some(&bytes));
+        let _ = decode::<CameraFrame>(&bytes, Some(&wire.attachment));
+    }
+
+    /// Appending anything to a valid payload is caught as trailing bytes.
+    #[test]
+    fn trailing_bytes_are_refused(extra in proptest::collection::vec(any::<u8>(), 1..64)) {
+        let cmd = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 200 };
+        let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
+        let mut payload = wire.payload.clone();
+        payload.extend_from_slice(&extra);
+        let err = decode::<VelocityCommand>(&payload, Some(&wire.attachment)).unwrap_err();
+        prop_assert!(matches!(err, DecodeError::TrailingBytes { .. }), "{err:?}");
+    }
+
+    /// Every strict prefix of a valid payload is refused.
+    #[test]
+    fn truncation_is_refused(cut in 0usize..40) {
+        let cmd = MissionCommand::Cancel { mission_id: "m-0123456789abcdef".into() };
+        let wire = encode(&cmd, &meta::<MissionCommand>()).unwrap();
+        let cut = cut.min(wire.payload.len() - 1);
+        prop_assert!(decode::<MissionCommand>(&wire.payload[..cut], Some(&wire.attachment)).is_err());
+    }
+}
+
+fn cmd_wire() -> Encoded {
+    let cmd = VelocityCommand {
+        twist: Twist2D {
+            vx: 0.5,
+            vy: 0.0,
+            omega: 0.0,
+        },
+        ttl_ms: 200,
+    };
+    encode(&cmd, &meta::<VelocityCommand>()).unwrap()
+}
+
+#[test]
+fn unknown_wire_version_is_refused() {
+    let wire = cmd_wire();
+    let mut att = wire.attachment.clone();
+    att[..2].copy_from_slice(&(WIRE_VERSION + 1).to_le_bytes());
+    assert_eq!(
+        decode::<VelocityCommand>(&wire.payload, Some(&att)).unwrap_err(),
+        DecodeError::WireVersion {
+            found: WIRE_VERSION + 1,
+            expected: WIRE_VERSION
+        }
+    );
+}
+
+#[test]
+fn missing_or_garbage_metadata_is_refused() {
+    let wire = cmd_wire();
+    assert_eq!(
+        decode::<VelocityCommand>(&wire.payload, None).unwrap_err(),
+        DecodeError::MissingMeta
+    );
+    let mut garbage = WIRE_VERSION.to_le_bytes().to_vec();
+    garbage.extend_from_slice(&[0xff; 9]);
+    assert!(matches!(
+        decode::<VelocityCommand>(&wire.payload, Some(&garbage)),
+        Err(DecodeError::MalformedMeta(_))
+    ));
+    assert!(matches!(
+        decode::<VelocityCommand>(&wire.payload, Some(&[1])),
+        Err(DecodeError::MalformedMeta(_))
+    ));
+}
+
+#[test]
+fn wrong_kind_is_refused() {
+    let wire = cmd_wire();
+    let err = decode::<RobotControl>(&wire.payload, Some(&wire.attachment)).unwrap_err();
+    assert_eq!(
+        err,
+        DecodeError::WrongKind {
+            expected: "RobotControl",
+            found: "VelocityCommand".into()
+        }
+    );
+}
+
+#[test]
+fn oversize_payloads_are_refused_before_parsing() {
+    let wire = cmd_wire();
+    let big = vec![0u8; 10_000];
+    assert!(matches!(
+        decode::<VelocityCommand>(&big, Some(&wire.attachment)),
+        Err(DecodeError::Oversize { max: 256, .. })
+    ));
+    // A huge image cannot even be sent.
+    let frame = CameraFrame {
+        image: Image {
+            encoding: ImageEncoding::Png,
+            width: 30000,
+            height: 30000,
+            data: vec![0; MAX_PAYLOAD_BYTES + 1],
+        },
+        depth: None,
+        intrinsics: CameraIntrinsics {
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.0,
+            cy: 0.0,
+        },
+        pose: Pose2D::default(),
+        stamp_ns: 0,
+        sim_truth: None,
+    };
+    assert!(matches!(
+        encode(&frame, &meta::<CameraFrame>()),
+        Err(EncodeError::Oversize { .. })
+    ));
+}
+
+#[test]
+fn a_forged_length_prefix_cannot_allocate_gigabytes() {
+    // An Rgb8 image whose data length claims 2^40 bytes.
+    let wire = encode(
+        &PerceptionRequest::Detect {
+            inputs: vec![PerceptionInput {
+                image: Image {
+                    encoding: ImageEncoding::Png,
+                    width: 1,
+                    height: 1,
+                    data: vec![1, 2, 3],
+                },
+                sim_truth: None,
+            }],
+        },
+        &meta::<PerceptionRequest>(),
+    )
+    .unwrap();
+    let mut forged = wire.payload[..wire.payload.len() - 4].to_vec();
+    forged.truncate(forged.len() - 1);
+    forged.extend_from_slice(&[253, 0, 0, 0, 0, 0, 1, 0, 0]); // varint u64 = 2^40
+    let err = decode::<PerceptionRequest>(&forged, Some(&wire.attachment)).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            DecodeError::Malformed { .. } | DecodeError::TrailingBytes { .. }
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn nan_poses_and_empty_text_are_refused_both_ways() {
+    let bad = NavGoal {
+        goal: Pose2D {
+            x: f64::NAN,
+            y: 0.0,
+            theta: 0.0,
+        },
+        tolerance_m: 0.2,
+    };
+    assert!(matches!(
+        encode(&bad, &meta::<NavGoal>()),
+        Err(EncodeError::Invalid { .. })
+    ));
+    // A peer that skips validation (hand-made bytes) is still refused on decode.
+    let payload = bincode::serde::encode_to_vec(&bad, bincode::config::standard()).unwrap();
+    let wire = encode(
+        &NavGoal {
+            goal: Pose2D::default(),
+            tolerance_m: 0.2,
+        },
+        &meta::<NavGoal>(),
+    )
+    .unwrap();
+    assert!(matches!(
+        decode::<NavGoal>(&payload, Some(&wire.attachment)),
+        Err(DecodeError::Invalid { .. })
+    ));
+
+    let empty = MissionCommand::Start(MissionRequest {
+        mission_id: "m1".into(),
+        appearance: "   ".into(),
+        clue: "professor".into(),
+        map: "lab".into(),
+        search: SearchMethod::Socrates,
+        approach: ApproachMethod::Hybrid,
+    });
+    assert!(matches!(
+        encode(&empty, &meta::<MissionCommand>()),
+        Err(EncodeError::Invalid { .. })
+    ));
+    let huge = MissionCommand::Start(MissionRequest {
+        mission_id: "m1".into(),
+        appearance: "a".repeat(10_000),
+        clue: "professor".into(),
+        map: "lab".into(),
+        search: SearchMethod::Socrates,
+        approach: ApproachMethod::Hybrid,
+    });
+    assert!(matches!(
+        encode(&huge, &meta::<MissionCommand>()),
+        Err(EncodeError::Invalid { .. })
+    ));
+}
+
+#[test]
+fn rgb_size_mismatch_is_refused() {
+    let frame = CameraFrame {
+        image: Image {
+            encoding: ImageEncoding::Rgb8,
+            width: 4,
+            height: 4,
+            data: vec![0; 10],
+        },
+        depth: None,
+        intrinsics: CameraIntrinsics {
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.0,
+            cy: 0.0,
+        },
+        pose: Pose2D::default(),
+        stamp_ns: 0,
+        sim_truth: None,
+    };
+    assert!(matches!(
+        encode(&frame, &meta::<CameraFrame>()),
+        Err(EncodeError::Invalid { .. })
+    ));
+}

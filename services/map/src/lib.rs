@@ -1,0 +1,443 @@
+//! Annotated maps: what the robot knows about a place before it starts.
+//!
+//! A map folder holds (see `docs/maps.md`):
+//! - `map.yaml` + image: the occupancy grid in ROS `map_server` format, so maps made with
+//!   slam_toolbox or Nav2's `map_saver` work as they are;
+//! - `areas.yaml`: labelled polygons in metres (the labels are what the LLM sees);
+//! - `scenarios.yaml`: people (targets with appearance and location clue, and distractors),
+//!   robot start poses and the evaluation budget. Optional for a map used only to search.
+//!
+//! [`AnnotatedMap::load`] checks everything a mission relies on and refuses a bad map with a
+//! [`MapError`] that names the problem.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use socrates_proto::{PersonAttributes, Pose2D};
+
+mod grid;
+pub mod palette;
+mod plan;
+pub mod render;
+
+pub use grid::{parse_pgm, Cell, MapMetadata, OccupancyGrid};
+pub use plan::{path_length, GridPlanner, PlanError};
+
+/// Why a map was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Yaml { path: PathBuf, message: String },
+    #[error("map image {0} does not exist")]
+    MissingImage(PathBuf),
+    #[error("bad map image: {0}")]
+    BadImage(String),
+    #[error("bad map metadata: {0}")]
+    BadMetadata(String),
+    #[error("area {label:?}: {reason}")]
+    BadArea { label: String, reason: String },
+    #[error("area {label:?} has a corner at ({x:.2}, {y:.2}), outside the grid")]
+    PolygonOutsideGrid { label: String, x: f64, y: f64 },
+    #[error("area label {0:?} appears more than once (labels must be unique; give one area several polygons instead)")]
+    DuplicateLabel(String),
+    #[error("person {id:?} at ({x:.2}, {y:.2}) stands in a wall or outside the map")]
+    PersonInWall { id: String, x: f64, y: f64 },
+    #[error("start pose {index} of {id:?} at ({x:.2}, {y:.2}) is not free for the robot")]
+    StartInWall {
+        id: String,
+        index: usize,
+        x: f64,
+        y: f64,
+    },
+    #[error("person {id:?}: {reason}")]
+    BadPerson { id: String, reason: String },
+    #[error("unknown area label {0:?}")]
+    UnknownArea(String),
+}
+
+impl MapError {
+    fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_owned(),
+            source,
+        }
+    }
+    fn yaml(path: &Path, e: serde_yaml_ng::Error) -> Self {
+        Self::Yaml {
+            path: path.to_owned(),
+            message: e.to_string(),
+        }
+    }
+}
+
+/// A labelled area: one label, one or more polygons (metres, map frame).
+#[derive(Debug, Clone, Deserialize)]
+pub struct Area {
+    pub label: String,
+    #[serde(default)]
+    polygon: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    polygons: Vec<Vec<[f64; 2]>>,
+}
+
+impl Area {
+    /// Every polygon of the area.
+    pub fn polygons(&self) -> impl Iterator<Item = &[[f64; 2]]> {
+        self.polygon
+            .iter()
+            .map(Vec::as_slice)
+            .chain(self.polygons.iter().map(Vec::as_slice))
+    }
+
+    /// True when `(x, y)` lies inside one of the area's polygons.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        self.polygons().any(|p| point_in_polygon(p, x, y))
+    }
+
+    /// Mean of the polygons' vertex centroids (a label anchor for drawing).
+    pub fn anchor(&self) -> (f64, f64) {
+        let pts: Vec<&[f64; 2]> = self.polygons().flatten().collect();
+        let n = pts.len().max(1) as f64;
+        (
+            pts.iter().map(|p| p[0]).sum::<f64>() / n,
+            pts.iter().map(|p| p[1]).sum::<f64>() / n,
+        )
+    }
+}
+
+/// Even-odd rule point-in-polygon test.
+pub fn point_in_polygon(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
+    let mut inside = false;
+    let mut j = poly.len().wrapping_sub(1);
+    for i in 0..poly.len() {
+        let (xi, yi) = (poly[i][0], poly[i][1]);
+        let (xj, yj) = (poly[j][0], poly[j][1]);
+        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
+#[derive(Debug, Deserialize)]
+struct AreasFile {
+    areas: Vec<Area>,
+}
+
+/// Posture of a simulated person: changes how tall they are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Posture {
+    #[default]
+    Standing,
+    Sitting,
+}
+
+/// A person in a scenario: a target (with appearance and clue) or a distractor.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ScenarioPerson {
+    pub id: String,
+    /// Appearance t1 (targets only).
+    #[serde(default)]
+    pub appearance: String,
+    /// Location clue t2 (targets only).
+    #[serde(default)]
+    pub clue: String,
+    /// `[x, y, θ]`: where the person stands and which way they face.
+    pose: [f64; 3],
+    #[serde(default)]
+    pub posture: Posture,
+    pub attributes: PersonAttributes,
+    /// Robot start poses for this person's episodes (targets only).
+    #[serde(default)]
+    starts: Vec<[f64; 3]>,
+    /// Optional sprite file name (in the configured sprite folder) to draw this person with.
+    #[serde(default)]
+    pub sprite: Option<String>,
+}
+
+impl ScenarioPerson {
+    pub fn pose(&self) -> Pose2D {
+        Pose2D::new(self.pose[0], self.pose[1], self.pose[2])
+    }
+    pub fn starts(&self) -> Vec<Pose2D> {
+        self.starts
+            .iter()
+            .map(|s| Pose2D::new(s[0], s[1], s[2]))
+            .collect()
+    }
+}
+
+/// Failure budget of an evaluation episode.
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub struct Budget {
+    pub path_length_m: f64,
+    pub max_false_detections: u32,
+}
+
+impl Default for Budget {
+    fn default() -> Self {
+        Self {
+            path_length_m: 60.0,
+            max_false_detections: 3,
+        }
+    }
+}
+
+/// `scenarios.yaml`.
+#[derive(Debug, Clone, Deserialize, Default)]
+pub struct Scenario {
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    default_start: Option<[f64; 3]>,
+    #[serde(default)]
+    pub budget: Budget,
+    #[serde(default)]
+    pub people: Vec<ScenarioPerson>,
+    #[serde(default)]
+    pub distractors: Vec<ScenarioPerson>,
+}
+
+impl Scenario {
+    /// Every person, targets first.
+    pub fn everyone(&self) -> impl Iterator<Item = &ScenarioPerson> {
+        self.people.iter().chain(&self.distractors)
+    }
+    /// Where the robot starts when no start is given.
+    pub fn default_start(&self) -> Option<Pose2D> {
+        self.default_start.map(|s| Pose2D::new(s[0], s[1], s[2]))
+    }
+    /// The target person called `id`.
+    pub fn person(&self, id: &str) -> Option<&ScenarioPerson> {
+        self.people.iter().find(|p| p.id == id)
+    }
+}
+
+/// Radius of the robot footprint used to check start poses (a Spot is about 1.1 x 0.5 m; the
+/// simulator uses a 0.3 m disc).
+pub const ROBOT_RADIUS_M: f64 = 0.3;
+
+/// A loaded, checked map folder.
+#[derive(Debug, Clone)]
+pub struct AnnotatedMap {
+    pub name: String,
+    pub dir: PathBuf,
+    pub grid: OccupancyGrid,
+    pub areas: Vec<Area>,
+    pub scenario: Scenario,
+}
+
+impl AnnotatedMap {
+    /// Loads and checks `dir/map.yaml`, `dir/areas.yaml` and (if present) `dir/scenarios.yaml`.
+    pub fn load(dir: impl AsRef<Path>) -> Result<Self, MapError> {
+        let dir = dir.as_ref();
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| dir.display().to_string());
+        let grid = OccupancyGrid::load(&dir.join("map.yaml"))?;
+        let areas_path = dir.join("areas.yaml");
+        let text =
+            std::fs::read_to_string(&areas_path).map_err(|e| MapError::io(&areas_path, e))?;
+        let areas: AreasFile =
+            serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(&areas_path, e))?;
+        let scen_path = dir.join("scenarios.yaml");
+        let scenario = if scen_path.exists() {
+            let text =
+                std::fs::read_to_string(&scen_path).map_err(|e| MapError::io(&scen_path, e))?;
+            serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(&scen_path, e))?
+        } else {
+            Scenario::default()
+        };
+        let map = Self {
+            name,
+            dir: dir.to_owned(),
+            grid,
+            areas: areas.areas,
+            scenario,
+        };
+        map.validate()?;
+        Ok(map)
+    }
+
+    fn validate(&self) -> Result<(), MapError> {
+        if self.areas.is_empty() {
+            return Err(MapError::BadArea {
+                label: String::new(),
+                reason: "the map has no areas".into(),
+            });
+        }
+        let (x0, y0, x1, y1) = self.grid.bounds();
+        let mut seen: Vec<String> = Vec::new();
+        for area in &self.areas {
+            let label = area.label.trim();
+            if label.is_empty() || label.len() > 128 {
+                return Err(MapError::BadArea {
+                    label: area.label.clone(),
+                    reason: "label must be 1-128 bytes".into(),
+                });
+            }
+            let norm = label.to_lowercase();
+            if seen.contains(&norm) {
+                return Err(MapError::DuplicateLabel(area.label.clone()));
+            }
+            seen.push(norm);
+            if area.polygons().next().is_none() {
+                return Err(MapError::BadArea {
+                    label: area.label.clone(),
+                    reason: "no polygon".into(),
+                });
+            }
+            for poly in area.polygons() {
+                if poly.len() < 3 {
+                    return Err(MapError::BadArea {
+                        label: area.label.clone(),
+                        reason: format!("a polygon has {} corners; at least 3 needed", poly.len()),
+                    });
+                }
+                for &[x, y] in poly {
+                    if !(x.is_finite() && y.is_finite()) || x < x0 || x > x1 || y < y0 || y > y1 {
+                        return Err(MapError::PolygonOutsideGrid {
+                            label: area.label.clone(),
+                            x,
+                            y,
+                        });
+                    }
+                }
+            }
+            if !self.area_has_free_cell(area) {
+                return Err(MapError::BadArea {
+                    label: area.label.clone(),
+                    reason: "covers no free cell".into(),
+                });
+            }
+        }
+        let mut ids: Vec<&str> = Vec::new();
+        for p in self.scenario.everyone() {
+            if p.id.trim().is_empty() || ids.contains(&p.id.as_str()) {
+                return Err(MapError::BadPerson {
+                    id: p.id.clone(),
+                    reason: "ids must be non-empty and unique".into(),
+                });
+            }
+            ids.push(&p.id);
+            let pose = p.pose();
+            if !pose.is_finite() || !self.grid.is_free(pose.x, pose.y) {
+                return Err(MapError::PersonInWall {
+                    id: p.id.clone(),
+                    x: pose.x,
+                    y: pose.y,
+                });
+            }
+            for (name, value) in [
+                ("upper_colour", &p.attributes.upper_colour),
+                ("hair_colour", &p.attributes.hair_colour),
+            ] {
+                if palette::rgb(value).is_none() {
+                    return Err(MapError::BadPerson {
+                        id: p.id.clone(),
+                        reason: format!(
+                            "{name} {value:?} is not in the palette ({})",
+                            palette::names().join(", ")
+                        ),
+                    });
+                }
+            }
+            for (index, s) in p.starts().iter().enumerate() {
+                if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {
+                    return Err(MapError::StartInWall {
+                        id: p.id.clone(),
+                        index,
+                        x: s.x,
+                        y: s.y,
+                    });
+                }
+            }
+        }
+        for p in &self.scenario.people {
+            if p.appearance.trim().is_empty() || p.clue.trim().is_empty() {
+                return Err(MapError::BadPerson {
+                    id: p.id.clone(),
+                    reason: "a target needs an appearance and a clue".into(),
+                });
+            }
+        }
+        if let Some(s) = self.scenario.default_start() {
+            if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {
+                return Err(MapError::StartInWall {
+                    id: "default_start".into(),
+                    index: 0,
+                    x: s.x,
+                    y: s.y,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn area_has_free_cell(&self, area: &Area) -> bool {
+        let res = self.grid.resolution();
+        area.polygons().any(|poly| {
+            let (mut xa, mut ya, mut xb, mut yb) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+            for &[x, y] in poly {
+                xa = xa.min(x);
+                ya = ya.min(y);
+                xb = xb.max(x);
+                yb = yb.max(y);
+            }
+            let mut y = ya;
+            while y <= yb {
+                let mut x = xa;
+                while x <= xb {
+                    if point_in_polygon(poly, x, y) && self.grid.is_free(x, y) {
+                        return true;
+                    }
+                    x += res;
+                }
+                y += res;
+            }
+            false
+        })
+    }
+
+    /// The area called `label` (case-insensitive).
+    pub fn area(&self, label: &str) -> Result<&Area, MapError> {
+        let want = label.trim().to_lowercase();
+        self.areas
+            .iter()
+            .find(|a| a.label.trim().to_lowercase() == want)
+            .ok_or_else(|| MapError::UnknownArea(label.to_owned()))
+    }
+
+    /// The label of the area containing `(x, y)`, if any.
+    pub fn area_at(&self, x: f64, y: f64) -> Option<&Area> {
+        self.areas.iter().find(|a| a.contains(x, y))
+    }
+
+    /// Every area label, in file order.
+    pub fn labels(&self) -> Vec<&str> {
+        self.areas.iter().map(|a| a.label.as_str()).collect()
+    }
+
+    /// Where the robot starts when nothing else is said: the scenario's default start, or the
+    /// first free cell near the centre of the first area.
+    pub fn default_start(&self) -> Pose2D {
+        if let Some(s) = self.scenario.default_start() {
+            return s;
+        }
+        let (ax, ay) = self.areas.first().map(Area::anchor).unwrap_or((0.0, 0.0));
+        GridPlanner::new(&self.grid, ROBOT_RADIUS_M)
+            .nearest_free(ax, ay)
+            .map(|(x, y)| Pose2D::new(x, y, 0.0))
+            .unwrap_or_default()
+    }
+}

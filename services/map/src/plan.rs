@@ -1,0 +1,331 @@
+//! Grid path planning on the occupancy map: a clearance field (distance to the nearest
+//! non-free cell), A* over cells where a robot disc fits, line-of-sight shortcutting, and
+//! reachability queries (the search's "closest reachable point of an area").
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, VecDeque};
+
+use crate::{Cell, OccupancyGrid};
+
+/// Why no path was found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("start ({0:.2}, {1:.2}) is not reachable ground (in a wall, outside the map, or too close to an obstacle)")]
+    StartBlocked(f64, f64),
+    #[error("goal ({0:.2}, {1:.2}) is not reachable ground")]
+    GoalBlocked(f64, f64),
+    #[error("no path from start to goal")]
+    NoPath,
+}
+
+/// A planner for a disc-shaped robot on one grid.
+#[derive(Debug, Clone)]
+pub struct GridPlanner<'a> {
+    grid: &'a OccupancyGrid,
+    /// Metres from each cell centre to the nearest non-free cell.
+    clearance: Vec<f64>,
+    radius: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Open {
+    f: f64,
+    idx: usize,
+}
+impl Eq for Open {}
+impl Ord for Open {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.f.partial_cmp(&self.f).unwrap_or(Ordering::Equal)
+    }
+}
+impl PartialOrd for Open {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+const NEIGHBOURS: [(i64, i64, f64); 8] = [
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 1, std::f64::consts::SQRT_2),
+    (1, -1, std::f64::consts::SQRT_2),
+    (-1, 1, std::f64::consts::SQRT_2),
+    (-1, -1, std::f64::consts::SQRT_2),
+];
+
+impl<'a> GridPlanner<'a> {
+    /// Prepares a planner for a robot of `radius` metres.
+    pub fn new(grid: &'a OccupancyGrid, radius: f64) -> Self {
+        Self {
+            grid,
+            clearance: clearance_field(grid),
+            radius,
+        }
+    }
+
+    pub fn grid(&self) -> &OccupancyGrid {
+        self.grid
+    }
+
+    /// Distance from `(x, y)` to the nearest obstacle, metres (0 outside the map).
+    pub fn clearance_at(&self, x: f64, y: f64) -> f64 {
+        self.grid
+            .cell_of(x, y)
+            .map(|(cx, cy)| self.clearance[cy * self.grid.width() + cx])
+            .unwrap_or(0.0)
+    }
+
+    fn traversable(&self, idx: usize) -> bool {
+        self.clearance[idx] > self.radius
+    }
+
+    /// True when the robot disc fits at `(x, y)`.
+    pub fn fits(&self, x: f64, y: f64) -> bool {
+        self.grid
+            .cell_of(x, y)
+            .is_some_and(|(cx, cy)| self.traversable(cy * self.grid.width() + cx))
+    }
+
+    /// The traversable cell centre nearest to `(x, y)` (breadth-first), if any.
+    pub fn nearest_free(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let w = self.grid.width();
+        let (cx, cy) = self.grid.cell_of(x, y)?;
+        let mut seen = vec![false; self.clearance.len()];
+        let mut queue = VecDeque::from([cy * w + cx]);
+        seen[cy * w + cx] = true;
+        while let Some(i) = queue.pop_front() {
+            if self.traversable(i) {
+                return Some(self.grid.centre_of(i % w, i / w));
+            }
+            for (nx, ny, _) in self.neighbours(i) {
+                let j = ny * w + nx;
+                if !seen[j] {
+                    seen[j] = true;
+                    queue.push_back(j);
+                }
+            }
+        }
+        None
+    }
+
+    fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let (w, h) = (self.grid.width() as i64, self.grid.height() as i64);
+        let (x, y) = ((i as i64) % w, (i as i64) / w);
+        NEIGHBOURS.iter().filter_map(move |&(dx, dy, c)| {
+            let (nx, ny) = (x + dx, y + dy);
+            (nx >= 0 && ny >= 0 && nx < w && ny < h).then_some((nx as usize, ny as usize, c))
+        })
+    }
+
+    /// Path lengths (metres, along the grid) from `start` to every cell; `f64::INFINITY` where
+    /// unreachable. Used to find the closest reachable point of each area.
+    pub fn distances_from(&self, start: (f64, f64)) -> Result<Vec<f64>, PlanError> {
+        let s = self.start_index(start)?;
+        let res = self.grid.resolution();
+        let mut dist = vec![f64::INFINITY; self.clearance.len()];
+        let mut heap = BinaryHeap::from([Open { f: 0.0, idx: s }]);
+        dist[s] = 0.0;
+        while let Some(Open { f, idx }) = heap.pop() {
+            if f > dist[idx] {
+                continue;
+            }
+            for (nx, ny, c) in self.neighbours(idx) {
+                let j = ny * self.grid.width() + nx;
+                if !self.traversable(j) {
+                    continue;
+                }
+                let nd = f + c * res;
+                if nd < dist[j] {
+                    dist[j] = nd;
+                    heap.push(Open { f: nd, idx: j });
+                }
+            }
+        }
+        Ok(dist)
+    }
+
+    fn start_index(&self, (x, y): (f64, f64)) -> Result<usize, PlanError> {
+        let w = self.grid.width();
+        match self.grid.cell_of(x, y) {
+            Some((cx, cy)) if self.traversable(cy * w + cx) => Ok(cy * w + cx),
+            // A robot that brushed a wall may sit slightly inside the inflation: start from the
+            // nearest free cell within half a metre instead of refusing.
+            Some(_) => self
+                .nearest_free(x, y)
+                .filter(|(fx, fy)| (fx - x).hypot(fy - y) < 0.5)
+                .and_then(|(fx, fy)| self.grid.cell_of(fx, fy))
+                .map(|(cx, cy)| cy * w + cx)
+                .ok_or(PlanError::StartBlocked(x, y)),
+            None => Err(PlanError::StartBlocked(x, y)),
+        }
+    }
+
+    /// A* from `start` to `goal`; returns waypoints (world metres) after line-of-sight
+    /// shortcutting, first = start, last = goal. Cells near obstacles cost a little more, so
+    /// paths keep off walls where there is room.
+    pub fn plan(&self, start: (f64, f64), goal: (f64, f64)) -> Result<Vec<(f64, f64)>, PlanError> {
+        let w = self.grid.width();
+        let s = self.start_index(start)?;
+        let g = match self.grid.cell_of(goal.0, goal.1) {
+            Some((cx, cy)) if self.traversable(cy * w + cx) => cy * w + cx,
+            _ => return Err(PlanError::GoalBlocked(goal.0, goal.1)),
+        };
+        let res = self.grid.resolution();
+        let (gx, gy) = ((g % w) as f64, (g / w) as f64);
+        let h = |i: usize| ((i % w) as f64 - gx).hypot((i / w) as f64 - gy) * res;
+        let mut cost = vec![f64::INFINITY; self.clearance.len()];
+        let mut parent = vec![usize::MAX; self.clearance.len()];
+        let mut heap = BinaryHeap::from([Open { f: h(s), idx: s }]);
+        cost[s] = 0.0;
+        while let Some(Open { idx, f }) = heap.pop() {
+            if idx == g {
+                break;
+            }
+            if f - h(idx) > cost[idx] + 1e-9 {
+                continue;
+            }
+            for (nx, ny, c) in self.neighbours(idx) {
+                let j = ny * w + nx;
+                if !self.traversable(j) {
+                    continue;
+                }
+                // Up to +50 % cost within 0.5 m of the inflated obstacle boundary.
+                let margin = (self.clearance[j] - self.radius).max(0.0);
+                let penalty = 1.0 + 0.5 * (1.0 - (margin / 0.5).min(1.0));
+                let nc = cost[idx] + c * res * penalty;
+                if nc < cost[j] {
+                    cost[j] = nc;
+                    parent[j] = idx;
+                    heap.push(Open {
+                        f: nc + h(j),
+                        idx: j,
+                    });
+                }
+            }
+        }
+        if !cost[g].is_finite() {
+            return Err(PlanError::NoPath);
+        }
+        let mut cells = vec![g];
+        while let Some(&last) = cells.last() {
+            if last == s {
+                break;
+            }
+            cells.push(parent[last]);
+        }
+        cells.reverse();
+        let mut pts: Vec<(f64, f64)> = cells
+            .iter()
+            .map(|&i| self.grid.centre_of(i % w, i / w))
+            .collect();
+        pts[0] = start;
+        if let Some(last) = pts.last_mut() {
+            *last = goal;
+        }
+        Ok(self.shortcut(&pts))
+    }
+
+    /// True when the robot disc fits everywhere along the segment.
+    pub fn segment_fits(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+        let d = (b.0 - a.0).hypot(b.1 - a.1);
+        let step = self.grid.resolution() / 2.0;
+        let n = (d / step).ceil().max(1.0) as usize;
+        (0..=n).all(|k| {
+            let t = k as f64 / n as f64;
+            self.fits(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t)
+        })
+    }
+
+    fn shortcut(&self, pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+        let Some(&first) = pts.first() else {
+            return Vec::new();
+        };
+        let mut out = vec![first];
+        let mut i = 0;
+        while i + 1 < pts.len() {
+            // Furthest point visible from pts[i] (bounded look-ahead keeps this linear-ish).
+            let mut j = (i + 1).max((i + 400).min(pts.len() - 1));
+            while j > i + 1 && !self.segment_fits(pts[i], pts[j]) {
+                j -= 1;
+            }
+            out.push(pts[j]);
+            i = j;
+        }
+        out
+    }
+}
+
+/// Length of a polyline, metres.
+pub fn path_length(path: &[(f64, f64)]) -> f64 {
+    path.windows(2)
+        .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+        .sum()
+}
+
+/// Chamfer (3-4) distance transform: metres from each cell to the nearest non-free cell.
+fn clearance_field(grid: &OccupancyGrid) -> Vec<f64> {
+    let (w, h) = (grid.width(), grid.height());
+    let big = f64::MAX / 4.0;
+    let mut d: Vec<f64> = (0..w * h)
+        .map(|i| {
+            if grid.cell(i % w, i / w) == Cell::Free {
+                big
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    // Outside the map counts as an obstacle.
+    for y in 0..h {
+        for x in 0..w {
+            if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                let i = y * w + x;
+                d[i] = d[i].min(1.0);
+            }
+        }
+    }
+    let (a, b) = (1.0, std::f64::consts::SQRT_2);
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let mut v = d[i];
+            if x > 0 {
+                v = v.min(d[i - 1] + a);
+            }
+            if y > 0 {
+                v = v.min(d[i - w] + a);
+                if x > 0 {
+                    v = v.min(d[i - w - 1] + b);
+                }
+                if x + 1 < w {
+                    v = v.min(d[i - w + 1] + b);
+                }
+            }
+            d[i] = v;
+        }
+    }
+    for y in (0..h).rev() {
+        for x in (0..w).rev() {
+            let i = y * w + x;
+            let mut v = d[i];
+            if x + 1 < w {
+                v = v.min(d[i + 1] + a);
+            }
+            if y + 1 < h {
+                v = v.min(d[i + w] + a);
+                if x + 1 < w {
+                    v = v.min(d[i + w + 1] + b);
+                }
+                if x > 0 {
+                    v = v.min(d[i + w - 1] + b);
+                }
+            }
+            d[i] = v;
+        }
+    }
+    // Cell-centre to obstacle-cell-edge: subtract half a cell.
+    let res = grid.resolution();
+    d.into_iter().map(|v| ((v - 0.5) * res).max(0.0)).collect()
+}

@@ -1,0 +1,161 @@
+//! Arguments every service binary shares (after zenoh's `examples/src/lib.rs` `CommonArgs`).
+
+use std::path::PathBuf;
+
+use crate::RuntimeError;
+
+/// Zenoh node mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    Peer,
+    Client,
+    Router,
+}
+
+impl Mode {
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::Peer => "peer",
+            Self::Client => "client",
+            Self::Router => "router",
+        }
+    }
+}
+
+/// How to reach the Zenoh network, which robot to serve, and where to send traces.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct CommonArgs {
+    /// A Zenoh configuration file (JSON5), e.g. one of `deploy/zenoh/*.json5`.
+    #[arg(short, long, env = "SOCRATES_ZENOH_CONFIG", global = true)]
+    pub config: Option<PathBuf>,
+    /// Zenoh mode.
+    #[arg(short, long, value_enum, env = "SOCRATES_ZENOH_MODE", global = true)]
+    pub mode: Option<Mode>,
+    /// Endpoints to connect to, e.g. `tcp/192.168.1.10:7447` (repeat, or comma-separate in the
+    /// environment variable).
+    #[arg(
+        short = 'e',
+        long,
+        env = "SOCRATES_CONNECT",
+        value_delimiter = ',',
+        global = true
+    )]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    #[arg(
+        short,
+        long,
+        env = "SOCRATES_LISTEN",
+        value_delimiter = ',',
+        global = true
+    )]
+    pub listen: Vec<String>,
+    /// Turn Zenoh multicast scouting on. Off by default: it does not cross Docker bridges or
+    /// routed networks, and a stray session should not join a live robot's network by accident.
+    #[arg(long, global = true)]
+    pub multicast_scouting: bool,
+    /// Any other Zenoh setting as `KEY:VALUE` with a JSON5 value, e.g.
+    /// `--cfg 'transport/link/tx/lease:3000'` (repeatable; applied last).
+    #[arg(long = "cfg", value_name = "KEY:VALUE", global = true)]
+    pub cfg: Vec<String>,
+    /// Name of the robot whose keys to use (`socrates/<robot>/...`).
+    #[arg(long, env = "SOCRATES_ROBOT", default_value = "sim", global = true)]
+    pub robot: String,
+    /// Export traces over OTLP/HTTP to this collector, e.g. `http://127.0.0.1:4318`.
+    #[arg(long, env = "OTEL_EXPORTER_OTLP_ENDPOINT", global = true)]
+    pub otlp_endpoint: Option<String>,
+}
+
+impl CommonArgs {
+    /// The Zenoh configuration these arguments describe.
+    pub fn zenoh_config(&self) -> Result<zenoh::Config, RuntimeError> {
+        let mut config = match &self.config {
+            Some(path) => zenoh::Config::from_file(path)
+                .map_err(|e| RuntimeError::Config(format!("{}: {e}", path.display())))?,
+            None => zenoh::Config::default(),
+        };
+        let mut set = |key: &str, value: String| {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| RuntimeError::Config(format!("{key} = {value}: {e}")))
+        };
+        if let Some(mode) = self.mode {
+            set("mode", format!("{:?}", mode.as_str()))?;
+        }
+        if !self.connect.is_empty() {
+            set("connect/endpoints", json_list(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set("listen/endpoints", json_list(&self.listen))?;
+        }
+        if self.multicast_scouting {
+            set("scouting/multicast/enabled", "true".into())?;
+        } else if self.config.is_none() {
+            set("scouting/multicast/enabled", "false".into())?;
+        }
+        for kv in &self.cfg {
+            let (key, value) = kv
+                .split_once(':')
+                .ok_or_else(|| RuntimeError::Config(format!("--cfg {kv:?} is not KEY:VALUE")))?;
+            set(key, value.to_owned())?;
+        }
+        Ok(config)
+    }
+
+    /// Opens a Zenoh session with this configuration.
+    pub async fn open_session(&self) -> Result<zenoh::Session, RuntimeError> {
+        let config = self.zenoh_config()?;
+        zenoh::open(config)
+            .await
+            .map_err(|e| RuntimeError::Zenoh(format!("opening the session: {e}")))
+    }
+}
+
+fn json_list(items: &[String]) -> String {
+    serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builds_config_and_rejects_bad_cfg() {
+        let args = CommonArgs {
+            mode: Some(Mode::Client),
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            cfg: vec!["transport/link/tx/lease:3000".into()],
+            robot: "sim".into(),
+            ..Default::default()
+        };
+        let config = args.zenoh_config().unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"client\"");
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "false"
+        );
+        assert_eq!(config.get_json("transport/link/tx/lease").unwrap(), "3000");
+
+        let bad = CommonArgs {
+            cfg: vec!["no-colon".into()],
+            ..Default::default()
+        };
+        assert!(matches!(bad.zenoh_config(), Err(RuntimeError::Config(_))));
+        let unknown = CommonArgs {
+            cfg: vec!["not/a/key:1".into()],
+            ..Default::default()
+        };
+        assert!(matches!(
+            unknown.zenoh_config(),
+            Err(RuntimeError::Config(_))
+        ));
+        let missing = CommonArgs {
+            config: Some("/nonexistent.json5".into()),
+            ..Default::default()
+        };
+        assert!(matches!(
+            missing.zenoh_config(),
+            Err(RuntimeError::Config(_))
+        ));
+    }
+}

@@ -1,0 +1,68 @@
+//! What every SOCRATES service shares.
+//!
+//! - [`CommonArgs`]: one set of arguments for every binary (Zenoh config file, mode,
+//!   connect/listen endpoints, `--cfg KEY:VALUE`, robot name, OTLP endpoint).
+//! - [`Node`]: typed publishers, subscribers, queryables and queries that apply the codec and
+//!   the metadata attachment (trace context included); liveliness and health.
+//! - [`telemetry`]: `tracing` set-up with optional OTLP export.
+//! - [`shutdown_signal`]: a cancellation token cancelled by Ctrl-C or SIGTERM.
+//!
+//! A service is a library function `run(session, config, shutdown)`; binaries only parse
+//! arguments and call it, so tests and `socrates run` can start services in one process.
+
+mod args;
+mod node;
+pub mod telemetry;
+
+pub use args::{CommonArgs, Mode};
+pub use node::{
+    AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError,
+    Queryable, Received, Subscriber,
+};
+pub use tokio_util::sync::CancellationToken;
+
+/// Failures of the shared runtime.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// Bad configuration (unknown key, unreadable file, bad endpoint).
+    #[error("configuration: {0}")]
+    Config(String),
+    /// Zenoh refused an operation.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// A message could not be encoded (invalid values, too large).
+    #[error("encode: {0}")]
+    Encode(String),
+    /// Something did not happen in time.
+    #[error("timed out {0}")]
+    Timeout(String),
+    /// Tracing could not be set up.
+    #[error("telemetry: {0}")]
+    Telemetry(String),
+}
+
+/// A token that is cancelled on Ctrl-C or SIGTERM. Every service's `run` returns soon after
+/// its token is cancelled.
+pub fn shutdown_signal() -> CancellationToken {
+    let token = CancellationToken::new();
+    let t = token.clone();
+    tokio::spawn(async move {
+        #[cfg(unix)]
+        let term = async {
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(mut s) => {
+                    s.recv().await;
+                }
+                Err(_) => std::future::pending::<()>().await,
+            }
+        };
+        #[cfg(not(unix))]
+        let term = std::future::pending::<()>();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => tracing::info!("Ctrl-C: shutting down"),
+            _ = term => tracing::info!("SIGTERM: shutting down"),
+        }
+        t.cancel();
+    });
+    token
+}
