@@ -16,6 +16,7 @@ import os
 
 RES = 0.05  # metres per cell
 WALL = 0.15  # wall thickness, metres
+# Doors are 1.4 m between wall centres: 1.2 m clear, room for a 0.6 m robot plus margins.
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -121,17 +122,17 @@ def house():
     # corridor, two bedrooms (top).
     g = Grid(16.0, 12.0)
     g.outline(0.2, 0.2, 15.8, 11.8)
-    # horizontal wall between the lower rooms and the corridor (y = 6), doors at x 2.5-3.5 and 10-11
-    g.wall(0.2, 6.0, 2.5, 6.0)
-    g.wall(3.5, 6.0, 10.0, 6.0)
-    g.wall(11.0, 6.0, 15.8, 6.0)
-    # kitchen / living wall (x = 6.5), door y 2-3
-    g.wall(6.5, 0.2, 6.5, 2.0)
-    g.wall(6.5, 3.0, 6.5, 6.0)
-    # corridor y 6-7.5; bedrooms above with doors at x 3-4 and 11.5-12.5
-    g.wall(0.2, 7.5, 3.0, 7.5)
-    g.wall(4.0, 7.5, 11.5, 7.5)
-    g.wall(12.5, 7.5, 15.8, 7.5)
+    # horizontal wall between the lower rooms and the corridor (y = 6), doors at x 2.3-3.7 and 9.8-11.2
+    g.wall(0.2, 6.0, 2.3, 6.0)
+    g.wall(3.7, 6.0, 9.8, 6.0)
+    g.wall(11.2, 6.0, 15.8, 6.0)
+    # kitchen / living wall (x = 6.5), door y 1.8-3.2
+    g.wall(6.5, 0.2, 6.5, 1.8)
+    g.wall(6.5, 3.2, 6.5, 6.0)
+    # corridor y 6-7.5; bedrooms above with doors at x 2.8-4.2 and 11.3-12.7
+    g.wall(0.2, 7.5, 2.8, 7.5)
+    g.wall(4.2, 7.5, 11.3, 7.5)
+    g.wall(12.7, 7.5, 15.8, 7.5)
     g.wall(8.0, 7.5, 8.0, 11.8)
     # furniture
     g.box(0.3, 0.3, 5.0, 0.9)  # kitchen counter
@@ -224,14 +225,14 @@ def lab():
     g = Grid(24.0, 16.0)
     g.outline(0.2, 0.2, 23.8, 15.8)
     # professors' offices along the top right (y 11-15.8, x 14-23.8), two rooms, doors on y = 11
-    g.wall(14.0, 11.0, 15.5, 11.0)
-    g.wall(16.5, 11.0, 19.5, 11.0)
-    g.wall(20.5, 11.0, 23.8, 11.0)
+    g.wall(14.0, 11.0, 15.3, 11.0)
+    g.wall(16.7, 11.0, 19.3, 11.0)
+    g.wall(20.7, 11.0, 23.8, 11.0)
     g.wall(14.0, 11.0, 14.0, 15.8)
     g.wall(19.0, 11.0, 19.0, 15.8)
-    # machine shop bottom right (x 18-23.8, y 0.2-5), door x 18, y 3.5-4.5
-    g.wall(18.0, 0.2, 18.0, 3.5)
-    g.wall(18.0, 4.5, 18.0, 5.0)
+    # machine shop bottom right (x 18-23.8, y 0.2-5), door x 18, y 3.3-4.7
+    g.wall(18.0, 0.2, 18.0, 3.3)
+    g.wall(18.0, 4.7, 18.0, 5.0)
     g.wall(18.0, 5.0, 23.8, 5.0)
     # student desks: cubicle rows top left
     for x0 in (1.0, 5.0, 9.0):

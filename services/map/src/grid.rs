@@ -301,6 +301,18 @@ impl OccupancyGrid {
         }
     }
 
+    /// A copy with the cells under `points` (world metres) marked occupied: laser returns of
+    /// people and other things the map does not have.
+    pub fn with_obstacles(&self, points: impl IntoIterator<Item = (f64, f64)>) -> Self {
+        let mut out = self.clone();
+        for (x, y) in points {
+            if let Some((cx, cy)) = self.cell_of(x, y) {
+                out.cells[cy * self.width + cx] = Cell::Occupied;
+            }
+        }
+        out
+    }
+
     /// True when the straight segment between two points crosses only free cells.
     pub fn line_of_sight(&self, from: (f64, f64), to: (f64, f64)) -> bool {
         let d = (to.0 - from.0).hypot(to.1 - from.1);

@@ -1,1 +1,239 @@
+//! The `robot` service: the only service that moves the robot.
+//!
+//! It owns the [`SafetyGate`] (velocity deadman, speed limits, latched E-stop) and drives a
+//! [`RobotBackend`] (`sim` here, `spot` later) in a fixed-rate control loop. It publishes
+//! [`RobotState`] at ≥ 20 Hz, camera frames and laser scans, and listens for
+//! [`VelocityCommand`]s and [`RobotControl`] (E-stop / reset).
+//!
+//! ```text
+//!   cmd/velocity ─┐                      ┌─► state/robot   (20 Hz)
+//!   cmd/control  ─┴─► SafetyGate ─► backend ─► sensor/camera (5 Hz, latest wins)
+//!                                         └─► sensor/scan   (10 Hz)
+//! ```
 
+use std::sync::Arc;
+use std::time::Duration;
+
+use socrates_proto::{
+    CameraFrame, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service,
+    VelocityCommand,
+};
+use socrates_runtime::{CancellationToken, Node, Qos, RuntimeError};
+use tokio::sync::watch;
+use tokio::time::{Instant, MissedTickBehavior};
+
+pub mod backend;
+pub mod safety;
+pub mod sim;
+
+pub use backend::{BackendError, RobotBackend, Sensors, StepResult};
+pub use safety::{GateOutput, SafetyGate, SpeedLimits};
+
+/// Robot service settings.
+#[derive(Debug, Clone)]
+pub struct RobotConfig {
+    /// Control loop rate (physics for the simulator), Hz; at least 50.
+    pub control_hz: f64,
+    /// State publication rate, Hz; at least 20.
+    pub state_hz: f64,
+    /// Camera rate, Hz (0 = off).
+    pub camera_hz: f64,
+    /// Laser rate, Hz (0 = off).
+    pub scan_hz: f64,
+    /// Longest time a velocity command is applied.
+    pub deadman: Duration,
+    pub limits: SpeedLimits,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            control_hz: 50.0,
+            state_hz: 20.0,
+            camera_hz: 5.0,
+            scan_hz: 10.0,
+            deadman: Duration::from_millis(300),
+            limits: SpeedLimits::default(),
+        }
+    }
+}
+
+/// Why the service stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+}
+
+fn period(hz: f64) -> Duration {
+    Duration::from_secs_f64(1.0 / hz.max(0.01))
+}
+
+/// Runs the robot service on `session` for robot `keys` until `shutdown` is cancelled. On exit
+/// the backend is sent one final zero command.
+pub async fn run<B: RobotBackend>(
+    session: zenoh::Session,
+    keys: Keys,
+    mut backend: B,
+    config: RobotConfig,
+    shutdown: CancellationToken,
+) -> Result<(), RobotError> {
+    let node = Node::new(session, keys.clone(), Service::Robot);
+    let mut velocity = node
+        .subscriber::<VelocityCommand>(keys.cmd_velocity(), 64)
+        .await?;
+    let mut control = node
+        .subscriber::<RobotControl>(keys.cmd_control(), 64)
+        .await?;
+    let state_pub = node
+        .publisher::<RobotState>(keys.robot_state(), Qos::Reliable)
+        .await?;
+    let health = node
+        .spawn_health(Duration::from_secs(2), shutdown.clone())
+        .await?;
+
+    let (pose_tx, pose_rx) = watch::channel(backend.pose());
+    let sensors = backend.sensors();
+    let mut sensor_tasks = Vec::new();
+    if config.camera_hz > 0.0 {
+        let publisher = node
+            .publisher::<CameraFrame>(keys.camera(), Qos::Sensor)
+            .await?;
+        sensor_tasks.push(tokio::spawn(sensor_loop(
+            period(config.camera_hz),
+            pose_rx.clone(),
+            sensors.clone(),
+            |s: &dyn Sensors, p, t| s.camera(p, t),
+            publisher,
+            shutdown.clone(),
+        )));
+    }
+    if config.scan_hz > 0.0 {
+        let publisher = node
+            .publisher::<LaserScan>(keys.scan(), Qos::Sensor)
+            .await?;
+        sensor_tasks.push(tokio::spawn(sensor_loop(
+            period(config.scan_hz),
+            pose_rx.clone(),
+            sensors.clone(),
+            |s: &dyn Sensors, p, t| s.scan(p, t),
+            publisher,
+            shutdown.clone(),
+        )));
+    }
+    let _alive = node.declare_alive().await?;
+    health.set(HealthState::Ready, format!("{} backend", backend.name()));
+    tracing::info!(backend = backend.name(), pose = ?backend.pose(), "robot ready");
+
+    let mut gate = SafetyGate::new(config.deadman, config.limits);
+    let start = Instant::now();
+    let mut tick = tokio::time::interval(period(config.control_hz.max(50.0)));
+    tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let state_every = period(config.state_hz.max(20.0));
+    let mut last_state = start - state_every;
+    let mut last_step = start;
+    let mut odometer = 0.0;
+    let mut last_out = None;
+    loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => break,
+            _ = tick.tick() => {}
+        }
+        let now = Instant::now();
+        // Control before velocity: an E-stop in the same tick wins.
+        while let Some(c) = control.try_recv() {
+            match c.msg {
+                RobotControl::EStop { reason } => {
+                    tracing::warn!(from = %c.meta.source_id, "E-STOP: {reason}");
+                    gate.estop(reason);
+                    health.set(HealthState::Degraded, "E-stop latched");
+                }
+                RobotControl::Reset => {
+                    tracing::info!(from = %c.meta.source_id, "E-stop reset");
+                    gate.reset();
+                    health.set(HealthState::Ready, format!("{} backend", backend.name()));
+                }
+            }
+        }
+        while let Some(v) = velocity.try_recv() {
+            gate.command(
+                v.msg.twist,
+                Duration::from_millis(u64::from(v.msg.ttl_ms)),
+                now - start,
+            );
+        }
+        let out = gate.output(now - start);
+        if last_out.is_some_and(|o: GateOutput| o.fresh && !out.fresh && !out.estopped) {
+            tracing::debug!("velocity commands went stale: stopping");
+        }
+        last_out = Some(out);
+        let dt = (now - last_step).as_secs_f64();
+        last_step = now;
+        let step = backend.step(out.twist, dt);
+        odometer += step.travelled;
+        pose_tx.send_replace(step.pose);
+        if now - last_state >= state_every {
+            last_state = now;
+            let state = RobotState {
+                pose: step.pose,
+                velocity: step.velocity,
+                estopped: out.estopped,
+                command_fresh: out.fresh,
+                bumped: step.bumped,
+                odometer_m: odometer,
+                backend: backend.name().to_owned(),
+                stamp_ns: socrates_proto::now_ns(),
+            };
+            if let Err(e) = state_pub.put(&state).await {
+                tracing::warn!("state publish failed: {e}");
+            }
+        }
+    }
+    backend.step(socrates_proto::Twist2D::ZERO, 0.0);
+    for t in sensor_tasks {
+        let _ = t.await;
+    }
+    tracing::info!("robot stopped");
+    Ok(())
+}
+
+async fn sensor_loop<M, F>(
+    every: Duration,
+    pose: watch::Receiver<Pose2D>,
+    sensors: Arc<dyn Sensors>,
+    read: F,
+    publisher: socrates_runtime::Publisher<M>,
+    shutdown: CancellationToken,
+) where
+    M: socrates_proto::Message + Send + 'static,
+    F: Fn(&dyn Sensors, Pose2D, u64) -> Option<M> + Send + Sync + Copy + 'static,
+{
+    let mut tick = tokio::time::interval(every);
+    tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => break,
+            _ = tick.tick() => {}
+        }
+        let p = *pose.borrow();
+        let s = sensors.clone();
+        // Rendering takes milliseconds: keep it off the async workers.
+        let msg = match tokio::task::spawn_blocking(move || {
+            read(s.as_ref(), p, socrates_proto::now_ns())
+        })
+        .await
+        {
+            Ok(Some(m)) => m,
+            Ok(None) => continue,
+            Err(e) => {
+                tracing::error!("sensor task failed: {e}");
+                continue;
+            }
+        };
+        if let Err(e) = publisher.put(&msg).await {
+            tracing::warn!("sensor publish failed: {e}");
+        }
+    }
+}

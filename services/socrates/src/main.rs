@@ -1,1 +1,390 @@
-fn main() {}
+//! `socrates`: run every service in one process (`socrates run`), or one service alone for
+//! distributed use (`socrates robot ...`), plus tools (`goto`, `estop`, `map render`, ...).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use socrates_map::{render, AnnotatedMap, GridPlanner};
+use socrates_nav::Navigator;
+use socrates_proto::{Keys, Pose2D, RobotControl, RobotState, Service};
+use socrates_robot::sim::{SimConfig, SimRobot};
+use socrates_robot::{RobotBackend, RobotConfig};
+use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
+
+mod tour;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "socrates",
+    version,
+    about = "Find a person from a text description, then walk up to them."
+)]
+struct Cli {
+    #[command(flatten)]
+    common: CommonArgs,
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Where the robot is and what the simulator draws.
+#[derive(Debug, Clone, clap::Args)]
+struct SimArgs {
+    /// Map folder (`maps/house`) or the name of one under `$SOCRATES_MAPS`.
+    #[arg(long, default_value = "maps/house")]
+    map: String,
+    /// Start pose `x,y,theta` (metres, radians); the map's default start otherwise.
+    #[arg(long, value_parser = parse_pose)]
+    start: Option<Pose2D>,
+    /// Folder of person cut-outs (`sprites.csv` + PNGs) to draw people as real photos.
+    #[arg(long, env = "SOCRATES_SPRITES")]
+    sprites: Option<PathBuf>,
+    /// Camera frames per second (0 = no camera).
+    #[arg(long, default_value_t = 5.0)]
+    camera_hz: f64,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the whole system in this process (in-process Zenoh, no router) on the simulator.
+    /// Drives a tour of the map's areas (or the given --goto points) and writes a trajectory plot.
+    Run {
+        #[command(flatten)]
+        sim: SimArgs,
+        /// Visit these points `x,y` in order instead of touring the areas (repeatable).
+        #[arg(long = "goto", value_parser = parse_point)]
+        goto: Vec<(f64, f64)>,
+        /// Output folder for the trajectory plot.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Give up on a leg after this many seconds.
+        #[arg(long, default_value_t = 120)]
+        leg_timeout_s: u64,
+    },
+    /// Run the robot service alone (simulator backend).
+    Robot {
+        #[command(flatten)]
+        sim: SimArgs,
+    },
+    /// Drive a running robot to `x y` on its map.
+    Goto {
+        x: f64,
+        y: f64,
+        /// The map the robot is on (for planning).
+        #[arg(long, default_value = "maps/house")]
+        map: String,
+        #[arg(long, default_value_t = 120)]
+        timeout_s: u64,
+    },
+    /// Latch the robot's E-stop.
+    Estop {
+        #[arg(long, default_value = "operator (cli)")]
+        reason: String,
+    },
+    /// Clear the robot's E-stop.
+    Reset,
+    /// Map tools.
+    Map {
+        #[command(subcommand)]
+        command: MapCommand,
+    },
+    /// Simulator tools.
+    Sim {
+        #[command(subcommand)]
+        command: SimCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum MapCommand {
+    /// Check a map folder and draw it (areas, people, starts) to a PNG.
+    Render {
+        map: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// Pixels per metre.
+        #[arg(long, default_value_t = 40.0)]
+        scale: f64,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum SimCommand {
+    /// Render one camera frame from a pose to a PNG (and print who is in view).
+    Snapshot {
+        #[command(flatten)]
+        sim: SimArgs,
+        /// Camera pose `x,y,theta`.
+        #[arg(long, value_parser = parse_pose)]
+        pose: Pose2D,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn parse_numbers(s: &str, n: usize) -> Result<Vec<f64>, String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|t| t.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
+        _ => Err(format!(
+            "expected {n} finite comma-separated numbers, got {s:?}"
+        )),
+    }
+}
+
+fn parse_pose(s: &str) -> Result<Pose2D, String> {
+    let v = parse_numbers(s, 3)?;
+    Ok(Pose2D::new(v[0], v[1], v[2]))
+}
+
+fn parse_point(s: &str) -> Result<(f64, f64), String> {
+    let v = parse_numbers(s, 2)?;
+    Ok((v[0], v[1]))
+}
+
+/// A map argument: a folder, or a name under `$SOCRATES_MAPS`.
+fn resolve_map(arg: &str) -> Result<PathBuf> {
+    let direct = PathBuf::from(arg);
+    if direct.join("map.yaml").exists() {
+        return Ok(direct);
+    }
+    if let Ok(root) = std::env::var("SOCRATES_MAPS") {
+        let named = Path::new(&root).join(arg);
+        if named.join("map.yaml").exists() {
+            return Ok(named);
+        }
+    }
+    bail!("no map at {arg:?} (a folder with map.yaml, or a name under $SOCRATES_MAPS)")
+}
+
+fn sim_config(args: &SimArgs) -> Result<SimConfig> {
+    let mut cfg = SimConfig::new(resolve_map(&args.map)?);
+    cfg.start = args.start;
+    cfg.sprites = args.sprites.clone();
+    Ok(cfg)
+}
+
+fn robot_config(args: &SimArgs) -> RobotConfig {
+    RobotConfig {
+        camera_hz: args.camera_hz,
+        ..RobotConfig::default()
+    }
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let _telemetry = match socrates_runtime::telemetry::init_tracing(
+        "socrates",
+        cli.common.otlp_endpoint.as_deref(),
+    ) {
+        Ok(g) => Some(g),
+        Err(e) => {
+            eprintln!("warning: tracing not initialised: {e}");
+            None
+        }
+    };
+    match dispatch(cli).await {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn dispatch(cli: Cli) -> Result<()> {
+    let keys = Keys::new(&cli.common.robot).context("--robot")?;
+    match cli.command {
+        Command::Run {
+            sim,
+            goto,
+            out,
+            leg_timeout_s,
+        } => run_all(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await,
+        Command::Robot { sim } => {
+            let backend = SimRobot::new(&sim_config(&sim)?)?;
+            let session = cli.common.open_session().await?;
+            let shutdown = socrates_runtime::shutdown_signal();
+            socrates_robot::run(session, keys, backend, robot_config(&sim), shutdown).await?;
+            Ok(())
+        }
+        Command::Goto {
+            x,
+            y,
+            map,
+            timeout_s,
+        } => {
+            let map = Arc::new(AnnotatedMap::load(resolve_map(&map)?)?);
+            let session = cli.common.open_session().await?;
+            let node = Node::new(session, keys.clone(), Service::Cli);
+            node.wait_for(Service::Robot, Duration::from_secs(10))
+                .await
+                .context("robot service")?;
+            let mut nav = Navigator::new(&node, &keys, map).await?;
+            let shutdown = socrates_runtime::shutdown_signal();
+            let outcome = nav
+                .go_to((x, y), Duration::from_secs(timeout_s), &shutdown, |_| {})
+                .await?;
+            println!(
+                "arrived at ({:.2}, {:.2}) after {:.1} m planned",
+                outcome.final_pose.x, outcome.final_pose.y, outcome.planned_m
+            );
+            Ok(())
+        }
+        Command::Estop { reason } => {
+            send_control(&cli.common, keys, RobotControl::EStop { reason }).await
+        }
+        Command::Reset => send_control(&cli.common, keys, RobotControl::Reset).await,
+        Command::Map {
+            command: MapCommand::Render { map, out, scale },
+        } => {
+            let map = AnnotatedMap::load(resolve_map(&map)?)?;
+            let overlay = render::Overlay {
+                title: Some(format!("{}: {}", map.name, map.scenario.description)),
+                ..Default::default()
+            };
+            render::render(&map, &overlay, scale)
+                .save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!(
+                "{}: {} areas, {} people, {} distractors -> {}",
+                map.name,
+                map.areas.len(),
+                map.scenario.people.len(),
+                map.scenario.distractors.len(),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Sim {
+            command: SimCommand::Snapshot { sim, pose, out },
+        } => {
+            let mut cfg = sim_config(&sim)?;
+            cfg.start = Some(pose);
+            let robot = SimRobot::new(&cfg)?;
+            let frame = robot
+                .sensors()
+                .camera(pose, socrates_proto::now_ns())
+                .context("no camera")?;
+            let img =
+                image::RgbImage::from_raw(frame.image.width, frame.image.height, frame.image.data)
+                    .context("frame is not raw RGB")?;
+            img.save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
+            for p in frame.sim_truth.unwrap_or_default() {
+                println!(
+                    "{:>10}  {:.1} m  bearing {:+.0}°  visible {:.0}%  box ({:.0},{:.0})-({:.0},{:.0})",
+                    p.person_id,
+                    p.distance_m,
+                    p.bearing_rad.to_degrees(),
+                    p.visible_fraction * 100.0,
+                    p.bbox.x1,
+                    p.bbox.y1,
+                    p.bbox.x2,
+                    p.bbox.y2
+                );
+            }
+            println!("frame -> {}", out.display());
+            Ok(())
+        }
+    }
+}
+
+async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) -> Result<()> {
+    let session = common.open_session().await?;
+    let node = Node::new(session, keys.clone(), Service::Cli);
+    node.wait_for(Service::Robot, Duration::from_secs(10))
+        .await
+        .context("robot service")?;
+    let publisher = node
+        .publisher::<RobotControl>(keys.cmd_control(), Qos::Safety)
+        .await?;
+    let mut state = node.latest::<RobotState>(keys.robot_state()).await?;
+    // Repeat until the robot's state shows the change (a single sample can be lost in a
+    // reconnect), for at most two seconds.
+    let want_stopped = matches!(control, RobotControl::EStop { .. });
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(2);
+    while tokio::time::Instant::now() < deadline {
+        publisher.put(&control).await?;
+        if let Ok(Some(s)) = tokio::time::timeout(Duration::from_millis(200), state.next()).await {
+            if s.msg.estopped == want_stopped {
+                println!("robot {}", if want_stopped { "E-stopped" } else { "reset" });
+                return Ok(());
+            }
+        }
+    }
+    bail!("the robot did not confirm within 2 s")
+}
+
+/// `socrates run`: everything in one process on one Zenoh session.
+async fn run_all(
+    common: &CommonArgs,
+    keys: Keys,
+    sim: &SimArgs,
+    goto: Vec<(f64, f64)>,
+    out: &Path,
+    leg_timeout_s: u64,
+) -> Result<()> {
+    let cfg = sim_config(sim)?;
+    let backend = SimRobot::new(&cfg)?;
+    let map = Arc::new(AnnotatedMap::load(&cfg.map_dir)?);
+    let start = backend.pose();
+    let mut common = common.clone();
+    if common.listen.is_empty() && common.config.is_none() {
+        // Embedded default: nothing outside this machine can join unless asked to.
+        common.listen = vec!["tcp/127.0.0.1:0".into()];
+    }
+    let session = common.open_session().await?;
+    let shutdown = socrates_runtime::shutdown_signal();
+    let robot_shutdown = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        session.clone(),
+        keys.clone(),
+        backend,
+        robot_config(sim),
+        robot_shutdown.clone(),
+    ));
+
+    let node = Node::new(session.clone(), keys.clone(), Service::Cli);
+    node.wait_for(Service::Robot, Duration::from_secs(10))
+        .await
+        .context("robot service did not start")?;
+    let goals = if goto.is_empty() {
+        let planner = GridPlanner::new(&map.grid, socrates_nav::PLAN_RADIUS_M);
+        tour::area_tour(&map, &planner, (start.x, start.y))
+    } else {
+        goto.into_iter()
+            .map(|p| (format!("({:.1}, {:.1})", p.0, p.1), p))
+            .collect()
+    };
+    let result = tour::drive(
+        &node,
+        &keys,
+        map.clone(),
+        goals,
+        Duration::from_secs(leg_timeout_s),
+        &shutdown,
+    )
+    .await;
+    robot_shutdown.cancel();
+    let _ = robot.await;
+    let report = result?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let plot = out.join("trajectory.png");
+    tour::plot(&map, &report, &plot)?;
+    println!(
+        "done: {} of {} goals reached, {:.1} m driven in {:.0} s; trajectory plot -> {}",
+        report.reached,
+        report.legs,
+        report.odometer_m,
+        report.elapsed.as_secs_f64(),
+        plot.display()
+    );
+    if report.reached < report.legs {
+        bail!("{} goal(s) not reached", report.legs - report.reached);
+    }
+    Ok(())
+}

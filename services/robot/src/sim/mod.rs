@@ -1,0 +1,292 @@
+//! The simulator backend: a holonomic base on an annotated map, static people, a pinhole RGB-D
+//! camera rendered by ray casting, and a planar laser.
+//!
+//! Physics: body-frame velocity integrated in sub-steps of at most 2 cm (less than half the
+//! robot radius and under one 5 cm cell), each checked as a 0.3 m disc against the grid and the
+//! people; a blocked step slides along whichever axis is free, or stops. So the robot can never
+//! cross a wall, whatever the command or time step.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use socrates_map::{AnnotatedMap, Posture, ROBOT_RADIUS_M};
+use socrates_proto::{CameraFrame, LaserScan, PersonAttributes, Pose2D, Twist2D};
+
+use crate::backend::{BackendError, RobotBackend, Sensors, StepResult};
+
+mod camera;
+mod sprites;
+
+pub use camera::CameraConfig;
+pub use sprites::{Sprite, SpriteLibrary};
+
+/// Radius of a person for collisions and the laser, metres.
+pub const PERSON_RADIUS_M: f64 = 0.25;
+
+/// A person in the simulated world.
+#[derive(Debug, Clone)]
+pub struct SimPerson {
+    pub id: String,
+    pub pose: Pose2D,
+    pub posture: Posture,
+    pub attributes: PersonAttributes,
+    /// Drawn as this photo cut-out when set; as a painted figure otherwise.
+    pub sprite: Option<Arc<Sprite>>,
+}
+
+impl SimPerson {
+    /// Top of the head above the floor, metres.
+    pub fn height(&self) -> f64 {
+        match self.posture {
+            Posture::Standing => 1.7,
+            Posture::Sitting => 1.3,
+        }
+    }
+}
+
+/// Simulator settings.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Map folder (`map.yaml`, `areas.yaml`, `scenarios.yaml`).
+    pub map_dir: PathBuf,
+    /// Where the robot starts; the map's default start when `None`.
+    pub start: Option<Pose2D>,
+    /// A folder of RGBA person cut-outs with a `sprites.csv` (see `docs/robot.md`); people are
+    /// painted figures when `None`.
+    pub sprites: Option<PathBuf>,
+    pub camera: CameraConfig,
+    /// Laser: number of beams over 360° and range.
+    pub scan_beams: usize,
+    pub scan_range_m: f64,
+}
+
+impl SimConfig {
+    pub fn new(map_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            map_dir: map_dir.into(),
+            start: None,
+            sprites: None,
+            camera: CameraConfig::default(),
+            scan_beams: 360,
+            scan_range_m: 10.0,
+        }
+    }
+}
+
+/// Everything static about the simulated world, shared by physics and sensors.
+#[derive(Debug)]
+pub struct SimWorld {
+    pub map: AnnotatedMap,
+    pub people: Vec<SimPerson>,
+    pub camera: CameraConfig,
+    pub scan_beams: usize,
+    pub scan_range_m: f64,
+}
+
+impl SimWorld {
+    /// Builds the world from a map's scenario (targets and distractors).
+    pub fn new(map: AnnotatedMap, config: &SimConfig) -> Result<Self, BackendError> {
+        let library = match &config.sprites {
+            Some(dir) => Some(SpriteLibrary::load(dir)?),
+            None => None,
+        };
+        let people = map
+            .scenario
+            .everyone()
+            .map(|p| {
+                let sprite = library
+                    .as_ref()
+                    .and_then(|lib| lib.for_person(p.sprite.as_deref(), &p.id, &p.attributes));
+                SimPerson {
+                    id: p.id.clone(),
+                    pose: p.pose(),
+                    posture: p.posture,
+                    attributes: p.attributes.clone(),
+                    sprite,
+                }
+            })
+            .collect();
+        Ok(Self {
+            map,
+            people,
+            camera: config.camera.clone(),
+            scan_beams: config.scan_beams,
+            scan_range_m: config.scan_range_m,
+        })
+    }
+
+    /// True when a robot disc at `(x, y)` touches no wall and no person.
+    pub fn robot_fits(&self, x: f64, y: f64) -> bool {
+        self.map.grid.disc_is_free(x, y, ROBOT_RADIUS_M)
+            && self
+                .people
+                .iter()
+                .all(|p| (p.pose.x - x).hypot(p.pose.y - y) >= ROBOT_RADIUS_M + PERSON_RADIUS_M)
+    }
+
+    /// Distance along a ray to the nearest wall or person, at most `max`.
+    pub fn ray(&self, x: f64, y: f64, angle: f64, max: f64) -> f64 {
+        let mut d = self.map.grid.ray_cast(x, y, angle, max);
+        let (dx, dy) = (angle.cos(), angle.sin());
+        for p in &self.people {
+            let (ox, oy) = (p.pose.x - x, p.pose.y - y);
+            let along = ox * dx + oy * dy;
+            if along <= 0.0 {
+                continue;
+            }
+            let perp2 = ox * ox + oy * oy - along * along;
+            let r2 = PERSON_RADIUS_M * PERSON_RADIUS_M;
+            if perp2 <= r2 {
+                let hit = along - (r2 - perp2).sqrt();
+                if hit > 0.0 {
+                    d = d.min(hit);
+                }
+            }
+        }
+        d
+    }
+}
+
+impl Sensors for SimWorld {
+    fn camera(&self, pose: Pose2D, stamp_ns: u64) -> Option<CameraFrame> {
+        Some(camera::render(self, pose, stamp_ns))
+    }
+
+    fn scan(&self, pose: Pose2D, stamp_ns: u64) -> Option<LaserScan> {
+        let n = self.scan_beams.max(1);
+        let inc = std::f64::consts::TAU / n as f64;
+        let angle_min = -std::f64::consts::PI;
+        let ranges = (0..n)
+            .map(|i| {
+                self.ray(
+                    pose.x,
+                    pose.y,
+                    pose.theta + angle_min + i as f64 * inc,
+                    self.scan_range_m,
+                ) as f32
+            })
+            .collect();
+        Some(LaserScan {
+            pose,
+            angle_min,
+            angle_increment: inc,
+            range_max: self.scan_range_m,
+            ranges,
+            stamp_ns,
+        })
+    }
+}
+
+/// The simulated robot.
+#[derive(Debug)]
+pub struct SimRobot {
+    world: Arc<SimWorld>,
+    pose: Pose2D,
+}
+
+/// Longest single integration move, metres.
+const MAX_SUBSTEP_M: f64 = 0.02;
+
+impl SimRobot {
+    /// Loads the map and places the robot at the configured (or default) start.
+    pub fn new(config: &SimConfig) -> Result<Self, BackendError> {
+        let map = AnnotatedMap::load(&config.map_dir)?;
+        let start = config.start.unwrap_or_else(|| map.default_start());
+        let world = Arc::new(SimWorld::new(map, config)?);
+        Self::with_world(world, start)
+    }
+
+    /// A robot at `start` in an existing world.
+    pub fn with_world(world: Arc<SimWorld>, start: Pose2D) -> Result<Self, BackendError> {
+        if !start.is_finite() || !world.robot_fits(start.x, start.y) {
+            return Err(BackendError::BadStart(start));
+        }
+        Ok(Self { world, pose: start })
+    }
+
+    pub fn world(&self) -> &Arc<SimWorld> {
+        &self.world
+    }
+
+    /// Map folder the world was loaded from.
+    pub fn map_dir(&self) -> &Path {
+        &self.world.map.dir
+    }
+}
+
+fn wrap_angle(a: f64) -> f64 {
+    let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+    t - std::f64::consts::PI
+}
+
+impl RobotBackend for SimRobot {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+
+    fn pose(&self) -> Pose2D {
+        self.pose
+    }
+
+    fn step(&mut self, cmd: Twist2D, dt: f64) -> StepResult {
+        let dt = if dt.is_finite() {
+            dt.clamp(0.0, 0.5)
+        } else {
+            0.0
+        };
+        let speed = cmd.vx.hypot(cmd.vy);
+        let n = ((speed * dt / MAX_SUBSTEP_M).ceil() as usize).max(1);
+        let h = dt / n as f64;
+        let start = self.pose;
+        let mut bumped = false;
+        for _ in 0..n {
+            let theta = self.pose.theta + cmd.omega * h / 2.0;
+            let (c, s) = (theta.cos(), theta.sin());
+            let dx = (cmd.vx * c - cmd.vy * s) * h;
+            let dy = (cmd.vx * s + cmd.vy * c) * h;
+            let (x, y) = (self.pose.x, self.pose.y);
+            let (nx, ny) = if self.world.robot_fits(x + dx, y + dy) {
+                (x + dx, y + dy)
+            } else {
+                bumped = true;
+                // Slide along the obstacle when one axis is still free.
+                if dx.abs() >= dy.abs() && self.world.robot_fits(x + dx, y) {
+                    (x + dx, y)
+                } else if self.world.robot_fits(x, y + dy) {
+                    (x, y + dy)
+                } else if self.world.robot_fits(x + dx, y) {
+                    (x + dx, y)
+                } else {
+                    (x, y)
+                }
+            };
+            self.pose = Pose2D::new(nx, ny, wrap_angle(self.pose.theta + cmd.omega * h));
+        }
+        let travelled = start.distance(&self.pose);
+        // Report the velocity actually achieved (body frame), so a blocked robot reads zero.
+        let velocity = if dt > 0.0 {
+            let (c, s) = (start.theta.cos(), start.theta.sin());
+            let (wx, wy) = ((self.pose.x - start.x) / dt, (self.pose.y - start.y) / dt);
+            Twist2D {
+                vx: wx * c + wy * s,
+                vy: -wx * s + wy * c,
+                omega: cmd.omega,
+            }
+        } else {
+            Twist2D::ZERO
+        };
+        StepResult {
+            pose: self.pose,
+            velocity,
+            bumped,
+            travelled,
+        }
+    }
+
+    fn sensors(&self) -> Arc<dyn Sensors> {
+        self.world.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests;
