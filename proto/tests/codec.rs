@@ -1,5 +1,7 @@
 //! The codec: every message round-trips; everything malformed is refused with the right error.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use proptest::prelude::*;
 use socrates_proto::codec::{MAX_PAYLOAD_BYTES, WIRE_VERSION};
 use socrates_proto::*;
@@ -276,7 +278,7 @@ fn nan_poses_and_empty_text_are_refused_both_ways() {
         Err(EncodeError::Invalid { .. })
     ));
     // A peer that skips validation (hand-made bytes) is still refused on decode.
-    let payload = bincode::serde::encode_to_vec(&bad, bincode::config::standard()).unwrap();
+    let payload = bincode::serde::encode_to_vec(bad, bincode::config::standard()).unwrap();
     let wire = encode(
         &NavGoal {
             goal: Pose2D::default(),

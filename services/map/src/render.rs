@@ -5,11 +5,14 @@ use image::{Rgb, RgbImage};
 
 use crate::{palette, AnnotatedMap, Cell};
 
+/// A polyline in world metres and its colour.
+pub type ColouredPath = (Vec<(f64, f64)>, [u8; 3]);
+
 /// What to draw on top of the map.
 #[derive(Debug, Clone, Default)]
 pub struct Overlay {
     /// Polylines in world metres with their colours (robot trajectories, plans).
-    pub paths: Vec<(Vec<(f64, f64)>, [u8; 3])>,
+    pub paths: Vec<ColouredPath>,
     /// Extra markers: position and colour (waypoints, detections).
     pub markers: Vec<((f64, f64), [u8; 3])>,
     /// A title line at the top.
@@ -54,9 +57,8 @@ impl Canvas {
     fn blend(&mut self, x: i64, y: i64, c: [u8; 3], alpha: f64) {
         if x >= 0 && y >= 0 && (x as u32) < self.img.width() && (y as u32) < self.img.height() {
             let p = self.img.get_pixel_mut(x as u32, y as u32);
-            for k in 0..3 {
-                p.0[k] =
-                    (f64::from(p.0[k]) * (1.0 - alpha) + f64::from(c[k]) * alpha).round() as u8;
+            for (v, &c) in p.0.iter_mut().zip(&c) {
+                *v = (f64::from(*v) * (1.0 - alpha) + f64::from(c) * alpha).round() as u8;
             }
         }
     }

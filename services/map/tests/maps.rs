@@ -1,5 +1,7 @@
 //! Map loading: the shipped maps, ROS-style PGM files, and every refusal `docs/maps.md` lists.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 
 use socrates_map::{parse_pgm, AnnotatedMap, Cell, GridPlanner, MapError, ROBOT_RADIUS_M};

@@ -129,10 +129,12 @@ pub async fn run<B: RobotBackend>(
 
     let mut gate = SafetyGate::new(config.deadman, config.limits);
     let start = Instant::now();
-    let mut tick = tokio::time::interval(period(config.control_hz.max(50.0)));
+    let control_hz = config.control_hz.max(50.0);
+    let mut tick = tokio::time::interval(period(control_hz));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
-    let state_every = period(config.state_hz.max(20.0));
-    let mut last_state = start - state_every;
+    // Publish state every n-th control tick, rounding the rate up (50 Hz / 20 Hz -> every 2nd).
+    let state_every_ticks = ((control_hz / config.state_hz.max(20.0)).floor() as u64).max(1);
+    let mut ticks: u64 = 0;
     let mut last_step = start;
     let mut odometer = 0.0;
     let mut last_out = None;
@@ -174,8 +176,8 @@ pub async fn run<B: RobotBackend>(
         let step = backend.step(out.twist, dt);
         odometer += step.travelled;
         pose_tx.send_replace(step.pose);
-        if now - last_state >= state_every {
-            last_state = now;
+        ticks += 1;
+        if ticks % state_every_ticks == 1 || state_every_ticks == 1 {
             let state = RobotState {
                 pose: step.pose,
                 velocity: step.velocity,

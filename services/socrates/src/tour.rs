@@ -186,6 +186,7 @@ pub fn plot(map: &AnnotatedMap, report: &TourReport, out: &Path) -> Result<()> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -107,8 +107,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
             (d * a.cos()).max(0.05)
         };
     }
-    for u in 0..w {
-        let z = wall_z[u];
+    for (u, &z) in wall_z.iter().enumerate() {
         let (top, bottom) = if z.is_finite() {
             (
                 k.cy - k.fy * (WALL_HEIGHT_M - cam_h) / z,
@@ -246,7 +245,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let image = encode_image(cfg, rgb);
     CameraFrame {
         image,
-        depth: cfg.depth.then(|| DepthImage {
+        depth: cfg.depth.then_some(DepthImage {
             width: w as u32,
             height: h as u32,
             millimetres: depth,
@@ -344,7 +343,7 @@ fn figure_pixel(p: &SimPerson, sx: f64, t: f64, facing: f64) -> Option<[u8; 3]> 
     let hat = p.attributes.hat.is_some();
     if hat && t > 0.955 {
         let brim = t < 0.975 && ax < 0.55;
-        let crown = t >= 0.975 && t < 1.08 && ax < 0.36;
+        let crown = (0.975..1.08).contains(&t) && ax < 0.36;
         return (brim || crown).then_some([60, 50, 45]);
     }
     if t <= 1.0 {

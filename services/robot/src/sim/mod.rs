@@ -289,4 +289,5 @@ impl RobotBackend for SimRobot {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests;
