@@ -16,32 +16,16 @@ fn keys() -> Keys {
 }
 
 fn cmd(vx: f64) -> VelocityCommand {
-    VelocityCommand {
-        twist: Twist2D {
-            vx,
-            vy: 0.0,
-            omega: 0.0,
-        },
-        ttl_ms: 200,
-    }
+    VelocityCommand { twist: Twist2D { vx, vy: 0.0, omega: 0.0 }, ttl_ms: 200 }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn typed_pub_sub_carries_sequence_source_and_trace_context() {
     init_tracing();
     let (a, b) = session_pair().await;
-    let (na, nb) = (
-        Node::new(a, keys(), Service::Search),
-        Node::new(b, keys(), Service::Robot),
-    );
-    let mut sub = nb
-        .subscriber::<VelocityCommand>(keys().cmd_velocity(), 16)
-        .await
-        .unwrap();
-    let publisher = na
-        .publisher::<VelocityCommand>(keys().cmd_velocity(), Qos::Command)
-        .await
-        .unwrap();
+    let (na, nb) = (Node::new(a, keys(), Service::Search), Node::new(b, keys(), Service::Robot));
+    let mut sub = nb.subscriber::<VelocityCommand>(keys().cmd_velocity(), 16).await.unwrap();
+    let publisher = na.publisher::<VelocityCommand>(keys().cmd_velocity(), Qos::Command).await.unwrap();
 
     let span = tracing::info_span!("test_send");
     let sent_trace = {
@@ -63,17 +47,9 @@ async fn typed_pub_sub_carries_sequence_source_and_trace_context() {
     .await;
     assert_eq!(first.msg, cmd(0.1));
     assert_eq!(first.meta.kind, "VelocityCommand");
-    assert!(
-        first.meta.source_id.starts_with("search/"),
-        "{}",
-        first.meta.source_id
-    );
+    assert!(first.meta.source_id.starts_with("search/"), "{}", first.meta.source_id);
     let trace_id = |tp: &str| tp.split('-').nth(1).unwrap().to_owned();
-    assert_eq!(
-        trace_id(first.meta.traceparent.as_deref().unwrap()),
-        trace_id(&sent_trace),
-        "trace id crosses Zenoh"
-    );
+    assert_eq!(trace_id(first.meta.traceparent.as_deref().unwrap()), trace_id(&sent_trace), "trace id crosses Zenoh");
 
     for i in 0..5 {
         publisher.put(&cmd(f64::from(i))).await.unwrap();
@@ -91,33 +67,18 @@ async fn typed_pub_sub_carries_sequence_source_and_trace_context() {
 async fn malformed_and_wrong_version_samples_are_rejected_and_counted() {
     let (a, b) = session_pair().await;
     let nb = Node::new(b, keys(), Service::Robot);
-    let mut sub = nb
-        .subscriber::<VelocityCommand>(keys().cmd_velocity(), 16)
-        .await
-        .unwrap();
-    let good =
-        socrates_proto::encode(&cmd(0.5), &Meta::new::<VelocityCommand>("raw/1", 0)).unwrap();
+    let mut sub = nb.subscriber::<VelocityCommand>(keys().cmd_velocity(), 16).await.unwrap();
+    let good = socrates_proto::encode(&cmd(0.5), &Meta::new::<VelocityCommand>("raw/1", 0)).unwrap();
     let mut old_version = good.attachment.clone();
     old_version[..2].copy_from_slice(&99u16.to_le_bytes());
     let mut trailing = good.payload.clone();
     trailing.push(0);
     within(T, "a valid sample after the bad ones", async {
         loop {
-            a.put(keys().cmd_velocity(), vec![0xde, 0xad])
-                .await
-                .unwrap(); // no attachment
-            a.put(keys().cmd_velocity(), good.payload.clone())
-                .attachment(old_version.clone())
-                .await
-                .unwrap();
-            a.put(keys().cmd_velocity(), trailing.clone())
-                .attachment(good.attachment.clone())
-                .await
-                .unwrap();
-            a.put(keys().cmd_velocity(), good.payload.clone())
-                .attachment(good.attachment.clone())
-                .await
-                .unwrap();
+            a.put(keys().cmd_velocity(), vec![0xde, 0xad]).await.unwrap(); // no attachment
+            a.put(keys().cmd_velocity(), good.payload.clone()).attachment(old_version.clone()).await.unwrap();
+            a.put(keys().cmd_velocity(), trailing.clone()).attachment(good.attachment.clone()).await.unwrap();
+            a.put(keys().cmd_velocity(), good.payload.clone()).attachment(good.attachment.clone()).await.unwrap();
             if let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
                 assert_eq!(r.msg, cmd(0.5), "only the valid sample is delivered");
                 break;
@@ -132,46 +93,25 @@ async fn malformed_and_wrong_version_samples_are_rejected_and_counted() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn queries_round_trip_and_bad_requests_get_error_replies() {
     let (a, b) = session_pair().await;
-    let (na, nb) = (
-        Node::new(a.clone(), keys(), Service::Search),
-        Node::new(b, keys(), Service::Console),
-    );
-    let mut q = na
-        .queryable::<MissionCommand, MissionReply>(keys().svc_mission(), 8)
-        .await
-        .unwrap();
+    let (na, nb) = (Node::new(a.clone(), keys(), Service::Search), Node::new(b, keys(), Service::Console));
+    let mut q = na.queryable::<MissionCommand, MissionReply>(keys().svc_mission(), 8).await.unwrap();
     let server = tokio::spawn(async move {
         while let Some(query) = q.recv().await {
             let reply = match &query.msg {
-                MissionCommand::Cancel { mission_id } => MissionReply::Accepted {
-                    mission_id: mission_id.clone(),
-                },
-                _ => MissionReply::Rejected {
-                    reason: "only cancel here".into(),
-                },
+                MissionCommand::Cancel { mission_id } => MissionReply::Accepted { mission_id: mission_id.clone() },
+                _ => MissionReply::Rejected { reason: "only cancel here".into() },
             };
             query.reply(&reply).await.unwrap();
         }
     });
     let _alive = na.declare_alive().await.unwrap();
-    within(T, "search liveliness", nb.wait_for(Service::Search, T))
-        .await
-        .unwrap();
+    within(T, "search liveliness", nb.wait_for(Service::Search, T)).await.unwrap();
 
-    let req = MissionCommand::Cancel {
-        mission_id: "m-1".into(),
-    };
+    let req = MissionCommand::Cancel { mission_id: "m-1".into() };
     let reply = within(T, "reply", async {
         loop {
             // Right after discovery a query can find no queryable yet (zenoh#2767): retry.
-            match nb
-                .query::<MissionCommand, MissionReply>(
-                    keys().svc_mission(),
-                    &req,
-                    Duration::from_secs(1),
-                )
-                .await
-            {
+            match nb.query::<MissionCommand, MissionReply>(keys().svc_mission(), &req, Duration::from_secs(1)).await {
                 Err(QueryError::NoReply) => tokio::time::sleep(Duration::from_millis(20)).await,
                 other => break other,
             }
@@ -179,37 +119,16 @@ async fn queries_round_trip_and_bad_requests_get_error_replies() {
     })
     .await
     .unwrap();
-    assert_eq!(
-        reply.msg,
-        MissionReply::Accepted {
-            mission_id: "m-1".into()
-        }
-    );
+    assert_eq!(reply.msg, MissionReply::Accepted { mission_id: "m-1".into() });
 
     // A request that does not decode gets an error reply, and the server keeps serving.
-    let replies = nb
-        .session()
-        .get(keys().svc_mission())
-        .payload(vec![1u8, 2, 3])
-        .timeout(T)
-        .await
-        .unwrap();
-    let r = within(T, "error reply", replies.recv_async())
-        .await
-        .unwrap();
+    let replies = nb.session().get(keys().svc_mission()).payload(vec![1u8, 2, 3]).timeout(T).await.unwrap();
+    let r = within(T, "error reply", replies.recv_async()).await.unwrap();
     let err = r.result().expect_err("garbage must be refused");
     assert!(String::from_utf8_lossy(&err.payload().to_bytes()).contains("rejected"));
     assert_eq!(na.rejected_count(), 1);
-    let again = nb
-        .query::<MissionCommand, MissionReply>(keys().svc_mission(), &req, T)
-        .await
-        .unwrap();
-    assert_eq!(
-        again.msg,
-        MissionReply::Accepted {
-            mission_id: "m-1".into()
-        }
-    );
+    let again = nb.query::<MissionCommand, MissionReply>(keys().svc_mission(), &req, T).await.unwrap();
+    assert_eq!(again.msg, MissionReply::Accepted { mission_id: "m-1".into() });
     server.abort();
 }
 
@@ -221,9 +140,7 @@ async fn a_query_nobody_answers_returns_no_reply_within_its_timeout() {
     let r = nb
         .query::<MissionCommand, MissionReply>(
             keys().svc_mission(),
-            &MissionCommand::Cancel {
-                mission_id: "x".into(),
-            },
+            &MissionCommand::Cancel { mission_id: "x".into() },
             Duration::from_millis(300),
         )
         .await;
@@ -238,33 +155,18 @@ async fn liveliness_disappears_when_the_other_session_closes() {
     let nb = Node::new(b, keys(), Service::Search);
     let watcher = nb.watch_alive().await.unwrap();
     let token = na.declare_alive().await.unwrap();
-    eventually(T, "perception to appear", || {
-        watcher.alive().contains(&Service::Perception)
-    })
-    .await;
+    eventually(T, "perception to appear", || watcher.alive().contains(&Service::Perception)).await;
     assert!(nb.is_alive(Service::Perception, T).await);
 
     // Undeclaring the token is seen...
     token.undeclare().await.unwrap();
-    eventually(T, "perception to disappear", || {
-        !watcher.alive().contains(&Service::Perception)
-    })
-    .await;
+    eventually(T, "perception to disappear", || !watcher.alive().contains(&Service::Perception)).await;
     // ...and so is a whole session going away.
     let _token = na.declare_alive().await.unwrap();
-    eventually(T, "perception to reappear", || {
-        watcher.alive().contains(&Service::Perception)
-    })
-    .await;
+    eventually(T, "perception to reappear", || watcher.alive().contains(&Service::Perception)).await;
     let started = std::time::Instant::now();
     a.close().await.unwrap();
-    eventually(T, "perception lost with its session", || {
-        !watcher.alive().contains(&Service::Perception)
-    })
-    .await;
+    eventually(T, "perception lost with its session", || !watcher.alive().contains(&Service::Perception)).await;
     println!("liveliness loss seen after {:?}", started.elapsed());
-    assert!(
-        !nb.is_alive(Service::Perception, Duration::from_millis(300))
-            .await
-    );
+    assert!(!nb.is_alive(Service::Perception, Duration::from_millis(300)).await);
 }

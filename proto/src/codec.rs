@@ -96,11 +96,7 @@ pub enum EncodeError {
     Invalid { kind: &'static str, reason: String },
     /// The encoded message is larger than its kind allows.
     #[error("{kind} is {size} bytes, over its {max}-byte limit")]
-    Oversize {
-        kind: &'static str,
-        size: usize,
-        max: usize,
-    },
+    Oversize { kind: &'static str, size: usize, max: usize },
     /// bincode could not serialise it (a serde error in a custom type).
     #[error("could not encode {kind}: {source}")]
     Serialize {
@@ -124,17 +120,10 @@ pub enum DecodeError {
     WireVersion { found: u16, expected: u16 },
     /// The payload is of another message kind than the key carries.
     #[error("expected a {expected} message, got {found}")]
-    WrongKind {
-        expected: &'static str,
-        found: String,
-    },
+    WrongKind { expected: &'static str, found: String },
     /// Payload larger than the kind allows.
     #[error("{kind} payload is {size} bytes, over its {max}-byte limit")]
-    Oversize {
-        kind: &'static str,
-        size: usize,
-        max: usize,
-    },
+    Oversize { kind: &'static str, size: usize, max: usize },
     /// The payload does not parse as this kind.
     #[error("malformed {kind} payload: {reason}")]
     Malformed { kind: &'static str, reason: String },
@@ -165,67 +154,33 @@ impl DecodeError {
 /// Encodes `msg` with its metadata. The message is validated first: invalid values never leave
 /// the sender.
 pub fn encode<M: Message>(msg: &M, meta: &Meta) -> Result<Encoded, EncodeError> {
-    msg.validate().map_err(|reason| EncodeError::Invalid {
-        kind: M::KIND,
-        reason,
-    })?;
-    let payload =
-        bincode::serde::encode_to_vec(msg, config()).map_err(|source| EncodeError::Serialize {
-            kind: M::KIND,
-            source,
-        })?;
+    msg.validate().map_err(|reason| EncodeError::Invalid { kind: M::KIND, reason })?;
+    let payload = bincode::serde::encode_to_vec(msg, config())
+        .map_err(|source| EncodeError::Serialize { kind: M::KIND, source })?;
     let max = M::MAX_BYTES.min(MAX_PAYLOAD_BYTES);
     if payload.len() > max {
-        return Err(EncodeError::Oversize {
-            kind: M::KIND,
-            size: payload.len(),
-            max,
-        });
+        return Err(EncodeError::Oversize { kind: M::KIND, size: payload.len(), max });
     }
-    Ok(Encoded {
-        payload,
-        attachment: encode_meta(meta),
-    })
+    Ok(Encoded { payload, attachment: encode_meta(meta) })
 }
 
 /// Decodes a payload and its attachment into a message of kind `M`, checking everything listed
 /// in the module documentation.
-pub fn decode<M: Message>(
-    payload: &[u8],
-    attachment: Option<&[u8]>,
-) -> Result<(M, Meta), DecodeError> {
+pub fn decode<M: Message>(payload: &[u8], attachment: Option<&[u8]>) -> Result<(M, Meta), DecodeError> {
     let meta = decode_meta(attachment.ok_or(DecodeError::MissingMeta)?)?;
     if meta.kind != M::KIND {
-        return Err(DecodeError::WrongKind {
-            expected: M::KIND,
-            found: meta.kind,
-        });
+        return Err(DecodeError::WrongKind { expected: M::KIND, found: meta.kind });
     }
     let max = M::MAX_BYTES.min(MAX_PAYLOAD_BYTES);
     if payload.len() > max {
-        return Err(DecodeError::Oversize {
-            kind: M::KIND,
-            size: payload.len(),
-            max,
-        });
+        return Err(DecodeError::Oversize { kind: M::KIND, size: payload.len(), max });
     }
-    let (msg, used): (M, usize) =
-        bincode::serde::decode_from_slice(payload, config()).map_err(|e| {
-            DecodeError::Malformed {
-                kind: M::KIND,
-                reason: e.to_string(),
-            }
-        })?;
+    let (msg, used): (M, usize) = bincode::serde::decode_from_slice(payload, config())
+        .map_err(|e| DecodeError::Malformed { kind: M::KIND, reason: e.to_string() })?;
     if used != payload.len() {
-        return Err(DecodeError::TrailingBytes {
-            kind: M::KIND,
-            extra: payload.len() - used,
-        });
+        return Err(DecodeError::TrailingBytes { kind: M::KIND, extra: payload.len() - used });
     }
-    msg.validate().map_err(|reason| DecodeError::Invalid {
-        kind: M::KIND,
-        reason,
-    })?;
+    msg.validate().map_err(|reason| DecodeError::Invalid { kind: M::KIND, reason })?;
     Ok((msg, meta))
 }
 
@@ -240,38 +195,23 @@ fn encode_meta(meta: &Meta) -> Vec<u8> {
 
 fn decode_meta(bytes: &[u8]) -> Result<Meta, DecodeError> {
     if bytes.len() > MAX_ATTACHMENT_BYTES {
-        return Err(DecodeError::MalformedMeta(format!(
-            "{} bytes is over the limit",
-            bytes.len()
-        )));
+        return Err(DecodeError::MalformedMeta(format!("{} bytes is over the limit", bytes.len())));
     }
     let (version, body) = match bytes {
         [a, b, rest @ ..] => (u16::from_le_bytes([*a, *b]), rest),
-        _ => {
-            return Err(DecodeError::MalformedMeta(
-                "shorter than the version field".into(),
-            ))
-        }
+        _ => return Err(DecodeError::MalformedMeta("shorter than the version field".into())),
     };
     if version != WIRE_VERSION {
-        return Err(DecodeError::WireVersion {
-            found: version,
-            expected: WIRE_VERSION,
-        });
+        return Err(DecodeError::WireVersion { found: version, expected: WIRE_VERSION });
     }
     let cfg = bincode::config::standard().with_limit::<MAX_ATTACHMENT_BYTES>();
-    let (meta, used): (Meta, usize) = bincode::serde::decode_from_slice(body, cfg)
-        .map_err(|e| DecodeError::MalformedMeta(e.to_string()))?;
+    let (meta, used): (Meta, usize) =
+        bincode::serde::decode_from_slice(body, cfg).map_err(|e| DecodeError::MalformedMeta(e.to_string()))?;
     if used != body.len() {
-        return Err(DecodeError::MalformedMeta(format!(
-            "{} trailing bytes",
-            body.len() - used
-        )));
+        return Err(DecodeError::MalformedMeta(format!("{} trailing bytes", body.len() - used)));
     }
     if meta.wire_version != version {
-        return Err(DecodeError::MalformedMeta(
-            "version prefix and body disagree".into(),
-        ));
+        return Err(DecodeError::MalformedMeta("version prefix and body disagree".into()));
     }
     Ok(meta)
 }

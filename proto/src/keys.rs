@@ -27,9 +27,7 @@ pub struct InvalidName(pub String);
 fn check_chunk(name: &str) -> Result<(), InvalidName> {
     let ok = !name.is_empty()
         && name.len() <= 64
-        && name
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
     if ok {
         Ok(())
     } else {
@@ -57,14 +55,8 @@ pub enum Service {
 
 impl Service {
     /// Every service, in start-up order.
-    pub const ALL: [Service; 6] = [
-        Self::Robot,
-        Self::Perception,
-        Self::Search,
-        Self::Approach,
-        Self::Console,
-        Self::Cli,
-    ];
+    pub const ALL: [Service; 6] =
+        [Self::Robot, Self::Perception, Self::Search, Self::Approach, Self::Console, Self::Cli];
 
     /// The key chunk and log name.
     pub fn name(self) -> &'static str {
@@ -89,9 +81,7 @@ impl Keys {
     /// Keys for the robot called `robot` (`[A-Za-z0-9_-]`, 1-64 characters).
     pub fn new(robot: &str) -> Result<Self, InvalidName> {
         check_chunk(robot)?;
-        Ok(Self {
-            robot: robot.to_owned(),
-        })
+        Ok(Self { robot: robot.to_owned() })
     }
 
     /// The robot's name.
@@ -211,14 +201,8 @@ mod tests {
     fn keys_are_namespaced_and_names_checked() {
         let k = Keys::new("spot-1").unwrap();
         assert_eq!(k.cmd_velocity(), "socrates/spot-1/cmd/velocity");
-        assert_eq!(
-            k.alive(Service::Perception),
-            "socrates/spot-1/alive/perception"
-        );
-        assert_eq!(
-            k.service_of_alive_key(&k.alive(Service::Search)),
-            Some(Service::Search)
-        );
+        assert_eq!(k.alive(Service::Perception), "socrates/spot-1/alive/perception");
+        assert_eq!(k.service_of_alive_key(&k.alive(Service::Search)), Some(Service::Search));
         assert_eq!(k.service_of_alive_key("socrates/other/alive/search"), None);
         for bad in ["", "a/b", "a*", "with space", "**", &"x".repeat(65)] {
             assert!(Keys::new(bad).is_err(), "{bad:?} accepted");

@@ -19,10 +19,7 @@ fn non_empty(name: &str, text: &str, max: usize) -> Result<(), String> {
     if t.is_empty() {
         Err(format!("{name} is empty"))
     } else if t.len() > max {
-        Err(format!(
-            "{name} is {} bytes, over the {max}-byte limit",
-            t.len()
-        ))
+        Err(format!("{name} is {} bytes, over the {max}-byte limit", t.len()))
     } else {
         Ok(())
     }
@@ -68,11 +65,7 @@ pub struct Twist2D {
 }
 
 impl Twist2D {
-    pub const ZERO: Twist2D = Twist2D {
-        vx: 0.0,
-        vy: 0.0,
-        omega: 0.0,
-    };
+    pub const ZERO: Twist2D = Twist2D { vx: 0.0, vy: 0.0, omega: 0.0 };
     fn check(&self, name: &str) -> Result<(), String> {
         finite(name, &[self.vx, self.vy, self.omega])
     }
@@ -364,10 +357,7 @@ impl Message for LaserScan {
     const MAX_BYTES: usize = 256 * 1024;
     fn validate(&self) -> Result<(), String> {
         self.pose.check("pose")?;
-        finite(
-            "scan angles",
-            &[self.angle_min, self.angle_increment, self.range_max],
-        )
+        finite("scan angles", &[self.angle_min, self.angle_increment, self.range_max])
     }
 }
 
@@ -432,22 +422,11 @@ pub enum PerceptionRequest {
     /// Find every person in each image.
     Detect { inputs: Vec<PerceptionInput> },
     /// Check one appearance text against each image (or the given person box in it).
-    Appearance {
-        inputs: Vec<PerceptionInput>,
-        person: Option<BoundingBox>,
-        appearance: String,
-    },
+    Appearance { inputs: Vec<PerceptionInput>, person: Option<BoundingBox>, appearance: String },
     /// Describe the person (box) in each image in one sentence.
-    Caption {
-        inputs: Vec<PerceptionInput>,
-        person: Option<BoundingBox>,
-        area: Option<String>,
-    },
+    Caption { inputs: Vec<PerceptionInput>, person: Option<BoundingBox>, area: Option<String> },
     /// Head yaw of the person (box) in each image.
-    Gaze {
-        inputs: Vec<PerceptionInput>,
-        person: Option<BoundingBox>,
-    },
+    Gaze { inputs: Vec<PerceptionInput>, person: Option<BoundingBox> },
 }
 
 impl Message for PerceptionRequest {
@@ -456,17 +435,11 @@ impl Message for PerceptionRequest {
     fn validate(&self) -> Result<(), String> {
         let (inputs, person) = match self {
             Self::Detect { inputs } => (inputs, None),
-            Self::Appearance {
-                inputs,
-                person,
-                appearance,
-            } => {
+            Self::Appearance { inputs, person, appearance } => {
                 non_empty("appearance", appearance, MAX_TEXT_BYTES)?;
                 (inputs, person.as_ref())
             }
-            Self::Caption { inputs, person, .. } | Self::Gaze { inputs, person } => {
-                (inputs, person.as_ref())
-            }
+            Self::Caption { inputs, person, .. } | Self::Gaze { inputs, person } => (inputs, person.as_ref()),
         };
         if inputs.is_empty() {
             return Err("no images in the request".into());
@@ -577,9 +550,9 @@ impl Message for MissionCommand {
                 non_empty("clue", &r.clue, MAX_TEXT_BYTES)?;
                 non_empty("map", &r.map, 256)
             }
-            Self::Cancel { mission_id }
-            | Self::Pause { mission_id }
-            | Self::Resume { mission_id } => non_empty("mission_id", mission_id, 128),
+            Self::Cancel { mission_id } | Self::Pause { mission_id } | Self::Resume { mission_id } => {
+                non_empty("mission_id", mission_id, 128)
+            }
         }
     }
 }

@@ -7,9 +7,7 @@ use socrates_proto::codec::{MAX_PAYLOAD_BYTES, WIRE_VERSION};
 use socrates_proto::*;
 
 fn meta<M: Message>() -> Meta {
-    Meta::new::<M>("test/1", 7).with_traceparent(Some(
-        "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01".into(),
-    ))
+    Meta::new::<M>("test/1", 7).with_traceparent(Some("00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01".into()))
 }
 
 fn finite() -> impl Strategy<Value = f64> {
@@ -21,54 +19,32 @@ fn pose() -> impl Strategy<Value = Pose2D> {
 }
 
 fn frame() -> impl Strategy<Value = CameraFrame> {
-    (
-        1u32..16,
-        1u32..16,
-        pose(),
-        any::<u64>(),
-        proptest::option::of("[a-z]{1,8}"),
-    )
-        .prop_flat_map(|(w, h, pose, stamp, id)| {
-            proptest::collection::vec(any::<u8>(), (w * h * 3) as usize).prop_map(move |data| {
-                CameraFrame {
-                    image: Image {
-                        encoding: ImageEncoding::Rgb8,
-                        width: w,
-                        height: h,
-                        data,
-                    },
-                    depth: None,
-                    intrinsics: CameraIntrinsics {
-                        fx: 320.0,
-                        fy: 320.0,
-                        cx: 320.0,
-                        cy: 240.0,
-                    },
-                    pose,
-                    stamp_ns: stamp,
-                    sim_truth: id.clone().map(|person_id| {
-                        vec![SimPersonInView {
-                            person_id,
-                            bbox: BoundingBox {
-                                x1: 1.0,
-                                y1: 2.0,
-                                x2: 3.0,
-                                y2: 4.0,
-                            },
-                            distance_m: 3.0,
-                            bearing_rad: 0.1,
-                            visible_fraction: 1.0,
-                            facing_rad: 0.0,
-                            attributes: PersonAttributes {
-                                upper_colour: "white".into(),
-                                hair_colour: "black".into(),
-                                ..Default::default()
-                            },
-                        }]
-                    }),
-                }
+    (1u32..16, 1u32..16, pose(), any::<u64>(), proptest::option::of("[a-z]{1,8}")).prop_flat_map(
+        |(w, h, pose, stamp, id)| {
+            proptest::collection::vec(any::<u8>(), (w * h * 3) as usize).prop_map(move |data| CameraFrame {
+                image: Image { encoding: ImageEncoding::Rgb8, width: w, height: h, data },
+                depth: None,
+                intrinsics: CameraIntrinsics { fx: 320.0, fy: 320.0, cx: 320.0, cy: 240.0 },
+                pose,
+                stamp_ns: stamp,
+                sim_truth: id.clone().map(|person_id| {
+                    vec![SimPersonInView {
+                        person_id,
+                        bbox: BoundingBox { x1: 1.0, y1: 2.0, x2: 3.0, y2: 4.0 },
+                        distance_m: 3.0,
+                        bearing_rad: 0.1,
+                        visible_fraction: 1.0,
+                        facing_rad: 0.0,
+                        attributes: PersonAttributes {
+                            upper_colour: "white".into(),
+                            hair_colour: "black".into(),
+                            ..Default::default()
+                        },
+                    }]
+                }),
             })
-        })
+        },
+    )
 }
 
 fn round_trip<M: Message + PartialEq + std::fmt::Debug>(msg: &M) {
@@ -142,14 +118,7 @@ proptest! {
 }
 
 fn cmd_wire() -> Encoded {
-    let cmd = VelocityCommand {
-        twist: Twist2D {
-            vx: 0.5,
-            vy: 0.0,
-            omega: 0.0,
-        },
-        ttl_ms: 200,
-    };
+    let cmd = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 200 };
     encode(&cmd, &meta::<VelocityCommand>()).unwrap()
 }
 
@@ -160,43 +129,25 @@ fn unknown_wire_version_is_refused() {
     att[..2].copy_from_slice(&(WIRE_VERSION + 1).to_le_bytes());
     assert_eq!(
         decode::<VelocityCommand>(&wire.payload, Some(&att)).unwrap_err(),
-        DecodeError::WireVersion {
-            found: WIRE_VERSION + 1,
-            expected: WIRE_VERSION
-        }
+        DecodeError::WireVersion { found: WIRE_VERSION + 1, expected: WIRE_VERSION }
     );
 }
 
 #[test]
 fn missing_or_garbage_metadata_is_refused() {
     let wire = cmd_wire();
-    assert_eq!(
-        decode::<VelocityCommand>(&wire.payload, None).unwrap_err(),
-        DecodeError::MissingMeta
-    );
+    assert_eq!(decode::<VelocityCommand>(&wire.payload, None).unwrap_err(), DecodeError::MissingMeta);
     let mut garbage = WIRE_VERSION.to_le_bytes().to_vec();
     garbage.extend_from_slice(&[0xff; 9]);
-    assert!(matches!(
-        decode::<VelocityCommand>(&wire.payload, Some(&garbage)),
-        Err(DecodeError::MalformedMeta(_))
-    ));
-    assert!(matches!(
-        decode::<VelocityCommand>(&wire.payload, Some(&[1])),
-        Err(DecodeError::MalformedMeta(_))
-    ));
+    assert!(matches!(decode::<VelocityCommand>(&wire.payload, Some(&garbage)), Err(DecodeError::MalformedMeta(_))));
+    assert!(matches!(decode::<VelocityCommand>(&wire.payload, Some(&[1])), Err(DecodeError::MalformedMeta(_))));
 }
 
 #[test]
 fn wrong_kind_is_refused() {
     let wire = cmd_wire();
     let err = decode::<RobotControl>(&wire.payload, Some(&wire.attachment)).unwrap_err();
-    assert_eq!(
-        err,
-        DecodeError::WrongKind {
-            expected: "RobotControl",
-            found: "VelocityCommand".into()
-        }
-    );
+    assert_eq!(err, DecodeError::WrongKind { expected: "RobotControl", found: "VelocityCommand".into() });
 }
 
 #[test]
@@ -216,20 +167,12 @@ fn oversize_payloads_are_refused_before_parsing() {
             data: vec![0; MAX_PAYLOAD_BYTES + 1],
         },
         depth: None,
-        intrinsics: CameraIntrinsics {
-            fx: 1.0,
-            fy: 1.0,
-            cx: 0.0,
-            cy: 0.0,
-        },
+        intrinsics: CameraIntrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 },
         pose: Pose2D::default(),
         stamp_ns: 0,
         sim_truth: None,
     };
-    assert!(matches!(
-        encode(&frame, &meta::<CameraFrame>()),
-        Err(EncodeError::Oversize { .. })
-    ));
+    assert!(matches!(encode(&frame, &meta::<CameraFrame>()), Err(EncodeError::Oversize { .. })));
 }
 
 #[test]
@@ -238,12 +181,7 @@ fn a_forged_length_prefix_cannot_allocate_gigabytes() {
     let wire = encode(
         &PerceptionRequest::Detect {
             inputs: vec![PerceptionInput {
-                image: Image {
-                    encoding: ImageEncoding::Png,
-                    width: 1,
-                    height: 1,
-                    data: vec![1, 2, 3],
-                },
+                image: Image { encoding: ImageEncoding::Png, width: 1, height: 1, data: vec![1, 2, 3] },
                 sim_truth: None,
             }],
         },
@@ -254,43 +192,17 @@ fn a_forged_length_prefix_cannot_allocate_gigabytes() {
     forged.truncate(forged.len() - 1);
     forged.extend_from_slice(&[253, 0, 0, 0, 0, 0, 1, 0, 0]); // varint u64 = 2^40
     let err = decode::<PerceptionRequest>(&forged, Some(&wire.attachment)).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            DecodeError::Malformed { .. } | DecodeError::TrailingBytes { .. }
-        ),
-        "{err:?}"
-    );
+    assert!(matches!(err, DecodeError::Malformed { .. } | DecodeError::TrailingBytes { .. }), "{err:?}");
 }
 
 #[test]
 fn nan_poses_and_empty_text_are_refused_both_ways() {
-    let bad = NavGoal {
-        goal: Pose2D {
-            x: f64::NAN,
-            y: 0.0,
-            theta: 0.0,
-        },
-        tolerance_m: 0.2,
-    };
-    assert!(matches!(
-        encode(&bad, &meta::<NavGoal>()),
-        Err(EncodeError::Invalid { .. })
-    ));
+    let bad = NavGoal { goal: Pose2D { x: f64::NAN, y: 0.0, theta: 0.0 }, tolerance_m: 0.2 };
+    assert!(matches!(encode(&bad, &meta::<NavGoal>()), Err(EncodeError::Invalid { .. })));
     // A peer that skips validation (hand-made bytes) is still refused on decode.
     let payload = bincode::serde::encode_to_vec(bad, bincode::config::standard()).unwrap();
-    let wire = encode(
-        &NavGoal {
-            goal: Pose2D::default(),
-            tolerance_m: 0.2,
-        },
-        &meta::<NavGoal>(),
-    )
-    .unwrap();
-    assert!(matches!(
-        decode::<NavGoal>(&payload, Some(&wire.attachment)),
-        Err(DecodeError::Invalid { .. })
-    ));
+    let wire = encode(&NavGoal { goal: Pose2D::default(), tolerance_m: 0.2 }, &meta::<NavGoal>()).unwrap();
+    assert!(matches!(decode::<NavGoal>(&payload, Some(&wire.attachment)), Err(DecodeError::Invalid { .. })));
 
     let empty = MissionCommand::Start(MissionRequest {
         mission_id: "m1".into(),
@@ -300,10 +212,7 @@ fn nan_poses_and_empty_text_are_refused_both_ways() {
         search: SearchMethod::Socrates,
         approach: ApproachMethod::Hybrid,
     });
-    assert!(matches!(
-        encode(&empty, &meta::<MissionCommand>()),
-        Err(EncodeError::Invalid { .. })
-    ));
+    assert!(matches!(encode(&empty, &meta::<MissionCommand>()), Err(EncodeError::Invalid { .. })));
     let huge = MissionCommand::Start(MissionRequest {
         mission_id: "m1".into(),
         appearance: "a".repeat(10_000),
@@ -312,34 +221,18 @@ fn nan_poses_and_empty_text_are_refused_both_ways() {
         search: SearchMethod::Socrates,
         approach: ApproachMethod::Hybrid,
     });
-    assert!(matches!(
-        encode(&huge, &meta::<MissionCommand>()),
-        Err(EncodeError::Invalid { .. })
-    ));
+    assert!(matches!(encode(&huge, &meta::<MissionCommand>()), Err(EncodeError::Invalid { .. })));
 }
 
 #[test]
 fn rgb_size_mismatch_is_refused() {
     let frame = CameraFrame {
-        image: Image {
-            encoding: ImageEncoding::Rgb8,
-            width: 4,
-            height: 4,
-            data: vec![0; 10],
-        },
+        image: Image { encoding: ImageEncoding::Rgb8, width: 4, height: 4, data: vec![0; 10] },
         depth: None,
-        intrinsics: CameraIntrinsics {
-            fx: 1.0,
-            fy: 1.0,
-            cx: 0.0,
-            cy: 0.0,
-        },
+        intrinsics: CameraIntrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 },
         pose: Pose2D::default(),
         stamp_ns: 0,
         sim_truth: None,
     };
-    assert!(matches!(
-        encode(&frame, &meta::<CameraFrame>()),
-        Err(EncodeError::Invalid { .. })
-    ));
+    assert!(matches!(encode(&frame, &meta::<CameraFrame>()), Err(EncodeError::Invalid { .. })));
 }

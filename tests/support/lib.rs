@@ -20,14 +20,8 @@ pub fn free_port() -> u16 {
 pub fn peer_args(listen: Option<u16>, connect: Option<u16>) -> CommonArgs {
     CommonArgs {
         mode: Some(Mode::Peer),
-        listen: listen
-            .map(|p| format!("tcp/127.0.0.1:{p}"))
-            .into_iter()
-            .collect(),
-        connect: connect
-            .map(|p| format!("tcp/127.0.0.1:{p}"))
-            .into_iter()
-            .collect(),
+        listen: listen.map(|p| format!("tcp/127.0.0.1:{p}")).into_iter().collect(),
+        connect: connect.map(|p| format!("tcp/127.0.0.1:{p}")).into_iter().collect(),
         robot: "test".into(),
         ..Default::default()
     }
@@ -36,14 +30,8 @@ pub fn peer_args(listen: Option<u16>, connect: Option<u16>) -> CommonArgs {
 /// Two peer sessions connected over loopback TCP: (listener, connector).
 pub async fn session_pair() -> (zenoh::Session, zenoh::Session) {
     let port = free_port();
-    let a = peer_args(Some(port), None)
-        .open_session()
-        .await
-        .expect("open listener");
-    let b = peer_args(None, Some(port))
-        .open_session()
-        .await
-        .expect("open connector");
+    let a = peer_args(Some(port), None).open_session().await.expect("open listener");
+    let b = peer_args(None, Some(port)).open_session().await.expect("open connector");
     let zid_a = a.zid();
     within(Duration::from_secs(5), "sessions to connect", async {
         loop {
@@ -77,7 +65,6 @@ pub async fn eventually(limit: Duration, what: &str, mut cond: impl FnMut() -> b
 
 /// Installs tracing once for a test binary (later calls are no-ops).
 pub fn init_tracing() {
-    static ONCE: std::sync::OnceLock<Option<socrates_runtime::telemetry::TelemetryGuard>> =
-        std::sync::OnceLock::new();
+    static ONCE: std::sync::OnceLock<Option<socrates_runtime::telemetry::TelemetryGuard>> = std::sync::OnceLock::new();
     ONCE.get_or_init(|| socrates_runtime::telemetry::init_tracing("socrates-tests", None).ok());
 }

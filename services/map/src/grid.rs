@@ -63,40 +63,23 @@ impl OccupancyGrid {
         cells: Vec<Cell>,
     ) -> Result<Self, MapError> {
         if width == 0 || height == 0 || cells.len() != width * height {
-            return Err(MapError::BadImage(format!(
-                "{width}x{height} grid with {} cells",
-                cells.len()
-            )));
+            return Err(MapError::BadImage(format!("{width}x{height} grid with {} cells", cells.len())));
         }
         if !(resolution.is_finite() && resolution > 0.0) {
-            return Err(MapError::BadMetadata(format!(
-                "resolution {resolution} must be positive"
-            )));
+            return Err(MapError::BadMetadata(format!("resolution {resolution} must be positive")));
         }
-        Ok(Self {
-            width,
-            height,
-            resolution,
-            origin,
-            cells,
-        })
+        Ok(Self { width, height, resolution, origin, cells })
     }
 
     /// Loads `map.yaml` and its image.
     pub fn load(yaml_path: &Path) -> Result<Self, MapError> {
         let text = std::fs::read_to_string(yaml_path).map_err(|e| MapError::io(yaml_path, e))?;
-        let meta: MapMetadata =
-            serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(yaml_path, e))?;
+        let meta: MapMetadata = serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(yaml_path, e))?;
         if !(meta.resolution.is_finite() && meta.resolution > 0.0) {
-            return Err(MapError::BadMetadata(format!(
-                "resolution {} must be positive",
-                meta.resolution
-            )));
+            return Err(MapError::BadMetadata(format!("resolution {} must be positive", meta.resolution)));
         }
         if meta.origin.iter().any(|v| !v.is_finite()) {
-            return Err(MapError::BadMetadata(
-                "origin has a non-finite value".into(),
-            ));
+            return Err(MapError::BadMetadata("origin has a non-finite value".into()));
         }
         if !(0.0..=1.0).contains(&meta.free_thresh)
             || !(0.0..=1.0).contains(&meta.occupied_thresh)
@@ -107,10 +90,7 @@ impl OccupancyGrid {
                 meta.free_thresh, meta.occupied_thresh
             )));
         }
-        let image_path = yaml_path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(&meta.image);
+        let image_path = yaml_path.parent().unwrap_or(Path::new(".")).join(&meta.image);
         if !image_path.exists() {
             return Err(MapError::MissingImage(image_path));
         }
@@ -139,13 +119,7 @@ impl OccupancyGrid {
                 };
             }
         }
-        Self::from_cells(
-            width,
-            height,
-            meta.resolution,
-            (meta.origin[0], meta.origin[1]),
-            cells,
-        )
+        Self::from_cells(width, height, meta.resolution, (meta.origin[0], meta.origin[1]), cells)
     }
 
     pub fn width(&self) -> usize {
@@ -163,12 +137,7 @@ impl OccupancyGrid {
     /// World extent `(min_x, min_y, max_x, max_y)`.
     pub fn bounds(&self) -> (f64, f64, f64, f64) {
         let (ox, oy) = self.origin;
-        (
-            ox,
-            oy,
-            ox + self.width as f64 * self.resolution,
-            oy + self.height as f64 * self.resolution,
-        )
+        (ox, oy, ox + self.width as f64 * self.resolution, oy + self.height as f64 * self.resolution)
     }
 
     /// The cell containing world point `(x, y)`, if inside the grid.
@@ -186,23 +155,16 @@ impl OccupancyGrid {
 
     /// Centre of cell `(cx, cy)` in world coordinates.
     pub fn centre_of(&self, cx: usize, cy: usize) -> (f64, f64) {
-        (
-            self.origin.0 + (cx as f64 + 0.5) * self.resolution,
-            self.origin.1 + (cy as f64 + 0.5) * self.resolution,
-        )
+        (self.origin.0 + (cx as f64 + 0.5) * self.resolution, self.origin.1 + (cy as f64 + 0.5) * self.resolution)
     }
 
     pub fn cell(&self, cx: usize, cy: usize) -> Cell {
-        self.cells
-            .get(cy * self.width + cx)
-            .copied()
-            .unwrap_or(Cell::Unknown)
+        self.cells.get(cy * self.width + cx).copied().unwrap_or(Cell::Unknown)
     }
 
     /// True when world point `(x, y)` is in a free cell. Outside the grid is not free.
     pub fn is_free(&self, x: f64, y: f64) -> bool {
-        self.cell_of(x, y)
-            .is_some_and(|(cx, cy)| self.cell(cx, cy) == Cell::Free)
+        self.cell_of(x, y).is_some_and(|(cx, cy)| self.cell(cx, cy) == Cell::Free)
     }
 
     /// True when a disc of `radius` at `(x, y)` touches no occupied or unknown cell.
@@ -223,9 +185,7 @@ impl OccupancyGrid {
                 let half = self.resolution / 2.0;
                 let ddx = ((wx - x).abs() - half).max(0.0);
                 let ddy = ((wy - y).abs() - half).max(0.0);
-                if ddx * ddx + ddy * ddy <= radius * radius
-                    && self.cell(nx as usize, ny as usize) != Cell::Free
-                {
+                if ddx * ddx + ddy * ddy <= radius * radius && self.cell(nx as usize, ny as usize) != Cell::Free {
                     return false;
                 }
             }
@@ -248,16 +208,8 @@ impl OccupancyGrid {
         let gy = (y - self.origin.1) / res;
         let step_x: i64 = if dx > 0.0 { 1 } else { -1 };
         let step_y: i64 = if dy > 0.0 { 1 } else { -1 };
-        let t_delta_x = if dx != 0.0 {
-            (1.0 / dx).abs()
-        } else {
-            f64::INFINITY
-        };
-        let t_delta_y = if dy != 0.0 {
-            (1.0 / dy).abs()
-        } else {
-            f64::INFINITY
-        };
+        let t_delta_x = if dx != 0.0 { (1.0 / dx).abs() } else { f64::INFINITY };
+        let t_delta_y = if dy != 0.0 { (1.0 / dy).abs() } else { f64::INFINITY };
         let mut t_max_x = if dx > 0.0 {
             ((gx.floor() + 1.0) - gx) * t_delta_x
         } else if dx < 0.0 {
@@ -376,23 +328,13 @@ pub fn parse_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), MapError> {
             if data.len() < n {
                 return Err(bad(&format!("raster has {} of {n} bytes", data.len())));
             }
-            Ok((
-                width,
-                height,
-                data[..n].iter().map(|&v| scale(v as usize)).collect(),
-            ))
+            Ok((width, height, data[..n].iter().map(|&v| scale(v as usize)).collect()))
         } else {
             if data.len() < 2 * n {
-                return Err(bad(&format!(
-                    "raster has {} of {} bytes",
-                    data.len(),
-                    2 * n
-                )));
+                return Err(bad(&format!("raster has {} of {} bytes", data.len(), 2 * n)));
             }
-            let px = data[..2 * n]
-                .chunks_exact(2)
-                .map(|c| scale(usize::from(u16::from_be_bytes([c[0], c[1]]))))
-                .collect();
+            let px =
+                data[..2 * n].chunks_exact(2).map(|c| scale(usize::from(u16::from_be_bytes([c[0], c[1]])))).collect();
             Ok((width, height, px))
         }
     } else {
@@ -400,11 +342,7 @@ pub fn parse_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), MapError> {
         let px: Result<Vec<u8>, _> = text
             .split_ascii_whitespace()
             .take(n)
-            .map(|t| {
-                t.parse::<usize>()
-                    .map(scale)
-                    .map_err(|_| bad("bad raster value"))
-            })
+            .map(|t| t.parse::<usize>().map(scale).map_err(|_| bad("bad raster value")))
             .collect();
         let px = px?;
         if px.len() < n {

@@ -49,12 +49,7 @@ pub enum MapError {
     #[error("person {id:?} at ({x:.2}, {y:.2}) stands in a wall or outside the map")]
     PersonInWall { id: String, x: f64, y: f64 },
     #[error("start pose {index} of {id:?} at ({x:.2}, {y:.2}) is not free for the robot")]
-    StartInWall {
-        id: String,
-        index: usize,
-        x: f64,
-        y: f64,
-    },
+    StartInWall { id: String, index: usize, x: f64, y: f64 },
     #[error("person {id:?}: {reason}")]
     BadPerson { id: String, reason: String },
     #[error("unknown area label {0:?}")]
@@ -63,16 +58,10 @@ pub enum MapError {
 
 impl MapError {
     fn io(path: &Path, source: std::io::Error) -> Self {
-        Self::Io {
-            path: path.to_owned(),
-            source,
-        }
+        Self::Io { path: path.to_owned(), source }
     }
     fn yaml(path: &Path, e: serde_yaml_ng::Error) -> Self {
-        Self::Yaml {
-            path: path.to_owned(),
-            message: e.to_string(),
-        }
+        Self::Yaml { path: path.to_owned(), message: e.to_string() }
     }
 }
 
@@ -89,10 +78,7 @@ pub struct Area {
 impl Area {
     /// Every polygon of the area.
     pub fn polygons(&self) -> impl Iterator<Item = &[[f64; 2]]> {
-        self.polygon
-            .iter()
-            .map(Vec::as_slice)
-            .chain(self.polygons.iter().map(Vec::as_slice))
+        self.polygon.iter().map(Vec::as_slice).chain(self.polygons.iter().map(Vec::as_slice))
     }
 
     /// True when `(x, y)` lies inside one of the area's polygons.
@@ -104,10 +90,7 @@ impl Area {
     pub fn anchor(&self) -> (f64, f64) {
         let pts: Vec<&[f64; 2]> = self.polygons().flatten().collect();
         let n = pts.len().max(1) as f64;
-        (
-            pts.iter().map(|p| p[0]).sum::<f64>() / n,
-            pts.iter().map(|p| p[1]).sum::<f64>() / n,
-        )
+        (pts.iter().map(|p| p[0]).sum::<f64>() / n, pts.iter().map(|p| p[1]).sum::<f64>() / n)
     }
 }
 
@@ -168,10 +151,7 @@ impl ScenarioPerson {
         Pose2D::new(self.pose[0], self.pose[1], self.pose[2])
     }
     pub fn starts(&self) -> Vec<Pose2D> {
-        self.starts
-            .iter()
-            .map(|s| Pose2D::new(s[0], s[1], s[2]))
-            .collect()
+        self.starts.iter().map(|s| Pose2D::new(s[0], s[1], s[2])).collect()
     }
 }
 
@@ -184,10 +164,7 @@ pub struct Budget {
 
 impl Default for Budget {
     fn default() -> Self {
-        Self {
-            path_length_m: 60.0,
-            max_false_detections: 3,
-        }
+        Self { path_length_m: 60.0, max_false_detections: 3 }
     }
 }
 
@@ -246,35 +223,23 @@ impl AnnotatedMap {
             .unwrap_or_else(|| dir.display().to_string());
         let grid = OccupancyGrid::load(&dir.join("map.yaml"))?;
         let areas_path = dir.join("areas.yaml");
-        let text =
-            std::fs::read_to_string(&areas_path).map_err(|e| MapError::io(&areas_path, e))?;
-        let areas: AreasFile =
-            serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(&areas_path, e))?;
+        let text = std::fs::read_to_string(&areas_path).map_err(|e| MapError::io(&areas_path, e))?;
+        let areas: AreasFile = serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(&areas_path, e))?;
         let scen_path = dir.join("scenarios.yaml");
         let scenario = if scen_path.exists() {
-            let text =
-                std::fs::read_to_string(&scen_path).map_err(|e| MapError::io(&scen_path, e))?;
+            let text = std::fs::read_to_string(&scen_path).map_err(|e| MapError::io(&scen_path, e))?;
             serde_yaml_ng::from_str(&text).map_err(|e| MapError::yaml(&scen_path, e))?
         } else {
             Scenario::default()
         };
-        let map = Self {
-            name,
-            dir: dir.to_owned(),
-            grid,
-            areas: areas.areas,
-            scenario,
-        };
+        let map = Self { name, dir: dir.to_owned(), grid, areas: areas.areas, scenario };
         map.validate()?;
         Ok(map)
     }
 
     fn validate(&self) -> Result<(), MapError> {
         if self.areas.is_empty() {
-            return Err(MapError::BadArea {
-                label: String::new(),
-                reason: "the map has no areas".into(),
-            });
+            return Err(MapError::BadArea { label: String::new(), reason: "the map has no areas".into() });
         }
         let (x0, y0, x1, y1) = self.grid.bounds();
         let mut seen: Vec<String> = Vec::new();
@@ -292,10 +257,7 @@ impl AnnotatedMap {
             }
             seen.push(norm);
             if area.polygons().next().is_none() {
-                return Err(MapError::BadArea {
-                    label: area.label.clone(),
-                    reason: "no polygon".into(),
-                });
+                return Err(MapError::BadArea { label: area.label.clone(), reason: "no polygon".into() });
             }
             for poly in area.polygons() {
                 if poly.len() < 3 {
@@ -306,19 +268,12 @@ impl AnnotatedMap {
                 }
                 for &[x, y] in poly {
                     if !(x.is_finite() && y.is_finite()) || x < x0 || x > x1 || y < y0 || y > y1 {
-                        return Err(MapError::PolygonOutsideGrid {
-                            label: area.label.clone(),
-                            x,
-                            y,
-                        });
+                        return Err(MapError::PolygonOutsideGrid { label: area.label.clone(), x, y });
                     }
                 }
             }
             if !self.area_has_free_cell(area) {
-                return Err(MapError::BadArea {
-                    label: area.label.clone(),
-                    reason: "covers no free cell".into(),
-                });
+                return Err(MapError::BadArea { label: area.label.clone(), reason: "covers no free cell".into() });
             }
         }
         let mut ids: Vec<&str> = Vec::new();
@@ -332,34 +287,21 @@ impl AnnotatedMap {
             ids.push(&p.id);
             let pose = p.pose();
             if !pose.is_finite() || !self.grid.is_free(pose.x, pose.y) {
-                return Err(MapError::PersonInWall {
-                    id: p.id.clone(),
-                    x: pose.x,
-                    y: pose.y,
-                });
+                return Err(MapError::PersonInWall { id: p.id.clone(), x: pose.x, y: pose.y });
             }
-            for (name, value) in [
-                ("upper_colour", &p.attributes.upper_colour),
-                ("hair_colour", &p.attributes.hair_colour),
-            ] {
+            for (name, value) in
+                [("upper_colour", &p.attributes.upper_colour), ("hair_colour", &p.attributes.hair_colour)]
+            {
                 if palette::rgb(value).is_none() {
                     return Err(MapError::BadPerson {
                         id: p.id.clone(),
-                        reason: format!(
-                            "{name} {value:?} is not in the palette ({})",
-                            palette::names().join(", ")
-                        ),
+                        reason: format!("{name} {value:?} is not in the palette ({})", palette::names().join(", ")),
                     });
                 }
             }
             for (index, s) in p.starts().iter().enumerate() {
                 if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {
-                    return Err(MapError::StartInWall {
-                        id: p.id.clone(),
-                        index,
-                        x: s.x,
-                        y: s.y,
-                    });
+                    return Err(MapError::StartInWall { id: p.id.clone(), index, x: s.x, y: s.y });
                 }
             }
         }
@@ -373,12 +315,7 @@ impl AnnotatedMap {
         }
         if let Some(s) = self.scenario.default_start() {
             if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {
-                return Err(MapError::StartInWall {
-                    id: "default_start".into(),
-                    index: 0,
-                    x: s.x,
-                    y: s.y,
-                });
+                return Err(MapError::StartInWall { id: "default_start".into(), index: 0, x: s.x, y: s.y });
             }
         }
         Ok(())

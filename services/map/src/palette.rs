@@ -21,12 +21,7 @@ pub const PALETTE: &[(&str, [u8; 3])] = &[
 ];
 
 /// Synonyms accepted on input, mapped to palette names.
-const ALIASES: &[(&str, &str)] = &[
-    ("grey", "gray"),
-    ("blond", "blonde"),
-    ("silver", "gray"),
-    ("violet", "purple"),
-];
+const ALIASES: &[(&str, &str)] = &[("grey", "gray"), ("blond", "blonde"), ("silver", "gray"), ("violet", "purple")];
 
 /// The sRGB value of a colour name (case-insensitive, aliases accepted).
 pub fn rgb(name: &str) -> Option<[u8; 3]> {
@@ -37,11 +32,7 @@ pub fn rgb(name: &str) -> Option<[u8; 3]> {
 /// The palette name for `name`, resolving aliases.
 pub fn canonical(name: &str) -> Option<&'static str> {
     let lower = name.trim().to_lowercase();
-    let lower = ALIASES
-        .iter()
-        .find(|(a, _)| *a == lower)
-        .map(|(_, c)| (*c).to_owned())
-        .unwrap_or(lower);
+    let lower = ALIASES.iter().find(|(a, _)| *a == lower).map(|(_, c)| (*c).to_owned()).unwrap_or(lower);
     PALETTE.iter().map(|(p, _)| *p).find(|p| *p == lower)
 }
 

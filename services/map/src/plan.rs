@@ -10,7 +10,9 @@ use crate::{Cell, OccupancyGrid};
 /// Why no path was found.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    #[error("start ({0:.2}, {1:.2}) is not reachable ground (in a wall, outside the map, or too close to an obstacle)")]
+    #[error(
+        "start ({0:.2}, {1:.2}) is not reachable ground (in a wall, outside the map, or too close to an obstacle)"
+    )]
     StartBlocked(f64, f64),
     #[error("goal ({0:.2}, {1:.2}) is not reachable ground")]
     GoalBlocked(f64, f64),
@@ -58,11 +60,7 @@ const NEIGHBOURS: [(i64, i64, f64); 8] = [
 impl<'a> GridPlanner<'a> {
     /// Prepares a planner for a robot of `radius` metres.
     pub fn new(grid: &'a OccupancyGrid, radius: f64) -> Self {
-        Self {
-            grid,
-            clearance: clearance_field(grid),
-            radius,
-        }
+        Self { grid, clearance: clearance_field(grid), radius }
     }
 
     pub fn grid(&self) -> &OccupancyGrid {
@@ -71,10 +69,7 @@ impl<'a> GridPlanner<'a> {
 
     /// Distance from `(x, y)` to the nearest obstacle, metres (0 outside the map).
     pub fn clearance_at(&self, x: f64, y: f64) -> f64 {
-        self.grid
-            .cell_of(x, y)
-            .map(|(cx, cy)| self.clearance[cy * self.grid.width() + cx])
-            .unwrap_or(0.0)
+        self.grid.cell_of(x, y).map(|(cx, cy)| self.clearance[cy * self.grid.width() + cx]).unwrap_or(0.0)
     }
 
     fn traversable(&self, idx: usize) -> bool {
@@ -83,9 +78,7 @@ impl<'a> GridPlanner<'a> {
 
     /// True when the robot disc fits at `(x, y)`.
     pub fn fits(&self, x: f64, y: f64) -> bool {
-        self.grid
-            .cell_of(x, y)
-            .is_some_and(|(cx, cy)| self.traversable(cy * self.grid.width() + cx))
+        self.grid.cell_of(x, y).is_some_and(|(cx, cy)| self.traversable(cy * self.grid.width() + cx))
     }
 
     /// The traversable cell centre nearest to `(x, y)` (breadth-first), if any.
@@ -198,10 +191,7 @@ impl<'a> GridPlanner<'a> {
                 if nc < cost[j] {
                     cost[j] = nc;
                     parent[j] = idx;
-                    heap.push(Open {
-                        f: nc + h(j),
-                        idx: j,
-                    });
+                    heap.push(Open { f: nc + h(j), idx: j });
                 }
             }
         }
@@ -216,10 +206,7 @@ impl<'a> GridPlanner<'a> {
             cells.push(parent[last]);
         }
         cells.reverse();
-        let mut pts: Vec<(f64, f64)> = cells
-            .iter()
-            .map(|&i| self.grid.centre_of(i % w, i / w))
-            .collect();
+        let mut pts: Vec<(f64, f64)> = cells.iter().map(|&i| self.grid.centre_of(i % w, i / w)).collect();
         pts[0] = start;
         if let Some(last) = pts.last_mut() {
             *last = goal;
@@ -259,24 +246,14 @@ impl<'a> GridPlanner<'a> {
 
 /// Length of a polyline, metres.
 pub fn path_length(path: &[(f64, f64)]) -> f64 {
-    path.windows(2)
-        .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
-        .sum()
+    path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum()
 }
 
 /// Chamfer (3-4) distance transform: metres from each cell to the nearest non-free cell.
 fn clearance_field(grid: &OccupancyGrid) -> Vec<f64> {
     let (w, h) = (grid.width(), grid.height());
     let big = f64::MAX / 4.0;
-    let mut d: Vec<f64> = (0..w * h)
-        .map(|i| {
-            if grid.cell(i % w, i / w) == Cell::Free {
-                big
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let mut d: Vec<f64> = (0..w * h).map(|i| if grid.cell(i % w, i / w) == Cell::Free { big } else { 0.0 }).collect();
     // Outside the map counts as an obstacle.
     for y in 0..h {
         for x in 0..w {

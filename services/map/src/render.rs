@@ -45,8 +45,7 @@ impl Canvas {
     fn px(&self, x: f64, y: f64) -> (i64, i64) {
         (
             ((x - self.origin.0) * self.scale).round() as i64,
-            ((self.height_m - (y - self.origin.1)) * self.scale).round() as i64
-                + i64::from(self.top),
+            ((self.height_m - (y - self.origin.1)) * self.scale).round() as i64 + i64::from(self.top),
         )
     }
     fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
@@ -108,10 +107,7 @@ impl Canvas {
 pub fn draw_text(img: &mut RgbImage, x: i64, y: i64, text: &str, c: [u8; 3], bg: Option<[u8; 3]>) {
     use font8x8::UnicodeFonts;
     for (i, ch) in text.chars().enumerate() {
-        let glyph = font8x8::BASIC_FONTS
-            .get(ch)
-            .or_else(|| font8x8::BASIC_FONTS.get('?'))
-            .unwrap_or([0; 8]);
+        let glyph = font8x8::BASIC_FONTS.get(ch).or_else(|| font8x8::BASIC_FONTS.get('?')).unwrap_or([0; 8]);
         for (row, bits) in glyph.iter().enumerate() {
             for col in 0..8 {
                 let (px, py) = (x + i as i64 * 8 + col, y + row as i64);
@@ -159,11 +155,7 @@ pub fn render(map: &AnnotatedMap, overlay: &Overlay, scale: f64) -> RgbImage {
     // Areas: tinted (more strongly where the overlay weight is higher), outlined, labelled.
     for (k, area) in map.areas.iter().enumerate() {
         let colour = AREA_COLOURS[k % AREA_COLOURS.len()];
-        let weight = overlay
-            .area_weights
-            .iter()
-            .find(|(l, _)| *l == area.label)
-            .map(|(_, v)| v.clamp(0.0, 1.0));
+        let weight = overlay.area_weights.iter().find(|(l, _)| *l == area.label).map(|(_, v)| v.clamp(0.0, 1.0));
         let alpha = weight.map_or(0.28, |v| 0.08 + 0.5 * v);
         for py in top..h {
             for px in 0..w {
@@ -189,32 +181,19 @@ pub fn render(map: &AnnotatedMap, overlay: &Overlay, scale: f64) -> RgbImage {
             None => area.label.clone(),
         };
         let dark = AREA_COLOURS[k % AREA_COLOURS.len()].map(|v| v / 3);
-        cv.text(
-            px - label.len() as i64 * 4,
-            py - 4,
-            &label,
-            dark,
-            Some([255, 255, 255]),
-        );
+        cv.text(px - label.len() as i64 * 4, py - 4, &label, dark, Some([255, 255, 255]));
     }
     // People: body colour disc, hair-colour centre, facing tick; targets get a red ring.
     let r = (0.25 * scale).round().max(3.0) as i64;
-    for (is_target, p) in map
-        .scenario
-        .people
-        .iter()
-        .map(|p| (true, p))
-        .chain(map.scenario.distractors.iter().map(|p| (false, p)))
+    for (is_target, p) in
+        map.scenario.people.iter().map(|p| (true, p)).chain(map.scenario.distractors.iter().map(|p| (false, p)))
     {
         let pose = p.pose();
         let body = palette::rgb(&p.attributes.upper_colour).unwrap_or([128, 128, 128]);
         let hair = palette::rgb(&p.attributes.hair_colour).unwrap_or([0, 0, 0]);
         cv.disc((pose.x, pose.y), r, body);
         cv.disc((pose.x, pose.y), (r / 2).max(1), hair);
-        let tip = (
-            pose.x + 0.5 * pose.theta.cos(),
-            pose.y + 0.5 * pose.theta.sin(),
-        );
+        let tip = (pose.x + 0.5 * pose.theta.cos(), pose.y + 0.5 * pose.theta.sin());
         cv.line((pose.x, pose.y), tip, [0, 0, 0], 2);
         if is_target {
             cv.ring((pose.x, pose.y), r + 3, [220, 20, 20]);
@@ -226,12 +205,7 @@ pub fn render(map: &AnnotatedMap, overlay: &Overlay, scale: f64) -> RgbImage {
         // Start poses of this person's episodes: small blue triangles-ish (disc + heading).
         for s in p.starts() {
             cv.disc((s.x, s.y), (r / 2).max(2), [30, 90, 220]);
-            cv.line(
-                (s.x, s.y),
-                (s.x + 0.4 * s.theta.cos(), s.y + 0.4 * s.theta.sin()),
-                [30, 90, 220],
-                2,
-            );
+            cv.line((s.x, s.y), (s.x + 0.4 * s.theta.cos(), s.y + 0.4 * s.theta.sin()), [30, 90, 220], 2);
         }
     }
     if let Some(s) = map.scenario.default_start() {

@@ -7,9 +7,7 @@ use std::path::{Path, PathBuf};
 use socrates_map::{parse_pgm, AnnotatedMap, Cell, GridPlanner, MapError, ROBOT_RADIUS_M};
 
 fn shipped(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../maps")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps").join(name)
 }
 
 /// Copies a shipped map into a temporary folder so a test can break one file.
@@ -32,10 +30,7 @@ fn edit(dir: &Path, file: &str, from: &str, to: &str) {
 fn shipped_maps_load_with_the_papers_people() {
     let house = AnnotatedMap::load(shipped("house")).unwrap();
     assert_eq!(house.scenario.people.len(), 4, "paper: 4 house people");
-    assert_eq!(
-        house.labels(),
-        ["kitchen", "living room with TV", "bedroom"]
-    );
+    assert_eq!(house.labels(), ["kitchen", "living room with TV", "bedroom"]);
     let office = AnnotatedMap::load(shipped("office")).unwrap();
     assert_eq!(office.scenario.people.len(), 8, "paper: 8 office people");
     let lab = AnnotatedMap::load(shipped("lab")).unwrap();
@@ -50,33 +45,19 @@ fn shipped_maps_load_with_the_papers_people() {
         assert!(lab.area(label).is_ok(), "lab lacks {label}");
     }
     for map in [&house, &office, &lab] {
-        assert!(
-            !map.scenario.distractors.is_empty(),
-            "{} has no distractors",
-            map.name
-        );
+        assert!(!map.scenario.distractors.is_empty(), "{} has no distractors", map.name);
         let planner = GridPlanner::new(&map.grid, ROBOT_RADIUS_M);
         for p in &map.scenario.people {
             assert_eq!(p.starts().len(), 2, "{}: two starts per person", p.id);
-            assert!(
-                map.area_at(p.pose().x, p.pose().y).is_some(),
-                "{} stands in no area",
-                p.id
-            );
+            assert!(map.area_at(p.pose().x, p.pose().y).is_some(), "{} stands in no area", p.id);
             // Every person can be reached (to within viewing distance) from each start.
             for s in p.starts() {
                 let dist = planner.distances_from((s.x, s.y)).unwrap();
                 let near = (0..dist.len()).any(|i| {
-                    let (x, y) = map
-                        .grid
-                        .centre_of(i % map.grid.width(), i / map.grid.width());
+                    let (x, y) = map.grid.centre_of(i % map.grid.width(), i / map.grid.width());
                     dist[i].is_finite() && (x - p.pose().x).hypot(y - p.pose().y) < 1.5
                 });
-                assert!(
-                    near,
-                    "{} unreachable from start {s:?} on {}",
-                    p.id, map.name
-                );
+                assert!(near, "{} unreachable from start {s:?} on {}", p.id, map.name);
             }
         }
     }
@@ -90,17 +71,8 @@ fn pgm_with_map_saver_comments_and_ascii_pgm_parse() {
     assert_eq!(px, vec![0, 254, 205, 254, 254, 0]);
     let p2 = b"P2\n# ascii\n2 2\n15\n0 15\n15 0\n";
     assert_eq!(parse_pgm(p2).unwrap().2, vec![0, 255, 255, 0]);
-    assert!(
-        matches!(parse_pgm(b"P5\n3 2\n255\n\x00"), Err(MapError::BadImage(_))),
-        "truncated raster"
-    );
-    assert!(
-        matches!(
-            parse_pgm(b"P6\n1 1\n255\n\x00\x00\x00"),
-            Err(MapError::BadImage(_))
-        ),
-        "not a PGM"
-    );
+    assert!(matches!(parse_pgm(b"P5\n3 2\n255\n\x00"), Err(MapError::BadImage(_))), "truncated raster");
+    assert!(matches!(parse_pgm(b"P6\n1 1\n255\n\x00\x00\x00"), Err(MapError::BadImage(_))), "not a PGM");
 }
 
 #[test]
@@ -119,15 +91,8 @@ fn grid_reads_ros_semantics_bottom_row_first() {
     // x 0.10-0.30 (0.15 m centred on x = 0.2, rounded out to whole 5 cm cells).
     let d = g.ray_cast(1.5, 2.0, std::f64::consts::PI, 10.0);
     assert!((d - 1.2).abs() < 0.03, "ray length {d}");
-    assert_eq!(
-        g.ray_cast(1.5, 2.0, std::f64::consts::PI, 0.5),
-        0.5,
-        "capped at max range"
-    );
-    assert!(
-        !g.line_of_sight((1.5, 2.0), (1.5, 8.0)),
-        "wall between kitchen and corridor"
-    );
+    assert_eq!(g.ray_cast(1.5, 2.0, std::f64::consts::PI, 0.5), 0.5, "capped at max range");
+    assert!(!g.line_of_sight((1.5, 2.0), (1.5, 8.0)), "wall between kitchen and corridor");
     assert!(g.line_of_sight((1.5, 2.0), (5.0, 2.0)));
 }
 
@@ -141,10 +106,7 @@ fn planner_finds_paths_around_walls_and_refuses_walls() {
         assert!(planner.segment_fits(w[0], w[1]));
     }
     assert!(socrates_map::path_length(&path) > 8.0);
-    assert!(
-        planner.plan((1.5, 2.0), (0.2, 3.0)).is_err(),
-        "goal in a wall"
-    );
+    assert!(planner.plan((1.5, 2.0), (0.2, 3.0)).is_err(), "goal in a wall");
 }
 
 fn load_err(dir: &Path) -> MapError {
@@ -165,53 +127,31 @@ fn missing_image_is_named() {
 fn polygon_outside_the_grid_is_refused() {
     let dir = copy_of("house");
     edit(dir.path(), "areas.yaml", "[0.3, 0.3]", "[-5.0, 0.3]");
-    assert!(
-        matches!(load_err(dir.path()), MapError::PolygonOutsideGrid { label, .. } if label == "kitchen")
-    );
+    assert!(matches!(load_err(dir.path()), MapError::PolygonOutsideGrid { label, .. } if label == "kitchen"));
 }
 
 #[test]
 fn duplicate_labels_are_refused() {
     let dir = copy_of("house");
-    edit(
-        dir.path(),
-        "areas.yaml",
-        "label: \"bedroom\"",
-        "label: Kitchen",
-    );
+    edit(dir.path(), "areas.yaml", "label: \"bedroom\"", "label: Kitchen");
     assert!(matches!(load_err(dir.path()), MapError::DuplicateLabel(l) if l == "Kitchen"));
 }
 
 #[test]
 fn person_inside_a_wall_is_refused() {
     let dir = copy_of("house");
-    edit(
-        dir.path(),
-        "scenarios.yaml",
-        "pose: [1.50, 1.50, -1.200]",
-        "pose: [0.20, 3.00, 0.0]",
-    );
+    edit(dir.path(), "scenarios.yaml", "pose: [1.50, 1.50, -1.200]", "pose: [0.20, 3.00, 0.0]");
     assert!(matches!(load_err(dir.path()), MapError::PersonInWall { id, .. } if id == "dad"));
 }
 
 #[test]
 fn start_in_a_wall_unknown_colour_and_bad_metadata_are_refused() {
     let dir = copy_of("house");
-    edit(
-        dir.path(),
-        "scenarios.yaml",
-        "- [12.00, 6.75, 3.142]",
-        "- [6.50, 4.00, 0.0]",
-    );
+    edit(dir.path(), "scenarios.yaml", "- [12.00, 6.75, 3.142]", "- [6.50, 4.00, 0.0]");
     assert!(matches!(load_err(dir.path()), MapError::StartInWall { id, .. } if id == "dad"));
 
     let dir = copy_of("house");
-    edit(
-        dir.path(),
-        "scenarios.yaml",
-        "upper_colour: white",
-        "upper_colour: chartreuse",
-    );
+    edit(dir.path(), "scenarios.yaml", "upper_colour: white", "upper_colour: chartreuse");
     assert!(matches!(load_err(dir.path()), MapError::BadPerson { .. }));
 
     let dir = copy_of("house");
@@ -227,10 +167,7 @@ fn start_in_a_wall_unknown_colour_and_bad_metadata_are_refused() {
 fn unknown_area_label_is_a_typed_error() {
     let house = AnnotatedMap::load(shipped("house")).unwrap();
     assert!(matches!(house.area("garage"), Err(MapError::UnknownArea(l)) if l == "garage"));
-    assert!(
-        house.area("KITCHEN").is_ok(),
-        "labels match case-insensitively"
-    );
+    assert!(house.area("KITCHEN").is_ok(), "labels match case-insensitively");
 }
 
 #[test]

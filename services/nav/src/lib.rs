@@ -29,13 +29,7 @@ pub struct FollowerConfig {
 
 impl Default for FollowerConfig {
     fn default() -> Self {
-        Self {
-            lookahead_m: 0.6,
-            max_speed: 0.6,
-            max_omega: 1.2,
-            k_heading: 2.0,
-            tolerance_m: 0.2,
-        }
+        Self { lookahead_m: 0.6, max_speed: 0.6, max_omega: 1.2, k_heading: 2.0, tolerance_m: 0.2 }
     }
 }
 
@@ -64,11 +58,7 @@ fn wrap(a: f64) -> f64 {
 
 impl PathFollower {
     pub fn new(path: Vec<(f64, f64)>, config: FollowerConfig) -> Self {
-        Self {
-            path,
-            config,
-            segment: 0,
-        }
+        Self { path, config, segment: 0 }
     }
 
     pub fn path(&self) -> &[(f64, f64)] {
@@ -78,19 +68,11 @@ impl PathFollower {
     /// The command for the robot at `pose`.
     pub fn step(&mut self, pose: Pose2D) -> FollowStep {
         let Some(&goal) = self.path.last() else {
-            return FollowStep {
-                twist: Twist2D::ZERO,
-                done: true,
-                remaining_m: 0.0,
-            };
+            return FollowStep { twist: Twist2D::ZERO, done: true, remaining_m: 0.0 };
         };
         let to_goal = (goal.0 - pose.x).hypot(goal.1 - pose.y);
         if to_goal < self.config.tolerance_m {
-            return FollowStep {
-                twist: Twist2D::ZERO,
-                done: true,
-                remaining_m: 0.0,
-            };
+            return FollowStep { twist: Twist2D::ZERO, done: true, remaining_m: 0.0 };
         }
         // Advance the segment index past segments whose end is closer than the projection.
         while self.segment + 1 < self.path.len() - 1 {
@@ -108,27 +90,12 @@ impl PathFollower {
         let c = &self.config;
         let omega = (c.k_heading * err).clamp(-c.max_omega, c.max_omega);
         // Slow down for the goal and for sharp turns; turn in place beyond 60°.
-        let speed = c
-            .max_speed
-            .min(0.3 + remaining * 0.6)
-            .min(remaining * 1.5 + 0.05);
-        let align = if err.abs() > std::f64::consts::FRAC_PI_3 {
-            0.0
-        } else {
-            err.cos()
-        };
+        let speed = c.max_speed.min(0.3 + remaining * 0.6).min(remaining * 1.5 + 0.05);
+        let align = if err.abs() > std::f64::consts::FRAC_PI_3 { 0.0 } else { err.cos() };
         let v = speed * align;
         // Holonomic: a small sideways component removes lateral error without weaving.
-        let twist = Twist2D {
-            vx: v * err.cos(),
-            vy: (v * err.sin()).clamp(-0.2, 0.2),
-            omega,
-        };
-        FollowStep {
-            twist,
-            done: false,
-            remaining_m: remaining,
-        }
+        let twist = Twist2D { vx: v * err.cos(), vy: (v * err.sin()).clamp(-0.2, 0.2), omega };
+        FollowStep { twist, done: false, remaining_m: remaining }
     }
 
     fn lookahead_point(&self, p: (f64, f64)) -> (f64, f64) {
@@ -142,10 +109,7 @@ impl PathFollower {
                 return first;
             }
         }
-        let (a, b) = (
-            self.path[self.segment],
-            self.path[(self.segment + 1).min(self.path.len() - 1)],
-        );
+        let (a, b) = (self.path[self.segment], self.path[(self.segment + 1).min(self.path.len() - 1)]);
         let (_, t) = project(a, b, p);
         let mut start = lerp(a, b, t.clamp(0.0, 1.0));
         for i in self.segment..self.path.len().saturating_sub(1) {
@@ -161,10 +125,7 @@ impl PathFollower {
     }
 
     fn remaining(&self, p: (f64, f64)) -> f64 {
-        let (a, b) = (
-            self.path[self.segment],
-            self.path[(self.segment + 1).min(self.path.len() - 1)],
-        );
+        let (a, b) = (self.path[self.segment], self.path[(self.segment + 1).min(self.path.len() - 1)]);
         let (_, t) = project(a, b, p);
         let here = lerp(a, b, t.clamp(0.0, 1.0));
         let mut rest = vec![here];
@@ -255,24 +216,11 @@ const CMD_PERIOD: Duration = Duration::from_millis(100);
 const CMD_TTL_MS: u32 = 300;
 
 impl Navigator {
-    pub async fn new(
-        node: &Node,
-        keys: &Keys,
-        map: std::sync::Arc<AnnotatedMap>,
-    ) -> Result<Self, NavError> {
+    pub async fn new(node: &Node, keys: &Keys, map: std::sync::Arc<AnnotatedMap>) -> Result<Self, NavError> {
         let state = node.latest::<RobotState>(keys.robot_state()).await?;
         let scan = node.latest::<LaserScan>(keys.scan()).await?;
-        let cmd = node
-            .publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command)
-            .await?;
-        Ok(Self {
-            state,
-            scan,
-            cmd,
-            map,
-            follower: FollowerConfig::default(),
-            plan_radius_m: PLAN_RADIUS_M,
-        })
+        let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await?;
+        Ok(Self { state, scan, cmd, map, follower: FollowerConfig::default(), plan_radius_m: PLAN_RADIUS_M })
     }
 
     /// The latest robot state, waiting up to `timeout` for the first one.
@@ -289,11 +237,7 @@ impl Navigator {
     /// The map plus the obstacles in the latest laser scan (people and anything else the map
     /// lacks, within [`SCAN_OBSTACLE_RANGE_M`]).
     fn planning_grid(&self) -> socrates_map::OccupancyGrid {
-        let obstacles = self
-            .scan
-            .get()
-            .map(|s| scan_points(&s.msg))
-            .unwrap_or_default();
+        let obstacles = self.scan.get().map(|s| scan_points(&s.msg)).unwrap_or_default();
         self.map.grid.with_obstacles(obstacles)
     }
 
@@ -330,10 +274,7 @@ impl Navigator {
             })
             .map_or(0, |(i, _)| i);
         ahead.extend(path.iter().skip(nearest + 1).take(4));
-        ahead
-            .windows(2)
-            .skip(1)
-            .all(|w| planner.segment_fits(w[0], w[1]))
+        ahead.windows(2).skip(1).all(|w| planner.segment_fits(w[0], w[1]))
     }
 
     /// Drives to `goal`, calling `on_step` with each pose (for logs and plots).
@@ -368,11 +309,7 @@ impl Navigator {
             let step = follower.step(state.pose);
             if step.done {
                 self.stop().await;
-                return Ok(NavOutcome {
-                    final_pose: state.pose,
-                    planned_m: path_length(&path),
-                    replans,
-                });
+                return Ok(NavOutcome { final_pose: state.pose, planned_m: path_length(&path), replans });
             }
             if tokio::time::Instant::now() > deadline {
                 self.stop().await;
@@ -400,25 +337,13 @@ impl Navigator {
                 best_remaining = f64::INFINITY;
                 last_progress = tokio::time::Instant::now();
             }
-            self.cmd
-                .put(&VelocityCommand {
-                    twist: step.twist,
-                    ttl_ms: CMD_TTL_MS,
-                })
-                .await?;
+            self.cmd.put(&VelocityCommand { twist: step.twist, ttl_ms: CMD_TTL_MS }).await?;
         }
     }
 
     /// Sends one zero command (the deadman would stop the robot anyway; this is faster).
     pub async fn stop(&self) {
-        if let Err(e) = self
-            .cmd
-            .put(&VelocityCommand {
-                twist: Twist2D::ZERO,
-                ttl_ms: CMD_TTL_MS,
-            })
-            .await
-        {
+        if let Err(e) = self.cmd.put(&VelocityCommand { twist: Twist2D::ZERO, ttl_ms: CMD_TTL_MS }).await {
             tracing::warn!("stop command failed: {e}");
         }
     }
@@ -448,10 +373,8 @@ mod tests {
 
     #[test]
     fn follows_an_l_shaped_path_to_the_goal() {
-        let (end, steps) = simulate(
-            vec![(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)],
-            Pose2D::new(0.0, 0.0, std::f64::consts::PI),
-        );
+        let (end, steps) =
+            simulate(vec![(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)], Pose2D::new(0.0, 0.0, std::f64::consts::PI));
         assert!(steps < 2000, "never arrived, ended at {end:?}");
         assert!((end.x - 4.0).hypot(end.y - 3.0) < 0.2);
     }
@@ -470,9 +393,6 @@ mod tests {
         let mut f = PathFollower::new(vec![(0.0, 0.0), (10.0, 0.0)], FollowerConfig::default());
         let far = f.step(Pose2D::new(1.0, 0.0, 0.0)).twist.vx;
         let near = f.step(Pose2D::new(9.7, 0.0, 0.0)).twist.vx;
-        assert!(
-            far > 0.55 && near < 0.5 && near > 0.0,
-            "far {far} near {near}"
-        );
+        assert!(far > 0.55 && near < 0.5 && near > 0.0, "far {far} near {near}");
     }
 }

@@ -15,8 +15,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use socrates_proto::{
-    CameraFrame, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service,
-    VelocityCommand,
+    CameraFrame, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service, VelocityCommand,
 };
 use socrates_runtime::{CancellationToken, Node, Qos, RuntimeError};
 use tokio::sync::watch;
@@ -81,26 +80,16 @@ pub async fn run<B: RobotBackend>(
     shutdown: CancellationToken,
 ) -> Result<(), RobotError> {
     let node = Node::new(session, keys.clone(), Service::Robot);
-    let mut velocity = node
-        .subscriber::<VelocityCommand>(keys.cmd_velocity(), 64)
-        .await?;
-    let mut control = node
-        .subscriber::<RobotControl>(keys.cmd_control(), 64)
-        .await?;
-    let state_pub = node
-        .publisher::<RobotState>(keys.robot_state(), Qos::Reliable)
-        .await?;
-    let health = node
-        .spawn_health(Duration::from_secs(2), shutdown.clone())
-        .await?;
+    let mut velocity = node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 64).await?;
+    let mut control = node.subscriber::<RobotControl>(keys.cmd_control(), 64).await?;
+    let state_pub = node.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await?;
+    let health = node.spawn_health(Duration::from_secs(2), shutdown.clone()).await?;
 
     let (pose_tx, pose_rx) = watch::channel(backend.pose());
     let sensors = backend.sensors();
     let mut sensor_tasks = Vec::new();
     if config.camera_hz > 0.0 {
-        let publisher = node
-            .publisher::<CameraFrame>(keys.camera(), Qos::Sensor)
-            .await?;
+        let publisher = node.publisher::<CameraFrame>(keys.camera(), Qos::Sensor).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
             period(config.camera_hz),
             pose_rx.clone(),
@@ -111,9 +100,7 @@ pub async fn run<B: RobotBackend>(
         )));
     }
     if config.scan_hz > 0.0 {
-        let publisher = node
-            .publisher::<LaserScan>(keys.scan(), Qos::Sensor)
-            .await?;
+        let publisher = node.publisher::<LaserScan>(keys.scan(), Qos::Sensor).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
             period(config.scan_hz),
             pose_rx.clone(),
@@ -160,11 +147,7 @@ pub async fn run<B: RobotBackend>(
             }
         }
         while let Some(v) = velocity.try_recv() {
-            gate.command(
-                v.msg.twist,
-                Duration::from_millis(u64::from(v.msg.ttl_ms)),
-                now - start,
-            );
+            gate.command(v.msg.twist, Duration::from_millis(u64::from(v.msg.ttl_ms)), now - start);
         }
         let out = gate.output(now - start);
         if last_out.is_some_and(|o: GateOutput| o.fresh && !out.fresh && !out.estopped) {
@@ -222,11 +205,7 @@ async fn sensor_loop<M, F>(
         let p = *pose.borrow();
         let s = sensors.clone();
         // Rendering takes milliseconds: keep it off the async workers.
-        let msg = match tokio::task::spawn_blocking(move || {
-            read(s.as_ref(), p, socrates_proto::now_ns())
-        })
-        .await
-        {
+        let msg = match tokio::task::spawn_blocking(move || read(s.as_ref(), p, socrates_proto::now_ns())).await {
             Ok(Some(m)) => m,
             Ok(None) => continue,
             Err(e) => {

@@ -24,11 +24,7 @@ pub struct SpeedLimits {
 impl Default for SpeedLimits {
     /// Spot's default walking limits are about 1.6 m/s and 1.5 rad/s; indoors we stay lower.
     fn default() -> Self {
-        Self {
-            max_vx: 1.0,
-            max_vy: 0.5,
-            max_omega: 1.5,
-        }
+        Self { max_vx: 1.0, max_vy: 0.5, max_omega: 1.5 }
     }
 }
 
@@ -53,20 +49,13 @@ pub struct SafetyGate {
 impl SafetyGate {
     /// A gate whose commands never live longer than `deadman`.
     pub fn new(deadman: Duration, limits: SpeedLimits) -> Self {
-        Self {
-            deadman,
-            limits,
-            active: None,
-            estop_reason: None,
-        }
+        Self { deadman, limits, active: None, estop_reason: None }
     }
 
     /// Accepts a command received at `now`. Ignored (and reported false) while E-stopped or when
     /// a value is not finite.
     pub fn command(&mut self, twist: Twist2D, ttl: Duration, now: Duration) -> bool {
-        if self.estop_reason.is_some()
-            || !(twist.vx.is_finite() && twist.vy.is_finite() && twist.omega.is_finite())
-        {
+        if self.estop_reason.is_some() || !(twist.vx.is_finite() && twist.vy.is_finite() && twist.omega.is_finite()) {
             return false;
         }
         let l = &self.limits;
@@ -100,18 +89,10 @@ impl SafetyGate {
     pub fn output(&mut self, now: Duration) -> GateOutput {
         let estopped = self.estop_reason.is_some();
         match self.active {
-            Some((twist, expiry)) if !estopped && now < expiry => GateOutput {
-                twist,
-                fresh: true,
-                estopped,
-            },
+            Some((twist, expiry)) if !estopped && now < expiry => GateOutput { twist, fresh: true, estopped },
             _ => {
                 self.active = None;
-                GateOutput {
-                    twist: Twist2D::ZERO,
-                    fresh: false,
-                    estopped,
-                }
+                GateOutput { twist: Twist2D::ZERO, fresh: false, estopped }
             }
         }
     }
@@ -125,11 +106,7 @@ mod tests {
     const MS: fn(u64) -> Duration = Duration::from_millis;
 
     fn fwd(v: f64) -> Twist2D {
-        Twist2D {
-            vx: v,
-            vy: 0.0,
-            omega: 0.0,
-        }
+        Twist2D { vx: v, vy: 0.0, omega: 0.0 }
     }
 
     #[test]
@@ -137,11 +114,7 @@ mod tests {
         let mut g = SafetyGate::new(MS(300), SpeedLimits::default());
         assert!(g.command(fwd(0.5), MS(10_000), MS(0)));
         assert!(g.output(MS(299)).fresh);
-        assert_eq!(
-            g.output(MS(300)).twist,
-            Twist2D::ZERO,
-            "deadman caps a long ttl"
-        );
+        assert_eq!(g.output(MS(300)).twist, Twist2D::ZERO, "deadman caps a long ttl");
         g.command(fwd(0.5), MS(100), MS(1000));
         assert!(g.output(MS(1099)).fresh);
         assert!(!g.output(MS(1100)).fresh, "short ttl honoured");
@@ -150,29 +123,10 @@ mod tests {
     #[test]
     fn limits_clamp_and_nan_is_ignored() {
         let mut g = SafetyGate::new(MS(300), SpeedLimits::default());
-        g.command(
-            Twist2D {
-                vx: 9.0,
-                vy: -9.0,
-                omega: 9.0,
-            },
-            MS(200),
-            MS(0),
-        );
-        assert_eq!(
-            g.output(MS(1)).twist,
-            Twist2D {
-                vx: 1.0,
-                vy: -0.5,
-                omega: 1.5
-            }
-        );
+        g.command(Twist2D { vx: 9.0, vy: -9.0, omega: 9.0 }, MS(200), MS(0));
+        assert_eq!(g.output(MS(1)).twist, Twist2D { vx: 1.0, vy: -0.5, omega: 1.5 });
         assert!(!g.command(fwd(f64::NAN), MS(200), MS(2)));
-        assert_eq!(
-            g.output(MS(3)).twist.vx,
-            1.0,
-            "a NaN command does not replace the last good one"
-        );
+        assert_eq!(g.output(MS(3)).twist.vx, 1.0, "a NaN command does not replace the last good one");
     }
 
     #[test]
@@ -182,17 +136,10 @@ mod tests {
         g.estop("operator");
         let out = g.output(MS(1));
         assert!(out.estopped && out.twist == Twist2D::ZERO);
-        assert!(
-            !g.command(fwd(0.5), MS(200), MS(2)),
-            "commands refused while stopped"
-        );
+        assert!(!g.command(fwd(0.5), MS(200), MS(2)), "commands refused while stopped");
         assert_eq!(g.output(MS(3)).twist, Twist2D::ZERO);
         g.reset();
-        assert_eq!(
-            g.output(MS(4)).twist,
-            Twist2D::ZERO,
-            "reset alone does not move"
-        );
+        assert_eq!(g.output(MS(4)).twist, Twist2D::ZERO, "reset alone does not move");
         assert!(g.command(fwd(0.2), MS(200), MS(5)));
         assert_eq!(g.output(MS(6)).twist.vx, 0.2);
     }

@@ -33,22 +33,10 @@ pub struct CommonArgs {
     pub mode: Option<Mode>,
     /// Endpoints to connect to, e.g. `tcp/192.168.1.10:7447` (repeat, or comma-separate in the
     /// environment variable).
-    #[arg(
-        short = 'e',
-        long,
-        env = "SOCRATES_CONNECT",
-        value_delimiter = ',',
-        global = true
-    )]
+    #[arg(short = 'e', long, env = "SOCRATES_CONNECT", value_delimiter = ',', global = true)]
     pub connect: Vec<String>,
     /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
-    #[arg(
-        short,
-        long,
-        env = "SOCRATES_LISTEN",
-        value_delimiter = ',',
-        global = true
-    )]
+    #[arg(short, long, env = "SOCRATES_LISTEN", value_delimiter = ',', global = true)]
     pub listen: Vec<String>,
     /// Turn Zenoh multicast scouting on. Off by default: it does not cross Docker bridges or
     /// routed networks, and a stray session should not join a live robot's network by accident.
@@ -70,14 +58,13 @@ impl CommonArgs {
     /// The Zenoh configuration these arguments describe.
     pub fn zenoh_config(&self) -> Result<zenoh::Config, RuntimeError> {
         let mut config = match &self.config {
-            Some(path) => zenoh::Config::from_file(path)
-                .map_err(|e| RuntimeError::Config(format!("{}: {e}", path.display())))?,
+            Some(path) => {
+                zenoh::Config::from_file(path).map_err(|e| RuntimeError::Config(format!("{}: {e}", path.display())))?
+            }
             None => zenoh::Config::default(),
         };
         let mut set = |key: &str, value: String| {
-            config
-                .insert_json5(key, &value)
-                .map_err(|e| RuntimeError::Config(format!("{key} = {value}: {e}")))
+            config.insert_json5(key, &value).map_err(|e| RuntimeError::Config(format!("{key} = {value}: {e}")))
         };
         if let Some(mode) = self.mode {
             set("mode", format!("{:?}", mode.as_str()))?;
@@ -94,9 +81,8 @@ impl CommonArgs {
             set("scouting/multicast/enabled", "false".into())?;
         }
         for kv in &self.cfg {
-            let (key, value) = kv
-                .split_once(':')
-                .ok_or_else(|| RuntimeError::Config(format!("--cfg {kv:?} is not KEY:VALUE")))?;
+            let (key, value) =
+                kv.split_once(':').ok_or_else(|| RuntimeError::Config(format!("--cfg {kv:?} is not KEY:VALUE")))?;
             set(key, value.to_owned())?;
         }
         Ok(config)
@@ -105,9 +91,7 @@ impl CommonArgs {
     /// Opens a Zenoh session with this configuration.
     pub async fn open_session(&self) -> Result<zenoh::Session, RuntimeError> {
         let config = self.zenoh_config()?;
-        zenoh::open(config)
-            .await
-            .map_err(|e| RuntimeError::Zenoh(format!("opening the session: {e}")))
+        zenoh::open(config).await.map_err(|e| RuntimeError::Zenoh(format!("opening the session: {e}")))
     }
 }
 
@@ -131,32 +115,25 @@ mod tests {
         };
         let config = args.zenoh_config().unwrap();
         assert_eq!(config.get_json("mode").unwrap(), "\"client\"");
-        assert_eq!(
-            config.get_json("scouting/multicast/enabled").unwrap(),
-            "false"
-        );
+        assert_eq!(config.get_json("scouting/multicast/enabled").unwrap(), "false");
         assert_eq!(config.get_json("transport/link/tx/lease").unwrap(), "3000");
 
-        let bad = CommonArgs {
-            cfg: vec!["no-colon".into()],
-            ..Default::default()
-        };
+        let bad = CommonArgs { cfg: vec!["no-colon".into()], ..Default::default() };
         assert!(matches!(bad.zenoh_config(), Err(RuntimeError::Config(_))));
-        let unknown = CommonArgs {
-            cfg: vec!["not/a/key:1".into()],
-            ..Default::default()
-        };
-        assert!(matches!(
-            unknown.zenoh_config(),
-            Err(RuntimeError::Config(_))
-        ));
-        let missing = CommonArgs {
-            config: Some("/nonexistent.json5".into()),
-            ..Default::default()
-        };
-        assert!(matches!(
-            missing.zenoh_config(),
-            Err(RuntimeError::Config(_))
-        ));
+        let unknown = CommonArgs { cfg: vec!["not/a/key:1".into()], ..Default::default() };
+        assert!(matches!(unknown.zenoh_config(), Err(RuntimeError::Config(_))));
+        let missing = CommonArgs { config: Some("/nonexistent.json5".into()), ..Default::default() };
+        assert!(matches!(missing.zenoh_config(), Err(RuntimeError::Config(_))));
+    }
+
+    #[test]
+    fn shipped_deploy_configs_load_with_multicast_off() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/zenoh");
+        for (file, mode) in [("router.json5", "\"router\""), ("client.json5", "\"client\"")] {
+            let args = CommonArgs { config: Some(dir.join(file)), ..Default::default() };
+            let config = args.zenoh_config().unwrap();
+            assert_eq!(config.get_json("mode").unwrap(), mode, "{file}");
+            assert_eq!(config.get_json("scouting/multicast/enabled").unwrap(), "false", "{file}");
+        }
     }
 }

@@ -16,8 +16,8 @@ pub mod telemetry;
 
 pub use args::{CommonArgs, Mode};
 pub use node::{
-    AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError,
-    Queryable, Received, Subscriber,
+    AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError, Queryable, Received,
+    Subscriber,
 };
 pub use tokio_util::sync::CancellationToken;
 

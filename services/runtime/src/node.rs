@@ -7,9 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use socrates_proto::{
-    decode, encode, DecodeError, HealthState, Keys, Message, Meta, Service, ServiceHealth,
-};
+use socrates_proto::{decode, encode, DecodeError, HealthState, Keys, Message, Meta, Service, ServiceHealth};
 use tokio::sync::{mpsc, watch};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::QueryTarget;
@@ -65,13 +63,7 @@ impl Node {
     /// A node for `service` on `session`, using `keys`.
     pub fn new(session: zenoh::Session, keys: Keys, service: Service) -> Self {
         let source_id = format!("{}/{}", service.name(), session.zid());
-        Self {
-            session,
-            keys,
-            service,
-            source_id,
-            rejected: Arc::new(AtomicU64::new(0)),
-        }
+        Self { session, keys, service, source_id, rejected: Arc::new(AtomicU64::new(0)) }
     }
 
     pub fn keys(&self) -> &Keys {
@@ -93,33 +85,20 @@ impl Node {
     }
 
     /// A typed publisher on `key`.
-    pub async fn publisher<M: Message>(
-        &self,
-        key: String,
-        qos: Qos,
-    ) -> Result<Publisher<M>, RuntimeError> {
+    pub async fn publisher<M: Message>(&self, key: String, qos: Qos) -> Result<Publisher<M>, RuntimeError> {
         let builder = self.session.declare_publisher(key.clone());
         let builder = match qos {
             Qos::Reliable => builder.congestion_control(CongestionControl::Block),
-            Qos::Sensor => builder
-                .congestion_control(CongestionControl::Drop)
-                .priority(Priority::DataLow),
-            Qos::Command => builder
-                .congestion_control(CongestionControl::Block)
-                .priority(Priority::InteractiveHigh)
-                .express(true),
-            Qos::Safety => builder
-                .congestion_control(CongestionControl::Block)
-                .priority(Priority::RealTime)
-                .express(true),
+            Qos::Sensor => builder.congestion_control(CongestionControl::Drop).priority(Priority::DataLow),
+            Qos::Command => {
+                builder.congestion_control(CongestionControl::Block).priority(Priority::InteractiveHigh).express(true)
+            }
+            Qos::Safety => {
+                builder.congestion_control(CongestionControl::Block).priority(Priority::RealTime).express(true)
+            }
         };
         let inner = builder.await.map_err(zerr("declaring a publisher"))?;
-        Ok(Publisher {
-            inner,
-            source_id: self.source_id.clone(),
-            seq: AtomicU64::new(0),
-            _m: PhantomData,
-        })
+        Ok(Publisher { inner, source_id: self.source_id.clone(), seq: AtomicU64::new(0), _m: PhantomData })
     }
 
     /// A typed subscriber on `key` that queues up to `capacity` messages (older ones are kept,
@@ -148,10 +127,7 @@ impl Node {
     }
 
     /// A subscriber that keeps only the latest message (camera frames, robot state).
-    pub async fn latest<M: Message + Send + Sync + 'static>(
-        &self,
-        key: String,
-    ) -> Result<Latest<M>, RuntimeError> {
+    pub async fn latest<M: Message + Send + Sync + 'static>(&self, key: String) -> Result<Latest<M>, RuntimeError> {
         let (tx, rx) = watch::channel(None);
         let rejected = self.rejected.clone();
         let inner = self
@@ -169,11 +145,7 @@ impl Node {
 
     /// A typed queryable: requests of kind `Req`, replies of kind `Rep`. Malformed requests are
     /// answered with an error reply (and counted) and never delivered.
-    pub async fn queryable<Req, Rep>(
-        &self,
-        key: String,
-        capacity: usize,
-    ) -> Result<Queryable<Req, Rep>, RuntimeError>
+    pub async fn queryable<Req, Rep>(&self, key: String, capacity: usize) -> Result<Queryable<Req, Rep>, RuntimeError>
     where
         Req: Message + Send + 'static,
         Rep: Message + 'static,
@@ -185,24 +157,14 @@ impl Node {
             .session
             .declare_queryable(key)
             .callback(move |query| {
-                let payload = query
-                    .payload()
-                    .map(|p| p.to_bytes().into_owned())
-                    .unwrap_or_default();
+                let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
                 match decode::<Req>(&payload, attachment.as_deref()) {
                     Ok((msg, meta)) => {
-                        let incoming = IncomingQuery {
-                            msg,
-                            meta,
-                            query,
-                            source_id: source_id.clone(),
-                            _rep: PhantomData,
-                        };
-                        if let Err(
-                            mpsc::error::TrySendError::Full(q)
-                            | mpsc::error::TrySendError::Closed(q),
-                        ) = tx.try_send(incoming)
+                        let incoming =
+                            IncomingQuery { msg, meta, query, source_id: source_id.clone(), _rep: PhantomData };
+                        if let Err(mpsc::error::TrySendError::Full(q) | mpsc::error::TrySendError::Closed(q)) =
+                            tx.try_send(incoming)
                         {
                             let _ = q.query.reply_err("service busy: request queue full").wait();
                         }
@@ -225,8 +187,7 @@ impl Node {
         req: &Req,
         timeout: Duration,
     ) -> Result<Received<Rep>, QueryError> {
-        self.query_with_target(key, req, timeout, QueryTarget::BestMatching)
-            .await
+        self.query_with_target(key, req, timeout, QueryTarget::BestMatching).await
     }
 
     /// As [`Node::query`], sending to every matching queryable (operator questions go to every
@@ -238,8 +199,7 @@ impl Node {
         timeout: Duration,
         target: QueryTarget,
     ) -> Result<Received<Rep>, QueryError> {
-        let meta =
-            Meta::new::<Req>(self.source_id.clone(), 0).with_traceparent(current_traceparent());
+        let meta = Meta::new::<Req>(self.source_id.clone(), 0).with_traceparent(current_traceparent());
         let wire = encode(req, &meta).map_err(|e| QueryError::Encode(e.to_string()))?;
         let replies = self
             .session
@@ -258,9 +218,8 @@ impl Node {
                     None => last_error = Some(QueryError::BadReply(Rep::KIND)),
                 },
                 Err(err) => {
-                    last_error = Some(QueryError::Remote(
-                        String::from_utf8_lossy(&err.payload().to_bytes()).into_owned(),
-                    ))
+                    last_error =
+                        Some(QueryError::Remote(String::from_utf8_lossy(&err.payload().to_bytes()).into_owned()))
                 }
             }
         }
@@ -279,18 +238,8 @@ impl Node {
 
     /// Whether `service`'s liveliness token is visible now.
     pub async fn is_alive(&self, service: Service, timeout: Duration) -> bool {
-        match self
-            .session
-            .liveliness()
-            .get(self.keys.alive(service))
-            .timeout(timeout)
-            .await
-        {
-            Ok(replies) => replies
-                .recv_async()
-                .await
-                .map(|r| r.result().is_ok())
-                .unwrap_or(false),
+        match self.session.liveliness().get(self.keys.alive(service)).timeout(timeout).await {
+            Ok(replies) => replies.recv_async().await.map(|r| r.result().is_ok()).unwrap_or(false),
             Err(_) => false,
         }
     }
@@ -341,9 +290,7 @@ impl Node {
         period: Duration,
         shutdown: tokio_util::sync::CancellationToken,
     ) -> Result<HealthReporter, RuntimeError> {
-        let publisher = self
-            .publisher::<ServiceHealth>(self.keys.health(self.service), Qos::Reliable)
-            .await?;
+        let publisher = self.publisher::<ServiceHealth>(self.keys.health(self.service), Qos::Reliable).await?;
         let (tx, mut rx) = watch::channel((HealthState::Starting, String::new()));
         let node = self.clone();
         tokio::spawn(async move {
@@ -374,27 +321,14 @@ impl Node {
 
 fn count_rejection(rejected: &AtomicU64, kind: &str, key: &str, e: &DecodeError) {
     let n = rejected.fetch_add(1, Ordering::Relaxed) + 1;
-    tracing::warn!(
-        kind,
-        key,
-        cause = e.label(),
-        rejected_total = n,
-        "rejected message: {e}"
-    );
+    tracing::warn!(kind, key, cause = e.label(), rejected_total = n, "rejected message: {e}");
 }
 
-fn decode_sample<M: Message>(
-    sample: &zenoh::sample::Sample,
-    rejected: &AtomicU64,
-) -> Option<Received<M>> {
+fn decode_sample<M: Message>(sample: &zenoh::sample::Sample, rejected: &AtomicU64) -> Option<Received<M>> {
     let payload = sample.payload().to_bytes();
     let attachment = sample.attachment().map(|a| a.to_bytes());
     match decode::<M>(&payload, attachment.as_deref()) {
-        Ok((msg, meta)) => Some(Received {
-            msg,
-            meta,
-            key: sample.key_expr().as_str().to_owned(),
-        }),
+        Ok((msg, meta)) => Some(Received { msg, meta, key: sample.key_expr().as_str().to_owned() }),
         Err(e) => {
             count_rejection(rejected, M::KIND, sample.key_expr().as_str(), &e);
             None
@@ -434,14 +368,9 @@ impl<M: Message> Publisher<M> {
     /// Encodes and publishes `msg`.
     pub async fn put(&self, msg: &M) -> Result<(), RuntimeError> {
         let seq = self.seq.fetch_add(1, Ordering::Relaxed);
-        let meta =
-            Meta::new::<M>(self.source_id.clone(), seq).with_traceparent(current_traceparent());
+        let meta = Meta::new::<M>(self.source_id.clone(), seq).with_traceparent(current_traceparent());
         let wire = encode(msg, &meta).map_err(|e| RuntimeError::Encode(e.to_string()))?;
-        self.inner
-            .put(wire.payload)
-            .attachment(wire.attachment)
-            .await
-            .map_err(zerr("publishing"))
+        self.inner.put(wire.payload).attachment(wire.attachment).await.map_err(zerr("publishing"))
     }
 
     pub fn key(&self) -> &str {
@@ -518,8 +447,7 @@ impl<Req, Rep: Message> IncomingQuery<Req, Rep> {
 
     /// Replies with `rep`.
     pub async fn reply(self, rep: &Rep) -> Result<(), RuntimeError> {
-        let meta = Meta::new::<Rep>(self.source_id.clone(), self.meta.seq)
-            .with_traceparent(current_traceparent());
+        let meta = Meta::new::<Rep>(self.source_id.clone(), self.meta.seq).with_traceparent(current_traceparent());
         let wire = encode(rep, &meta).map_err(|e| RuntimeError::Encode(e.to_string()))?;
         self.query
             .reply(self.query.key_expr().clone(), wire.payload)
@@ -530,10 +458,7 @@ impl<Req, Rep: Message> IncomingQuery<Req, Rep> {
 
     /// Replies with an error text.
     pub async fn reply_err(self, message: &str) -> Result<(), RuntimeError> {
-        self.query
-            .reply_err(message.to_owned())
-            .await
-            .map_err(zerr("replying"))
+        self.query.reply_err(message.to_owned()).await.map_err(zerr("replying"))
     }
 }
 

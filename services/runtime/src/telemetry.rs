@@ -35,13 +35,8 @@ impl Drop for TelemetryGuard {
 
 /// Installs the global tracing subscriber for `service`. Call once per process; a second call
 /// returns an error (tests may ignore it).
-pub fn init_tracing(
-    service: &str,
-    otlp_endpoint: Option<&str>,
-) -> Result<TelemetryGuard, RuntimeError> {
-    let resource = opentelemetry_sdk::Resource::builder()
-        .with_service_name(service.to_owned())
-        .build();
+pub fn init_tracing(service: &str, otlp_endpoint: Option<&str>) -> Result<TelemetryGuard, RuntimeError> {
+    let resource = opentelemetry_sdk::Resource::builder().with_service_name(service.to_owned()).build();
     let mut builder = SdkTracerProvider::builder().with_resource(resource);
     if let Some(endpoint) = otlp_endpoint {
         use opentelemetry_otlp::WithExportConfig;
@@ -64,12 +59,9 @@ pub fn init_tracing(
     let tracer = provider.tracer("socrates");
 
     let log_filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let fmt_layer = tracing_subscriber::fmt::layer()
-        .with_target(true)
-        .with_filter(log_filter);
-    let otel_layer = tracing_opentelemetry::layer()
-        .with_tracer(tracer)
-        .with_filter(tracing_subscriber::filter::LevelFilter::INFO);
+    let fmt_layer = tracing_subscriber::fmt::layer().with_target(true).with_filter(log_filter);
+    let otel_layer =
+        tracing_opentelemetry::layer().with_tracer(tracer).with_filter(tracing_subscriber::filter::LevelFilter::INFO);
     tracing_subscriber::registry()
         .with(fmt_layer)
         .with(otel_layer)
@@ -90,8 +82,7 @@ pub fn current_traceparent() -> Option<String> {
 /// malformed).
 pub fn follow_traceparent(span: &tracing::Span, traceparent: Option<&str>) {
     let Some(tp) = traceparent else { return };
-    let carrier: HashMap<String, String> =
-        HashMap::from([("traceparent".to_owned(), tp.to_owned())]);
+    let carrier: HashMap<String, String> = HashMap::from([("traceparent".to_owned(), tp.to_owned())]);
     let parent = TraceContextPropagator::new().extract(&carrier);
     let _ = span.set_parent(parent);
 }

@@ -17,11 +17,7 @@ use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
 mod tour;
 
 #[derive(Debug, Parser)]
-#[command(
-    name = "socrates",
-    version,
-    about = "Find a person from a text description, then walk up to them."
-)]
+#[command(name = "socrates", version, about = "Find a person from a text description, then walk up to them.")]
 struct Cli {
     #[command(flatten)]
     common: CommonArgs,
@@ -68,6 +64,8 @@ enum Command {
         #[command(flatten)]
         sim: SimArgs,
     },
+    /// Run a Zenoh router (for deployments across machines; give `--listen tcp/0.0.0.0:7447`).
+    Router,
     /// Drive a running robot to `x y` on its map.
     Goto {
         x: f64,
@@ -128,9 +126,7 @@ fn parse_numbers(s: &str, n: usize) -> Result<Vec<f64>, String> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|t| t.trim().parse::<f64>()).collect();
     match v {
         Ok(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
-        _ => Err(format!(
-            "expected {n} finite comma-separated numbers, got {s:?}"
-        )),
+        _ => Err(format!("expected {n} finite comma-separated numbers, got {s:?}")),
     }
 }
 
@@ -167,19 +163,13 @@ fn sim_config(args: &SimArgs) -> Result<SimConfig> {
 }
 
 fn robot_config(args: &SimArgs) -> RobotConfig {
-    RobotConfig {
-        camera_hz: args.camera_hz,
-        ..RobotConfig::default()
-    }
+    RobotConfig { camera_hz: args.camera_hz, ..RobotConfig::default() }
 }
 
 #[tokio::main(flavor = "multi_thread")]
 async fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let _telemetry = match socrates_runtime::telemetry::init_tracing(
-        "socrates",
-        cli.common.otlp_endpoint.as_deref(),
-    ) {
+    let _telemetry = match socrates_runtime::telemetry::init_tracing("socrates", cli.common.otlp_endpoint.as_deref()) {
         Ok(g) => Some(g),
         Err(e) => {
             eprintln!("warning: tracing not initialised: {e}");
@@ -198,12 +188,9 @@ async fn main() -> std::process::ExitCode {
 async fn dispatch(cli: Cli) -> Result<()> {
     let keys = Keys::new(&cli.common.robot).context("--robot")?;
     match cli.command {
-        Command::Run {
-            sim,
-            goto,
-            out,
-            leg_timeout_s,
-        } => run_all(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await,
+        Command::Run { sim, goto, out, leg_timeout_s } => {
+            run_all(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await
+        }
         Command::Robot { sim } => {
             let backend = SimRobot::new(&sim_config(&sim)?)?;
             let session = cli.common.open_session().await?;
@@ -211,44 +198,41 @@ async fn dispatch(cli: Cli) -> Result<()> {
             socrates_robot::run(session, keys, backend, robot_config(&sim), shutdown).await?;
             Ok(())
         }
-        Command::Goto {
-            x,
-            y,
-            map,
-            timeout_s,
-        } => {
+        Command::Router => {
+            let mut common = cli.common.clone();
+            common.mode = Some(socrates_runtime::Mode::Router);
+            if common.listen.is_empty() {
+                common.listen = vec!["tcp/0.0.0.0:7447".into()];
+            }
+            let session = common.open_session().await?;
+            tracing::info!(zid = %session.zid(), listen = ?common.listen, "router up");
+            socrates_runtime::shutdown_signal().cancelled().await;
+            session.close().await.map_err(|e| anyhow::anyhow!("closing the router: {e}"))?;
+            Ok(())
+        }
+        Command::Goto { x, y, map, timeout_s } => {
             let map = Arc::new(AnnotatedMap::load(resolve_map(&map)?)?);
             let session = cli.common.open_session().await?;
             let node = Node::new(session, keys.clone(), Service::Cli);
-            node.wait_for(Service::Robot, Duration::from_secs(10))
-                .await
-                .context("robot service")?;
+            node.wait_for(Service::Robot, Duration::from_secs(10)).await.context("robot service")?;
             let mut nav = Navigator::new(&node, &keys, map).await?;
             let shutdown = socrates_runtime::shutdown_signal();
-            let outcome = nav
-                .go_to((x, y), Duration::from_secs(timeout_s), &shutdown, |_| {})
-                .await?;
+            let outcome = nav.go_to((x, y), Duration::from_secs(timeout_s), &shutdown, |_| {}).await?;
             println!(
                 "arrived at ({:.2}, {:.2}) after {:.1} m planned",
                 outcome.final_pose.x, outcome.final_pose.y, outcome.planned_m
             );
             Ok(())
         }
-        Command::Estop { reason } => {
-            send_control(&cli.common, keys, RobotControl::EStop { reason }).await
-        }
+        Command::Estop { reason } => send_control(&cli.common, keys, RobotControl::EStop { reason }).await,
         Command::Reset => send_control(&cli.common, keys, RobotControl::Reset).await,
-        Command::Map {
-            command: MapCommand::Render { map, out, scale },
-        } => {
+        Command::Map { command: MapCommand::Render { map, out, scale } } => {
             let map = AnnotatedMap::load(resolve_map(&map)?)?;
             let overlay = render::Overlay {
                 title: Some(format!("{}: {}", map.name, map.scenario.description)),
                 ..Default::default()
             };
-            render::render(&map, &overlay, scale)
-                .save(&out)
-                .with_context(|| format!("writing {}", out.display()))?;
+            render::render(&map, &overlay, scale).save(&out).with_context(|| format!("writing {}", out.display()))?;
             println!(
                 "{}: {} areas, {} people, {} distractors -> {}",
                 map.name,
@@ -259,21 +243,14 @@ async fn dispatch(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Sim {
-            command: SimCommand::Snapshot { sim, pose, out },
-        } => {
+        Command::Sim { command: SimCommand::Snapshot { sim, pose, out } } => {
             let mut cfg = sim_config(&sim)?;
             cfg.start = Some(pose);
             let robot = SimRobot::new(&cfg)?;
-            let frame = robot
-                .sensors()
-                .camera(pose, socrates_proto::now_ns())
-                .context("no camera")?;
-            let img =
-                image::RgbImage::from_raw(frame.image.width, frame.image.height, frame.image.data)
-                    .context("frame is not raw RGB")?;
-            img.save(&out)
-                .with_context(|| format!("writing {}", out.display()))?;
+            let frame = robot.sensors().camera(pose, socrates_proto::now_ns()).context("no camera")?;
+            let img = image::RgbImage::from_raw(frame.image.width, frame.image.height, frame.image.data)
+                .context("frame is not raw RGB")?;
+            img.save(&out).with_context(|| format!("writing {}", out.display()))?;
             for p in frame.sim_truth.unwrap_or_default() {
                 println!(
                     "{:>10}  {:.1} m  bearing {:+.0}°  visible {:.0}%  box ({:.0},{:.0})-({:.0},{:.0})",
@@ -296,12 +273,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
 async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) -> Result<()> {
     let session = common.open_session().await?;
     let node = Node::new(session, keys.clone(), Service::Cli);
-    node.wait_for(Service::Robot, Duration::from_secs(10))
-        .await
-        .context("robot service")?;
-    let publisher = node
-        .publisher::<RobotControl>(keys.cmd_control(), Qos::Safety)
-        .await?;
+    node.wait_for(Service::Robot, Duration::from_secs(10)).await.context("robot service")?;
+    let publisher = node.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await?;
     let mut state = node.latest::<RobotState>(keys.robot_state()).await?;
     // Repeat until the robot's state shows the change (a single sample can be lost in a
     // reconnect), for at most two seconds.
@@ -349,26 +322,14 @@ async fn run_all(
     ));
 
     let node = Node::new(session.clone(), keys.clone(), Service::Cli);
-    node.wait_for(Service::Robot, Duration::from_secs(10))
-        .await
-        .context("robot service did not start")?;
+    node.wait_for(Service::Robot, Duration::from_secs(10)).await.context("robot service did not start")?;
     let goals = if goto.is_empty() {
         let planner = GridPlanner::new(&map.grid, socrates_nav::PLAN_RADIUS_M);
         tour::area_tour(&map, &planner, (start.x, start.y))
     } else {
-        goto.into_iter()
-            .map(|p| (format!("({:.1}, {:.1})", p.0, p.1), p))
-            .collect()
+        goto.into_iter().map(|p| (format!("({:.1}, {:.1})", p.0, p.1), p)).collect()
     };
-    let result = tour::drive(
-        &node,
-        &keys,
-        map.clone(),
-        goals,
-        Duration::from_secs(leg_timeout_s),
-        &shutdown,
-    )
-    .await;
+    let result = tour::drive(&node, &keys, map.clone(), goals, Duration::from_secs(leg_timeout_s), &shutdown).await;
     robot_shutdown.cancel();
     let _ = robot.await;
     let report = result?;

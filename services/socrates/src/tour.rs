@@ -26,11 +26,7 @@ pub struct TourReport {
 
 /// One reachable goal per area, nearest first (greedy by grid path length): the reachable
 /// point of the area closest to the area's centre.
-pub fn area_tour(
-    map: &AnnotatedMap,
-    planner: &GridPlanner,
-    start: (f64, f64),
-) -> Vec<(String, (f64, f64))> {
+pub fn area_tour(map: &AnnotatedMap, planner: &GridPlanner, start: (f64, f64)) -> Vec<(String, (f64, f64))> {
     let w = map.grid.width();
     let mut goals = Vec::new();
     let mut here = start;
@@ -98,16 +94,7 @@ pub async fn drive(
     );
     for (i, (name, goal)) in goals.iter().enumerate() {
         pb.set_message(format!("to {name}"));
-        log_line(
-            &pb,
-            format!(
-                "leg {}/{}: to {name} at ({:.1}, {:.1})",
-                i + 1,
-                goals.len(),
-                goal.0,
-                goal.1
-            ),
-        );
+        log_line(&pb, format!("leg {}/{}: to {name} at ({:.1}, {:.1})", i + 1, goals.len(), goal.0, goal.1));
         let mut last_log = Instant::now();
         let result = nav
             .go_to(*goal, leg_timeout, shutdown, |s| {
@@ -134,13 +121,7 @@ pub async fn drive(
         match result {
             Ok(o) => {
                 reached += 1;
-                log_line(
-                    &pb,
-                    format!(
-                        "  reached {name} ({:.1} m planned, {} re-plans)",
-                        o.planned_m, o.replans
-                    ),
-                );
+                log_line(&pb, format!("  reached {name} ({:.1} m planned, {} re-plans)", o.planned_m, o.replans));
             }
             Err(NavError::Cancelled) => {
                 log_line(&pb, "  cancelled".into());
@@ -151,25 +132,14 @@ pub async fn drive(
         pb.inc(1);
     }
     pb.finish_and_clear();
-    Ok(TourReport {
-        legs: goals.len(),
-        reached,
-        odometer_m: odometer,
-        elapsed: started.elapsed(),
-        trajectory,
-        goals,
-    })
+    Ok(TourReport { legs: goals.len(), reached, odometer_m: odometer, elapsed: started.elapsed(), trajectory, goals })
 }
 
 /// Writes the trajectory over the map.
 pub fn plot(map: &AnnotatedMap, report: &TourReport, out: &Path) -> Result<()> {
     let overlay = render::Overlay {
         paths: vec![(report.trajectory.clone(), [20, 110, 230])],
-        markers: report
-            .goals
-            .iter()
-            .map(|(_, g)| (*g, [230, 120, 20]))
-            .collect(),
+        markers: report.goals.iter().map(|(_, g)| (*g, [230, 120, 20])).collect(),
         title: Some(format!(
             "{}: {}/{} goals, {:.1} m, {:.0} s",
             map.name,
@@ -180,9 +150,7 @@ pub fn plot(map: &AnnotatedMap, report: &TourReport, out: &Path) -> Result<()> {
         )),
         area_weights: Vec::new(),
     };
-    render::render(map, &overlay, 40.0)
-        .save(out)
-        .with_context(|| format!("writing {}", out.display()))
+    render::render(map, &overlay, 40.0).save(out).with_context(|| format!("writing {}", out.display()))
 }
 
 #[cfg(test)]
@@ -192,8 +160,7 @@ mod tests {
 
     #[test]
     fn tour_visits_every_area_nearest_first() {
-        let map =
-            AnnotatedMap::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/house")).unwrap();
+        let map = AnnotatedMap::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/house")).unwrap();
         let planner = GridPlanner::new(&map.grid, socrates_nav::PLAN_RADIUS_M);
         let start = map.default_start();
         let goals = area_tour(&map, &planner, (start.x, start.y));

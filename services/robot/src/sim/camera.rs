@@ -4,8 +4,7 @@
 //! the wall. Each frame carries the ground truth of the people in view (simulator frames only).
 
 use socrates_proto::{
-    BoundingBox, CameraFrame, CameraIntrinsics, DepthImage, Image, ImageEncoding, Pose2D,
-    SimPersonInView,
+    BoundingBox, CameraFrame, CameraIntrinsics, DepthImage, Image, ImageEncoding, Pose2D, SimPersonInView,
 };
 
 use super::{SimPerson, SimWorld};
@@ -46,12 +45,7 @@ impl Default for CameraConfig {
 impl CameraConfig {
     pub fn intrinsics(&self) -> CameraIntrinsics {
         let fx = f64::from(self.width) / 2.0 / (self.hfov_deg.to_radians() / 2.0).tan();
-        CameraIntrinsics {
-            fx,
-            fy: fx,
-            cx: f64::from(self.width) / 2.0,
-            cy: f64::from(self.height) / 2.0,
-        }
+        CameraIntrinsics { fx, fy: fx, cx: f64::from(self.width) / 2.0, cy: f64::from(self.height) / 2.0 }
     }
 }
 
@@ -97,22 +91,12 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let mut wall_z = vec![f64::INFINITY; w];
     for (u, z) in wall_z.iter_mut().enumerate() {
         let a = ((k.cx - (u as f64 + 0.5)) / k.fx).atan();
-        let d = world
-            .map
-            .grid
-            .ray_cast(pose.x, pose.y, pose.theta + a, range);
-        *z = if d >= range {
-            f64::INFINITY
-        } else {
-            (d * a.cos()).max(0.05)
-        };
+        let d = world.map.grid.ray_cast(pose.x, pose.y, pose.theta + a, range);
+        *z = if d >= range { f64::INFINITY } else { (d * a.cos()).max(0.05) };
     }
     for (u, &z) in wall_z.iter().enumerate() {
         let (top, bottom) = if z.is_finite() {
-            (
-                k.cy - k.fy * (WALL_HEIGHT_M - cam_h) / z,
-                k.cy + k.fy * cam_h / z,
-            )
+            (k.cy - k.fy * (WALL_HEIGHT_M - cam_h) / z, k.cy + k.fy * cam_h / z)
         } else {
             (k.cy, k.cy)
         };
@@ -123,10 +107,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
             } else if vf <= bottom && z.is_finite() {
                 let light = (1.0 - z / (range * 1.4)).clamp(0.25, 1.0);
                 // Faint vertical seams every 0.5 m of wall make motion visible.
-                (
-                    shade([196, 186, 160], light),
-                    (z * 1000.0).min(65535.0) as u16,
-                )
+                (shade([196, 186, 160], light), (z * 1000.0).min(65535.0) as u16)
             } else if vf > k.cy {
                 let zf = k.fy * cam_h / (vf - k.cy);
                 let light = (1.0 - zf / (range * 1.4)).clamp(0.25, 1.0);
@@ -157,30 +138,12 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
             let v_floor = k.cy + k.fy * cam_h / z;
             let v_top = k.cy - k.fy * (p.height() - cam_h) / z;
             let half_width = match &p.sprite {
-                Some(sp) => {
-                    (v_floor - v_top) * f64::from(sp.image.width())
-                        / f64::from(sp.image.height().max(1))
-                        / 2.0
-                }
+                Some(sp) => (v_floor - v_top) * f64::from(sp.image.width()) / f64::from(sp.image.height().max(1)) / 2.0,
                 None => k.fx * 0.25 / z,
             };
-            let hat_px = if p.attributes.hat.is_some() && p.sprite.is_none() {
-                0.08 * (v_floor - v_top)
-            } else {
-                0.0
-            };
+            let hat_px = if p.attributes.hat.is_some() && p.sprite.is_none() { 0.08 * (v_floor - v_top) } else { 0.0 };
             let facing = wrap(p.pose.theta - (-dy).atan2(-dx));
-            Some(Projected {
-                person: p,
-                z,
-                lateral,
-                u_centre,
-                half_width,
-                v_top,
-                v_floor,
-                hat_px,
-                facing,
-            })
+            Some(Projected { person: p, z, lateral, u_centre, half_width, v_top, v_floor, hat_px, facing })
         })
         .collect();
     projected.sort_by(|a, b| b.z.partial_cmp(&a.z).unwrap_or(std::cmp::Ordering::Equal));
@@ -196,8 +159,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let mut truth = Vec::new();
     for p in &projected {
         let cols = column_range(p, w);
-        let total =
-            ((p.u_centre + p.half_width).ceil() - (p.u_centre - p.half_width).floor()).max(1.0);
+        let total = ((p.u_centre + p.half_width).ceil() - (p.u_centre - p.half_width).floor()).max(1.0);
         let mut visible = 0usize;
         for u in cols.clone() {
             if p.z >= wall_z[u] {
@@ -245,11 +207,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let image = encode_image(cfg, rgb);
     CameraFrame {
         image,
-        depth: cfg.depth.then_some(DepthImage {
-            width: w as u32,
-            height: h as u32,
-            millimetres: depth,
-        }),
+        depth: cfg.depth.then_some(DepthImage { width: w as u32, height: h as u32, millimetres: depth }),
         intrinsics: k,
         pose,
         stamp_ns,
@@ -268,29 +226,11 @@ fn encode_image(cfg: &CameraConfig, rgb: Vec<u8>) -> Image {
     if cfg.encoding == ImageEncoding::Jpeg {
         let mut out = Vec::new();
         let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85);
-        if image::ImageEncoder::write_image(
-            enc,
-            &rgb,
-            width,
-            height,
-            image::ExtendedColorType::Rgb8,
-        )
-        .is_ok()
-        {
-            return Image {
-                encoding: ImageEncoding::Jpeg,
-                width,
-                height,
-                data: out,
-            };
+        if image::ImageEncoder::write_image(enc, &rgb, width, height, image::ExtendedColorType::Rgb8).is_ok() {
+            return Image { encoding: ImageEncoding::Jpeg, width, height, data: out };
         }
     }
-    Image {
-        encoding: ImageEncoding::Rgb8,
-        width,
-        height,
-        data: rgb,
-    }
+    Image { encoding: ImageEncoding::Rgb8, width, height, data: rgb }
 }
 
 /// Samples a sprite at horizontal position `sx` in [-1, 1] and height fraction `t` (0 = feet).
@@ -328,11 +268,8 @@ fn figure_pixel(p: &SimPerson, sx: f64, t: f64, facing: f64) -> Option<[u8; 3]> 
         }
         let striped = p.attributes.pattern.eq_ignore_ascii_case("striped");
         if striped && ((t - leg_top) / 0.04) as i64 % 2 == 1 {
-            let other = if upper.iter().map(|&v| u32::from(v)).sum::<u32>() > 500 {
-                [30, 30, 35]
-            } else {
-                [240, 240, 240]
-            };
+            let other =
+                if upper.iter().map(|&v| u32::from(v)).sum::<u32>() > 500 { [30, 30, 35] } else { [240, 240, 240] };
             return Some(other);
         }
         return Some(upper);
@@ -361,11 +298,7 @@ fn figure_pixel(p: &SimPerson, sx: f64, t: f64, facing: f64) -> Option<[u8; 3]> 
             return Some(hair);
         }
         let eye = (t - 0.905).abs() < 0.008 && ((sx - shift).abs() - 0.12).abs() < 0.05;
-        return Some(if eye && front > 0.7 {
-            [40, 30, 30]
-        } else {
-            SKIN
-        });
+        return Some(if eye && front > 0.7 { [40, 30, 30] } else { SKIN });
     }
     None
 }

@@ -94,9 +94,7 @@ impl SimWorld {
             .scenario
             .everyone()
             .map(|p| {
-                let sprite = library
-                    .as_ref()
-                    .and_then(|lib| lib.for_person(p.sprite.as_deref(), &p.id, &p.attributes));
+                let sprite = library.as_ref().and_then(|lib| lib.for_person(p.sprite.as_deref(), &p.id, &p.attributes));
                 SimPerson {
                     id: p.id.clone(),
                     pose: p.pose(),
@@ -118,10 +116,7 @@ impl SimWorld {
     /// True when a robot disc at `(x, y)` touches no wall and no person.
     pub fn robot_fits(&self, x: f64, y: f64) -> bool {
         self.map.grid.disc_is_free(x, y, ROBOT_RADIUS_M)
-            && self
-                .people
-                .iter()
-                .all(|p| (p.pose.x - x).hypot(p.pose.y - y) >= ROBOT_RADIUS_M + PERSON_RADIUS_M)
+            && self.people.iter().all(|p| (p.pose.x - x).hypot(p.pose.y - y) >= ROBOT_RADIUS_M + PERSON_RADIUS_M)
     }
 
     /// Distance along a ray to the nearest wall or person, at most `max`.
@@ -157,23 +152,9 @@ impl Sensors for SimWorld {
         let inc = std::f64::consts::TAU / n as f64;
         let angle_min = -std::f64::consts::PI;
         let ranges = (0..n)
-            .map(|i| {
-                self.ray(
-                    pose.x,
-                    pose.y,
-                    pose.theta + angle_min + i as f64 * inc,
-                    self.scan_range_m,
-                ) as f32
-            })
+            .map(|i| self.ray(pose.x, pose.y, pose.theta + angle_min + i as f64 * inc, self.scan_range_m) as f32)
             .collect();
-        Some(LaserScan {
-            pose,
-            angle_min,
-            angle_increment: inc,
-            range_max: self.scan_range_m,
-            ranges,
-            stamp_ns,
-        })
+        Some(LaserScan { pose, angle_min, angle_increment: inc, range_max: self.scan_range_m, ranges, stamp_ns })
     }
 }
 
@@ -229,11 +210,7 @@ impl RobotBackend for SimRobot {
     }
 
     fn step(&mut self, cmd: Twist2D, dt: f64) -> StepResult {
-        let dt = if dt.is_finite() {
-            dt.clamp(0.0, 0.5)
-        } else {
-            0.0
-        };
+        let dt = if dt.is_finite() { dt.clamp(0.0, 0.5) } else { 0.0 };
         let speed = cmd.vx.hypot(cmd.vy);
         let n = ((speed * dt / MAX_SUBSTEP_M).ceil() as usize).max(1);
         let h = dt / n as f64;
@@ -267,20 +244,11 @@ impl RobotBackend for SimRobot {
         let velocity = if dt > 0.0 {
             let (c, s) = (start.theta.cos(), start.theta.sin());
             let (wx, wy) = ((self.pose.x - start.x) / dt, (self.pose.y - start.y) / dt);
-            Twist2D {
-                vx: wx * c + wy * s,
-                vy: -wx * s + wy * c,
-                omega: cmd.omega,
-            }
+            Twist2D { vx: wx * c + wy * s, vy: -wx * s + wy * c, omega: cmd.omega }
         } else {
             Twist2D::ZERO
         };
-        StepResult {
-            pose: self.pose,
-            velocity,
-            bumped,
-            travelled,
-        }
+        StepResult { pose: self.pose, velocity, bumped, travelled }
     }
 
     fn sensors(&self) -> Arc<dyn Sensors> {

@@ -23,13 +23,7 @@ pub struct Sprite {
 
 impl std::fmt::Debug for Sprite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "Sprite({}, {}x{})",
-            self.name,
-            self.image.width(),
-            self.image.height()
-        )
+        write!(f, "Sprite({}, {}x{})", self.name, self.image.width(), self.image.height())
     }
 }
 
@@ -52,26 +46,17 @@ impl SpriteLibrary {
     /// Reads `dir/sprites.csv`.
     pub fn load(dir: &Path) -> Result<Self, BackendError> {
         let csv = dir.join("sprites.csv");
-        let text = std::fs::read_to_string(&csv)
-            .map_err(|e| BackendError::Sprites(format!("{}: {e}", csv.display())))?;
+        let text =
+            std::fs::read_to_string(&csv).map_err(|e| BackendError::Sprites(format!("{}: {e}", csv.display())))?;
         let mut lines = text.lines();
-        let header: Vec<&str> = lines
-            .next()
-            .unwrap_or_default()
-            .split(',')
-            .map(str::trim)
-            .collect();
+        let header: Vec<&str> = lines.next().unwrap_or_default().split(',').map(str::trim).collect();
         let col = |name: &str| {
-            header.iter().position(|h| *h == name).ok_or_else(|| {
-                BackendError::Sprites(format!("{} has no {name} column", csv.display()))
-            })
+            header
+                .iter()
+                .position(|h| *h == name)
+                .ok_or_else(|| BackendError::Sprites(format!("{} has no {name} column", csv.display())))
         };
-        let (c_file, c_upper, c_hair, c_hat) = (
-            col("sprite")?,
-            col("upper_colour")?,
-            col("hair_colour")?,
-            col("hat")?,
-        );
+        let (c_file, c_upper, c_hair, c_hat) = (col("sprite")?, col("upper_colour")?, col("hair_colour")?, col("hat")?);
         let entries = lines
             .filter(|l| !l.trim().is_empty())
             .map(|l| {
@@ -85,10 +70,7 @@ impl SpriteLibrary {
                 }
             })
             .collect();
-        Ok(Self {
-            dir: dir.to_owned(),
-            entries,
-        })
+        Ok(Self { dir: dir.to_owned(), entries })
     }
 
     /// Number of sprites listed.
@@ -103,22 +85,12 @@ impl SpriteLibrary {
     /// Loads one sprite by file name.
     pub fn get(&self, file: &str) -> Result<Arc<Sprite>, BackendError> {
         let path = self.dir.join(file);
-        let img = image::open(&path)
-            .map_err(|e| BackendError::Sprites(format!("{}: {e}", path.display())))?
-            .to_rgba8();
-        Ok(Arc::new(Sprite {
-            name: file.to_owned(),
-            image: crop_to_alpha(img),
-        }))
+        let img = image::open(&path).map_err(|e| BackendError::Sprites(format!("{}: {e}", path.display())))?.to_rgba8();
+        Ok(Arc::new(Sprite { name: file.to_owned(), image: crop_to_alpha(img) }))
     }
 
     /// The sprite for a scenario person (see the module documentation).
-    pub fn for_person(
-        &self,
-        explicit: Option<&str>,
-        id: &str,
-        attrs: &PersonAttributes,
-    ) -> Option<Arc<Sprite>> {
+    pub fn for_person(&self, explicit: Option<&str>, id: &str, attrs: &PersonAttributes) -> Option<Arc<Sprite>> {
         if let Some(file) = explicit {
             return match self.get(file) {
                 Ok(s) => Some(s),
@@ -134,16 +106,12 @@ impl SpriteLibrary {
         let candidates: Vec<&Entry> = self
             .entries
             .iter()
-            .filter(|e| {
-                e.upper == upper && e.hat == hat && (e.hair == hair || (hat && e.hair.is_none()))
-            })
+            .filter(|e| e.upper == upper && e.hat == hat && (e.hair == hair || (hat && e.hair.is_none())))
             .collect();
         if candidates.is_empty() || attrs.pattern != "plain" {
             return None;
         }
-        let hash = id.bytes().fold(1469598103934665603u64, |h, b| {
-            (h ^ u64::from(b)).wrapping_mul(1099511628211)
-        });
+        let hash = id.bytes().fold(1469598103934665603u64, |h, b| (h ^ u64::from(b)).wrapping_mul(1099511628211));
         let entry = candidates[(hash % candidates.len() as u64) as usize];
         self.get(&entry.file).ok()
     }

@@ -23,18 +23,10 @@ fn driving_into_a_wall_never_crosses_it() {
         // 3 m/s and 0.1 s steps: 30 cm per step, more than a wall's thickness.
         let r = robot.step(twist(3.0, 0.0, 0.0), 0.1);
         bumped |= r.bumped;
-        assert!(
-            r.pose.x > 0.2 + ROBOT_RADIUS_M - 0.06,
-            "went into the wall: {:?}",
-            r.pose
-        );
+        assert!(r.pose.x > 0.2 + ROBOT_RADIUS_M - 0.06, "went into the wall: {:?}", r.pose);
     }
     assert!(bumped);
-    assert!(
-        robot.pose().x < 0.7,
-        "should end against the wall, at {:?}",
-        robot.pose()
-    );
+    assert!(robot.pose().x < 0.7, "should end against the wall, at {:?}", robot.pose());
 }
 
 #[test]
@@ -43,16 +35,9 @@ fn random_driving_stays_in_free_space() {
     let mut robot = SimRobot::new(&house()).unwrap();
     let world = robot.world().clone();
     for _ in 0..20_000 {
-        let cmd = twist(
-            rng.random_range(-2.0..2.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-2.0..2.0),
-        );
+        let cmd = twist(rng.random_range(-2.0..2.0), rng.random_range(-1.0..1.0), rng.random_range(-2.0..2.0));
         let p = robot.step(cmd, rng.random_range(0.0..0.3)).pose;
-        assert!(
-            world.robot_fits(p.x, p.y),
-            "robot disc overlaps an obstacle at {p:?}"
-        );
+        assert!(world.robot_fits(p.x, p.y), "robot disc overlaps an obstacle at {p:?}");
     }
 }
 
@@ -65,10 +50,7 @@ fn holonomic_motion_integrates_in_the_body_frame() {
         robot.step(twist(0.5, 0.0, 0.0), 0.02); // forward = +y here
     }
     let p = robot.pose();
-    assert!(
-        (p.y - 3.5).abs() < 1e-6 && (p.x - 10.0).abs() < 1e-6,
-        "{p:?}"
-    );
+    assert!((p.y - 3.5).abs() < 1e-6 && (p.x - 10.0).abs() < 1e-6, "{p:?}");
     for _ in 0..50 {
         robot.step(twist(0.0, 0.5, 0.0), 0.02); // left = -x here
     }
@@ -81,20 +63,11 @@ fn holonomic_motion_integrates_in_the_body_frame() {
 fn robot_cannot_start_in_a_wall_or_on_a_person() {
     let mut cfg = house();
     cfg.start = Some(Pose2D::new(0.2, 3.0, 0.0));
-    assert!(matches!(
-        SimRobot::new(&cfg),
-        Err(BackendError::BadStart(_))
-    ));
+    assert!(matches!(SimRobot::new(&cfg), Err(BackendError::BadStart(_))));
     cfg.start = Some(Pose2D::new(1.5, 1.5, 0.0)); // the dad stands here
-    assert!(matches!(
-        SimRobot::new(&cfg),
-        Err(BackendError::BadStart(_))
-    ));
+    assert!(matches!(SimRobot::new(&cfg), Err(BackendError::BadStart(_))));
     cfg.start = Some(Pose2D::new(f64::NAN, 1.5, 0.0));
-    assert!(matches!(
-        SimRobot::new(&cfg),
-        Err(BackendError::BadStart(_))
-    ));
+    assert!(matches!(SimRobot::new(&cfg), Err(BackendError::BadStart(_))));
 }
 
 #[test]
@@ -107,35 +80,21 @@ fn camera_sees_a_person_in_front_and_not_one_behind_a_wall() {
     let frame = robot.sensors().camera(cam, 1).unwrap();
     assert_eq!((frame.image.width, frame.image.height), (640, 480));
     let truth = frame.sim_truth.as_ref().unwrap();
-    let dad = truth
-        .iter()
-        .find(|p| p.person_id == "dad")
-        .expect("dad in view");
+    let dad = truth.iter().find(|p| p.person_id == "dad").expect("dad in view");
     assert!(dad.visible_fraction > 0.9);
     assert!((dad.distance_m - 1.5f64.hypot(2.5)).abs() < 0.01);
     assert!(dad.bearing_rad.abs() < 0.05, "centred");
     // His torso is painted in his shirt colour: sample the box centre-ish (torso height).
     let b = dad.bbox;
-    let (u, v) = (
-        ((b.x1 + b.x2) / 2.0) as usize,
-        (b.y1 + (b.y2 - b.y1) * 0.35) as usize,
-    );
+    let (u, v) = (((b.x1 + b.x2) / 2.0) as usize, (b.y1 + (b.y2 - b.y1) * 0.35) as usize);
     let i = (v * 640 + u) * 3;
     let white = socrates_map::palette::rgb("white").unwrap();
     assert_eq!(&frame.image.data[i..i + 3], &white, "torso pixel");
     // Depth at that pixel is his distance along the optical axis.
     let d = frame.depth.as_ref().unwrap().millimetres[v * 640 + u];
-    assert!(
-        (f64::from(d) / 1000.0 - dad.distance_m).abs() < 0.05,
-        "depth {d}"
-    );
+    assert!((f64::from(d) / 1000.0 - dad.distance_m).abs() < 0.05, "depth {d}");
     // Nobody in the bedrooms behind the kitchen's north wall is reported.
-    assert!(
-        truth
-            .iter()
-            .all(|p| p.person_id != "kid" && p.person_id != "aunt"),
-        "{truth:?}"
-    );
+    assert!(truth.iter().all(|p| p.person_id != "kid" && p.person_id != "aunt"), "{truth:?}");
 }
 
 #[test]
@@ -145,11 +104,7 @@ fn people_beyond_range_or_behind_the_camera_are_not_reported() {
     cfg.start = Some(cam);
     let robot = SimRobot::new(&cfg).unwrap();
     let frame = robot.sensors().camera(cam, 1).unwrap();
-    assert!(frame
-        .sim_truth
-        .unwrap()
-        .iter()
-        .all(|p| p.person_id != "dad"));
+    assert!(frame.sim_truth.unwrap().iter().all(|p| p.person_id != "dad"));
 }
 
 #[test]

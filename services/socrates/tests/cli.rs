@@ -1,0 +1,103 @@
+//! The `socrates` binary as a user runs it: the README's main job, map rendering, and clear
+//! errors for bad input.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn socrates() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_socrates"));
+    c.current_dir(repo()).env("RUST_LOG", "warn");
+    c
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+#[test]
+fn run_tours_the_house_and_writes_a_trajectory_plot() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("done: 3 of 3 goals reached"), "{stdout}");
+    for area in ["kitchen", "living room with TV", "bedroom"] {
+        assert!(stdout.contains(&format!("reached {area}")), "{area} not reached:\n{stdout}");
+    }
+    // Pose log lines show the robot moving.
+    assert!(stdout.matches("pose=(").count() >= 10, "{stdout}");
+    let plot = image::open(out.path().join("trajectory.png")).unwrap();
+    assert!(plot.width() > 600);
+}
+
+#[test]
+fn goto_in_run_reaches_a_point_and_refuses_a_wall() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["run", "--map", "maps/house", "--camera-hz", "0", "--goto", "10,6.75", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // A goal inside furniture (the TV stand) is refused with the reason, and the exit status
+    // says so. (Goals within half a metre of free space are moved there instead.)
+    let o = socrates()
+        .args(["run", "--map", "maps/house", "--camera-hz", "0", "--goto", "15.25,4.25", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success());
+    assert!(stdout.contains("could not reach") && stdout.contains("goal"), "{stdout}");
+}
+
+#[test]
+fn map_render_checks_and_draws_every_shipped_map() {
+    let out = tempfile::tempdir().unwrap();
+    for map in ["house", "office", "lab"] {
+        let png = out.path().join(format!("{map}.png"));
+        let o = socrates().args(["map", "render", &format!("maps/{map}"), "--out"]).arg(&png).output().unwrap();
+        assert!(o.status.success(), "{map}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(image::open(&png).is_ok());
+    }
+}
+
+#[test]
+fn bad_arguments_fail_with_a_clear_message() {
+    let o = socrates().args(["map", "render", "maps/nowhere", "--out", "/tmp/x.png"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no map at \"maps/nowhere\""));
+
+    let o = socrates().args(["run", "--start", "1,nan,0"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("finite"), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let o = socrates().args(["run", "--start", "0.2,3,0", "--goto", "1,1"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not free for the robot"));
+
+    let o = socrates()
+        .args(["--robot", "bad/name", "map", "render", "maps/house", "--out", "/tmp/x.png"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a valid name"));
+}
+
+#[test]
+fn sim_snapshot_reports_who_is_in_view() {
+    let out = tempfile::tempdir().unwrap();
+    let png = out.path().join("frame.png");
+    let o = socrates()
+        .args(["sim", "snapshot", "--map", "maps/house", "--pose", "4.5,2.5,-2.8", "--out"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("dad"), "{stdout}");
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (640, 480));
+}
