@@ -42,6 +42,7 @@ pub struct Node {
     service: Service,
     source_id: String,
     rejected: Arc<AtomicU64>,
+    query_seq: Arc<AtomicU64>,
 }
 
 /// A decoded message with its metadata and key.
@@ -63,7 +64,14 @@ impl Node {
     /// A node for `service` on `session`, using `keys`.
     pub fn new(session: zenoh::Session, keys: Keys, service: Service) -> Self {
         let source_id = format!("{}/{}", service.name(), session.zid());
-        Self { session, keys, service, source_id, rejected: Arc::new(AtomicU64::new(0)) }
+        Self {
+            session,
+            keys,
+            service,
+            source_id,
+            rejected: Arc::new(AtomicU64::new(0)),
+            query_seq: Arc::new(AtomicU64::new(0)),
+        }
     }
 
     pub fn keys(&self) -> &Keys {
@@ -199,7 +207,8 @@ impl Node {
         timeout: Duration,
         target: QueryTarget,
     ) -> Result<Received<Rep>, QueryError> {
-        let meta = Meta::new::<Req>(self.source_id.clone(), 0).with_traceparent(current_traceparent());
+        let seq = self.query_seq.fetch_add(1, Ordering::Relaxed);
+        let meta = Meta::new::<Req>(self.source_id.clone(), seq).with_traceparent(current_traceparent());
         let wire = encode(req, &meta).map_err(|e| QueryError::Encode(e.to_string()))?;
         let replies = self
             .session
@@ -445,7 +454,8 @@ impl<Req, Rep: Message> IncomingQuery<Req, Rep> {
         crate::telemetry::follow_traceparent(span, self.meta.traceparent.as_deref());
     }
 
-    /// Replies with `rep`.
+    /// Replies with `rep`. The reply's sequence number echoes the request's, so an asker can
+    /// match them in logs.
     pub async fn reply(self, rep: &Rep) -> Result<(), RuntimeError> {
         let meta = Meta::new::<Rep>(self.source_id.clone(), self.meta.seq).with_traceparent(current_traceparent());
         let wire = encode(rep, &meta).map_err(|e| RuntimeError::Encode(e.to_string()))?;
