@@ -1,0 +1,380 @@
+//! The offline appearance model: measure a person's clothing, hair and headwear in regions found
+//! from the person box and the face, then check a parsed description against the measurements.
+//!
+//! Regions (face box F of width fw and height fh, from BlazeFace; forehead and chin from the
+//! face mesh):
+//! - **torso**: from half a face below the chin to 2.6 faces below it, centred on the face,
+//!   1.8 fw wide (the central part of the shoulders, so little background);
+//! - **hair**: a band above the forehead (0.05-0.45 fh up, 0.9 fw wide) plus the strips beside
+//!   the face from the eyes to the chin where long hair falls; pixels close to the skin colour
+//!   (measured on the cheeks) are dropped;
+//! - **head top**: how far the person's box reaches above the forehead, in face heights, and
+//!   whether the band above the forehead differs from the hair beside the face (a hat).
+//!
+//! Without a face (seen from behind, too small) the regions come from fixed fractions of the
+//! person box and the evidence says so.
+
+use image::RgbImage;
+use socrates_proto::{AppearanceAnswer, BoundingBox, Evidence};
+
+use crate::colour::{self, Lch};
+use crate::text::Constraints;
+
+/// The paper's detection threshold t_c.
+pub const T_C: f32 = 0.5;
+
+/// A colour distribution over names, with the region's median colour.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ColourStats {
+    /// `(name, fraction of pixels)`, largest first.
+    pub fractions: Vec<(&'static str, f32)>,
+    pub median: Option<Lch>,
+    pub median_name: Option<&'static str>,
+    pub pixels: usize,
+}
+
+impl ColourStats {
+    pub fn fraction(&self, name: &str) -> f32 {
+        self.fractions.iter().find(|(n, _)| *n == name).map_or(0.0, |(_, f)| *f)
+    }
+    fn top(&self) -> f32 {
+        self.fractions.first().map_or(0.0, |(_, f)| *f)
+    }
+}
+
+/// Everything measured about one person.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Measurement {
+    pub bbox: BoundingBox,
+    pub face: Option<BoundingBox>,
+    pub yaw_deg: Option<f32>,
+    pub torso: ColourStats,
+    pub hair: ColourStats,
+    /// Person-box top to forehead, in face heights (larger with a hat).
+    pub head_top_gap: Option<f32>,
+    /// Colour difference (ΔE) between the band above the forehead and the hair beside the face.
+    pub crown_contrast: Option<f32>,
+    /// Periodicity of the torso's brightness (0 = none, 1 = strong stripes).
+    pub stripes: f32,
+    /// Where the regions came from (`face` or `box fractions`).
+    pub regions_from: &'static str,
+}
+
+/// Inputs for measuring one person.
+#[derive(Debug, Clone, Copy)]
+pub struct FaceGeometry {
+    pub face: BoundingBox,
+    pub forehead_y: f32,
+    pub chin_y: f32,
+    pub eye_y: f32,
+    pub yaw_deg: f32,
+    /// Cheek skin colour.
+    pub skin: [f32; 3],
+}
+
+fn region_pixels(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> Vec<[u8; 3]> {
+    let (w, h) = img.dimensions();
+    let xa = x1.max(0.0) as u32;
+    let ya = y1.max(0.0) as u32;
+    let xb = (x2.max(0.0) as u32).min(w);
+    let yb = (y2.max(0.0) as u32).min(h);
+    // Sample at most ~4000 pixels per region: enough for stable fractions, cheap on big photos.
+    let area = u64::from(xb.saturating_sub(xa)) * u64::from(yb.saturating_sub(ya));
+    let step = ((area as f64 / 4000.0).sqrt().floor() as u32).max(1);
+    let mut out = Vec::new();
+    let mut y = ya;
+    while y < yb {
+        let mut x = xa;
+        while x < xb {
+            out.push(img.get_pixel(x, y).0);
+            x += step;
+        }
+        y += step;
+    }
+    out
+}
+
+fn stats(pixels: &[[u8; 3]], namer: fn(Lch) -> &'static str, names: &[&'static str]) -> ColourStats {
+    if pixels.is_empty() {
+        return ColourStats::default();
+    }
+    let labs: Vec<[f32; 3]> = pixels.iter().map(|&p| colour::lab(p)).collect();
+    let mut counts = vec![0usize; names.len()];
+    for &l in &labs {
+        let n = namer(colour::lch_of_lab(l));
+        if let Some(i) = names.iter().position(|x| *x == n) {
+            counts[i] += 1;
+        }
+    }
+    let total = labs.len() as f32;
+    let mut fractions: Vec<(&'static str, f32)> =
+        names.iter().zip(&counts).filter(|(_, &c)| c > 0).map(|(n, &c)| (*n, c as f32 / total)).collect();
+    fractions.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let median = median_lab(&labs).map(colour::lch_of_lab);
+    ColourStats { fractions, median, median_name: median.map(namer), pixels: labs.len() }
+}
+
+fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
+    if labs.is_empty() {
+        return None;
+    }
+    let mut m = [0.0; 3];
+    for (k, v) in m.iter_mut().enumerate() {
+        let mut c: Vec<f32> = labs.iter().map(|l| l[k]).collect();
+        c.sort_by(f32::total_cmp);
+        *v = c[c.len() / 2];
+    }
+    Some(m)
+}
+
+fn delta_e(a: [f32; 3], b: [f32; 3]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Brightness periodicity of a region: the strongest normalised autocorrelation peak of the row
+/// (horizontal stripes) or column (vertical stripes) mean-luminance profile, at lags of 3 px to a
+/// third of the region.
+fn stripe_strength(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> f32 {
+    let (w, h) = img.dimensions();
+    let (xa, ya) = (x1.max(0.0) as u32, y1.max(0.0) as u32);
+    let (xb, yb) = ((x2.max(0.0) as u32).min(w), (y2.max(0.0) as u32).min(h));
+    if xb <= xa + 8 || yb <= ya + 8 {
+        return 0.0;
+    }
+    let luma = |x: u32, y: u32| {
+        let p = img.get_pixel(x, y).0;
+        0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
+    };
+    let rows: Vec<f32> = (ya..yb).map(|y| (xa..xb).map(|x| luma(x, y)).sum::<f32>() / (xb - xa) as f32).collect();
+    let cols: Vec<f32> = (xa..xb).map(|x| (ya..yb).map(|y| luma(x, y)).sum::<f32>() / (yb - ya) as f32).collect();
+    periodicity(&rows).max(periodicity(&cols))
+}
+
+fn periodicity(profile: &[f32]) -> f32 {
+    let n = profile.len();
+    if n < 12 {
+        return 0.0;
+    }
+    // Remove the slow trend (shading) with a wide moving average.
+    let win = (n / 6).max(3);
+    let detrended: Vec<f32> = (0..n)
+        .map(|i| {
+            let a = i.saturating_sub(win);
+            let b = (i + win + 1).min(n);
+            profile[i] - profile[a..b].iter().sum::<f32>() / (b - a) as f32
+        })
+        .collect();
+    let var: f32 = detrended.iter().map(|v| v * v).sum::<f32>() / n as f32;
+    if var < 4.0 {
+        return 0.0; // flat: no visible stripes
+    }
+    let mut best = 0.0f32;
+    for lag in 3..n / 3 {
+        let r: f32 = (0..n - lag).map(|i| detrended[i] * detrended[i + lag]).sum::<f32>() / ((n - lag) as f32 * var);
+        best = best.max(r);
+    }
+    best.clamp(0.0, 1.0)
+}
+
+/// Measures the person in `bbox`, with face geometry when a face was found.
+pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) -> Measurement {
+    let mut m = Measurement { bbox, ..Default::default() };
+    let bw = bbox.x2 - bbox.x1;
+    let bh = bbox.y2 - bbox.y1;
+    match face {
+        Some(f) => {
+            let fw = f.face.x2 - f.face.x1;
+            let fh = (f.chin_y - f.forehead_y).max(f.face.y2 - f.face.y1);
+            let cx = (f.face.x1 + f.face.x2) / 2.0;
+            m.face = Some(f.face);
+            m.yaw_deg = Some(f.yaw_deg);
+            m.regions_from = "face";
+            // Torso.
+            let (tx1, tx2) = ((cx - 0.9 * fw).max(bbox.x1), (cx + 0.9 * fw).min(bbox.x2));
+            let (ty1, ty2) = (f.chin_y + 0.5 * fh, (f.chin_y + 2.6 * fh).min(bbox.y2));
+            m.torso = stats(&region_pixels(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
+            m.stripes = stripe_strength(img, tx1, ty1, tx2, ty2);
+            // Hair: a band on top of the head and strips beside the face. Pixels like the skin
+            // (cheeks) or like the background beside the head are dropped.
+            let skin = f.skin;
+            let background: Vec<[f32; 3]> = [
+                region_pixels(img, f.face.x1 - 1.3 * fw, f.forehead_y - 0.6 * fh, f.face.x1 - 0.8 * fw, f.eye_y),
+                region_pixels(img, f.face.x2 + 0.8 * fw, f.forehead_y - 0.6 * fh, f.face.x2 + 1.3 * fw, f.eye_y),
+                region_pixels(img, cx - 0.5 * fw, f.forehead_y - 1.6 * fh, cx + 0.5 * fw, f.forehead_y - 1.2 * fh),
+            ]
+            .concat()
+            .iter()
+            .step_by(4)
+            .map(|p| colour::lab(*p))
+            .collect();
+            let keep = |p: &[u8; 3]| {
+                let l = colour::lab(*p);
+                delta_e(l, skin) > 14.0 && background.iter().all(|b| delta_e(l, *b) > 9.0)
+            };
+            let crown: Vec<[u8; 3]> =
+                region_pixels(img, cx - 0.4 * fw, f.forehead_y - 0.35 * fh, cx + 0.4 * fw, f.forehead_y - 0.02 * fh)
+                    .into_iter()
+                    .filter(keep)
+                    .collect();
+            let mut sides: Vec<[u8; 3]> =
+                region_pixels(img, f.face.x1 - 0.25 * fw, f.eye_y - 0.2 * fh, f.face.x1 + 0.02 * fw, f.eye_y + 0.3 * fh);
+            sides.extend(region_pixels(img, f.face.x2 - 0.02 * fw, f.eye_y - 0.2 * fh, f.face.x2 + 0.25 * fw, f.eye_y + 0.3 * fh));
+            let sides: Vec<[u8; 3]> = sides.into_iter().filter(keep).collect();
+            let mut hair = crown.clone();
+            hair.extend_from_slice(&sides);
+            m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
+            m.head_top_gap = Some((f.forehead_y - bbox.y1) / fh);
+            let crown_lab = median_lab(&crown.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
+            let side_lab = median_lab(&sides.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
+            m.crown_contrast = match (crown_lab, side_lab) {
+                (Some(a), Some(b)) => Some(delta_e(a, b)),
+                _ => None,
+            };
+        }
+        None => {
+            m.regions_from = "box fractions";
+            let (tx1, tx2) = (bbox.x1 + 0.25 * bw, bbox.x2 - 0.25 * bw);
+            let (ty1, ty2) = (bbox.y1 + 0.2 * bh, bbox.y1 + 0.45 * bh);
+            m.torso = stats(&region_pixels(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
+            m.stripes = stripe_strength(img, tx1, ty1, tx2, ty2);
+            let hair = region_pixels(img, bbox.x1 + 0.35 * bw, bbox.y1, bbox.x2 - 0.35 * bw, bbox.y1 + 0.06 * bh);
+            m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
+        }
+    }
+    m
+}
+
+fn logistic(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// Agreement of a colour distribution with a wanted colour name, in [0, 1]: the wanted colour's
+/// share (related colours count half) relative to the dominant colour's share, mapped through a
+/// logistic centred where the wanted colour holds 45 % of the dominant share.
+fn colour_agreement(stats: &ColourStats, wanted: &str) -> f32 {
+    if stats.pixels == 0 {
+        return 0.5;
+    }
+    let related: f32 =
+        stats.fractions.iter().filter(|(n, _)| colour::related(n, wanted)).map(|(_, f)| 0.5 * f).sum();
+    let share = stats.fraction(wanted) + related;
+    let dominance = (share / stats.top().max(1e-6)).min(1.0);
+    let mut s = logistic(8.0 * (dominance - 0.45));
+    if stats.median_name == Some(wanted) {
+        s = s.max(0.8);
+    }
+    s
+}
+
+/// Agreement of the hair sample with a hair colour, from its median lightness L and chroma C
+/// (hair colours differ mostly in lightness and in how grey they are): dark for black
+/// (L < 38) and brown (L < 56), lighter than L 30 with a warm tint (C > 5) for blonde, light and
+/// nearly colourless (L > 40, C < 6) for gray and white, coloured and warm for red. Each is a
+/// product of logistic ramps, so the score is 0.5 on the boundary. The boundaries were set on
+/// the dev photos (see docs/perception.md); hair in photos is darker than people call it.
+fn hair_agreement(stats: &ColourStats, wanted: &str) -> f32 {
+    let Some(p) = stats.median else { return 0.5 };
+    let dark = |limit: f32| logistic((limit - p.l) / 5.0);
+    let light = |limit: f32| logistic((p.l - limit) / 5.0);
+    let greyish = logistic((6.0 - p.c) / 2.5);
+    let warm = (15.0..100.0).contains(&p.h);
+    match wanted {
+        "black" => dark(38.0),
+        "brown" => dark(56.0),
+        "blonde" => light(30.0) * if warm { logistic((p.c - 5.0) / 2.5) } else { 0.3 },
+        "gray" => light(40.0) * greyish,
+        "white" => light(72.0) * greyish,
+        "red" => logistic((p.c - 24.0) / 3.0) * if p.h < 50.0 || p.h > 350.0 { 1.0 } else { 0.2 },
+        _ => colour_agreement(stats, wanted),
+    }
+}
+
+fn fmt_top(stats: &ColourStats) -> String {
+    stats.fractions.iter().take(2).map(|(n, f)| format!("{n} {f:.2}")).collect::<Vec<_>>().join(", ")
+}
+
+/// Checks `c` against `m`: each verifiable constraint gets a score in [0, 1]; the answer's score
+/// is the smallest (a description is true only if all of it is), and it matches at `T_C`.
+pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
+    let mut evidence = Vec::new();
+    if let Some(want) = c.upper_colour {
+        let s = colour_agreement(&m.torso, want);
+        evidence.push(Evidence {
+            attribute: "upper_colour".into(),
+            wanted: want.into(),
+            measured: fmt_top(&m.torso),
+            region: format!("torso ({})", m.regions_from),
+            score: s,
+            verifiable: true,
+        });
+    }
+    if let Some(want) = c.hair_colour {
+        let s = hair_agreement(&m.hair, want);
+        evidence.push(Evidence {
+            attribute: "hair_colour".into(),
+            wanted: want.into(),
+            measured: fmt_top(&m.hair),
+            region: format!("hair ({})", m.regions_from),
+            score: s,
+            verifiable: true,
+        });
+    }
+    if let Some(p) = c.pattern {
+        let s = logistic(10.0 * (m.stripes - 0.35));
+        evidence.push(Evidence {
+            attribute: "pattern".into(),
+            wanted: p.into(),
+            measured: format!("periodicity {:.2}", m.stripes),
+            region: "torso".into(),
+            score: s,
+            verifiable: true,
+        });
+    }
+    if let Some(want_hat) = c.hat {
+        let p_hat = hat_probability(m);
+        let (s, verifiable) = match p_hat {
+            Some(p) => (if want_hat { p } else { 1.0 - p }, true),
+            None => (0.5, false),
+        };
+        evidence.push(Evidence {
+            attribute: "hat".into(),
+            wanted: if want_hat { "yes" } else { "no" }.into(),
+            measured: match (m.head_top_gap, m.crown_contrast) {
+                (Some(g), Some(d)) => format!("head top {g:.2} faces above forehead, crown contrast {d:.0}"),
+                _ => "no face found".into(),
+            },
+            region: "head top".into(),
+            score: s,
+            verifiable,
+        });
+    }
+    if let Some(g) = &c.garment {
+        evidence.push(Evidence {
+            attribute: "garment".into(),
+            wanted: g.clone(),
+            measured: "not measured (garment type)".into(),
+            region: "torso".into(),
+            score: 1.0,
+            verifiable: false,
+        });
+    }
+    for w in &c.unverifiable {
+        evidence.push(Evidence {
+            attribute: "unknown".into(),
+            wanted: w.clone(),
+            measured: "not measurable by this model".into(),
+            region: String::new(),
+            score: 1.0,
+            verifiable: false,
+        });
+    }
+    let score = evidence.iter().filter(|e| e.verifiable).map(|e| e.score).fold(1.0f32, f32::min);
+    AppearanceAnswer { matches: score >= T_C, score, bbox: Some(m.bbox), evidence }
+}
+
+/// Probability that the person wears headwear, from the head-top features (None without a face).
+pub fn hat_probability(m: &Measurement) -> Option<f32> {
+    let gap = m.head_top_gap?;
+    let contrast = m.crown_contrast.unwrap_or(0.0);
+    Some(logistic(10.0 * (gap - 0.62) + 0.03 * (contrast - 20.0)))
+}

@@ -1,0 +1,11 @@
+//! The perception service: find people, check their appearance, caption them, read their gaze.
+//! See `docs/perception.md`.
+
+pub mod appearance;
+pub mod colour;
+pub mod eval;
+pub mod image_io;
+pub mod models;
+pub mod offline;
+pub mod onnx;
+pub mod text;

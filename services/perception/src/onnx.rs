@@ -1,0 +1,103 @@
+//! ONNX Runtime through `ort` (`load-dynamic`): one environment per process, models loaded once.
+//!
+//! The shared library comes from `ORT_DYLIB_PATH` (set by `deploy/fetch-models.sh`, which takes
+//! it from the PyPI `onnxruntime` wheel). Models come from a model folder
+//! (`SOCRATES_MODELS` or `--models`); a missing file is reported by name at start-up.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use ort::session::Session;
+
+/// Why models could not be loaded.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ModelError {
+    #[error("ONNX Runtime library not found: set ORT_DYLIB_PATH (run `eval \"$(deploy/fetch-models.sh)\"`)")]
+    NoRuntime,
+    #[error("could not load ONNX Runtime from {path}: {message}")]
+    Runtime { path: PathBuf, message: String },
+    #[error("no model folder: set SOCRATES_MODELS or pass --models")]
+    NoModelDir,
+    #[error("model file {0} is missing")]
+    MissingModel(PathBuf),
+    #[error("could not load model {path}: {message}")]
+    Load { path: PathBuf, message: String },
+    #[error("model {model} failed: {message}")]
+    Inference { model: &'static str, message: String },
+}
+
+static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, ModelError>> = OnceLock::new();
+
+/// The process-wide ONNX Runtime environment, loading the library on first use.
+pub fn environment() -> Result<&'static ort::environment::Environment, ModelError> {
+    ENVIRONMENT
+        .get_or_init(|| {
+            let path = std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).ok_or(ModelError::NoRuntime)?;
+            if !path.exists() {
+                return Err(ModelError::Runtime { path, message: "file does not exist".into() });
+            }
+            let builder =
+                ort::init_from(&path).map_err(|e| ModelError::Runtime { path: path.clone(), message: e.to_string() })?;
+            #[cfg(feature = "cuda")]
+            let builder = builder.with_execution_providers([ort::ep::CUDA::default().build()]);
+            builder.build().map_err(|e| ModelError::Runtime { path, message: e.to_string() })
+        })
+        .as_ref()
+        .map_err(Clone::clone)
+}
+
+/// The model folder from `SOCRATES_MODELS`.
+pub fn model_dir_from_env() -> Result<PathBuf, ModelError> {
+    std::env::var_os("SOCRATES_MODELS").map(PathBuf::from).ok_or(ModelError::NoModelDir)
+}
+
+/// A loaded model. `ort` sessions need `&mut` to run; the mutex lets one model serve a batch
+/// from several threads in turn.
+#[derive(Debug)]
+pub struct Model {
+    pub name: &'static str,
+    session: Mutex<Session>,
+}
+
+impl Model {
+    /// Loads `dir/file` with `threads` intra-op threads.
+    pub fn load(dir: &Path, file: &str, name: &'static str, threads: usize) -> Result<Self, ModelError> {
+        let path = dir.join(file);
+        if !path.exists() {
+            return Err(ModelError::MissingModel(path));
+        }
+        let env = environment()?;
+        let load = |e: ort::Error| ModelError::Load { path: path.clone(), message: e.to_string() };
+        let session = Session::builder(env)
+            .map_err(load)?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
+            .commit_from_file(&path)
+            .map_err(load)?;
+        Ok(Self { name, session: Mutex::new(session) })
+    }
+
+    /// Runs the model on one named f32 input and returns the named f32 outputs, flattened.
+    pub fn run(
+        &self,
+        input_name: &str,
+        input: ndarray::ArrayD<f32>,
+        outputs: &[&str],
+    ) -> Result<Vec<Vec<f32>>, ModelError> {
+        let fail = |e: ort::Error| ModelError::Inference { model: self.name, message: e.to_string() };
+        let tensor = ort::value::Tensor::from_array(input).map_err(fail)?;
+        let mut session =
+            self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
+        let result = session.run(ort::inputs![input_name => tensor]).map_err(fail)?;
+        outputs
+            .iter()
+            .map(|name| {
+                let value = result
+                    .get(*name)
+                    .ok_or_else(|| ModelError::Inference { model: self.name, message: format!("no output {name}") })?;
+                let (_, data) = value.try_extract_tensor::<f32>().map_err(fail)?;
+                Ok(data.to_vec())
+            })
+            .collect()
+    }
+}
