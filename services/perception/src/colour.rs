@@ -10,15 +10,15 @@
 //! | black  | achromatic, L < 28                                               |
 //! | gray   | achromatic, 28 ≤ L < 78                                          |
 //! | white  | achromatic, L ≥ 78                                               |
-//! | red    | hue 0-40 or ≥ 345, L < 62 (not brown)                            |
-//! | pink   | hue 330-360 or 0-40 with L ≥ 62; hue 300-345 with L ≥ 55         |
-//! | orange | hue 40-70, L ≥ 55                                                |
-//! | brown  | hue 20-90, L < 55, or low chroma (C < 30) with 20-90 hue, L < 70 |
-//! | beige  | hue 50-100, C < 30, L ≥ 70                                       |
-//! | yellow | hue 70-105, L ≥ 55                                               |
-//! | green  | hue 105-200                                                      |
-//! | blue   | hue 200-290                                                      |
-//! | purple | hue 290-330, L < 55                                              |
+//! | red    | hue ≥ 345 or < 20 with L < 55; hue 20-45 with L < 62             |
+//! | pink   | hue ≥ 345 or < 20 with L ≥ 55; hue 20-45 with L ≥ 62; 305-345 L ≥ 60 |
+//! | orange | hue 45-75, L ≥ 55, C ≥ 25                                        |
+//! | brown  | hue 20-45 dark and dull (L < 40, C < 35); 45-75 with L < 55 or C < 25; 75-95 with L < 55 |
+//! | beige  | hue 45-110, C < 30, L ≥ 70                                       |
+//! | yellow | hue 75-110, L ≥ 55                                               |
+//! | green  | hue 110-200 (and dark 95-110)                                    |
+//! | blue   | hue 200-305                                                      |
+//! | purple | hue 305-345, L < 60                                              |
 //!
 //! Hair uses its own, narrower vocabulary ([`hair_name`]): black, brown, blonde, gray, white, red.
 
@@ -89,25 +89,27 @@ pub fn garment_name(p: Lch) -> &'static str {
         };
     }
     let h = p.h;
-    if !(20.0..345.0).contains(&h) || h < 40.0 {
-        // Reds: dark warm reds with little chroma are browns.
-        if (20.0..40.0).contains(&h) && p.l < 45.0 && p.c < 35.0 {
+    if !(20.0..345.0).contains(&h) {
+        return if p.l >= 55.0 { "pink" } else { "red" };
+    }
+    if h < 45.0 {
+        if p.l < 40.0 && p.c < 35.0 {
             return "brown";
         }
         return if p.l >= 62.0 { "pink" } else { "red" };
     }
-    if h < 70.0 {
-        return if p.l < 55.0 || p.c < 25.0 && p.l < 70.0 {
-            "brown"
-        } else if p.c < 30.0 && p.l >= 70.0 && h >= 50.0 {
+    if h < 75.0 {
+        return if p.c < 30.0 && p.l >= 70.0 {
             "beige"
+        } else if p.l < 55.0 || p.c < 25.0 {
+            "brown"
         } else {
             "orange"
         };
     }
-    if h < 105.0 {
-        return if p.l < 50.0 {
-            if h < 90.0 {
+    if h < 110.0 {
+        return if p.l < 55.0 {
+            if h < 95.0 {
                 "brown"
             } else {
                 "green"
@@ -121,13 +123,10 @@ pub fn garment_name(p: Lch) -> &'static str {
     if h < 200.0 {
         return "green";
     }
-    if h < 290.0 {
+    if h < 305.0 {
         return "blue";
     }
-    if h < 330.0 {
-        return if p.l >= 55.0 { "pink" } else { "purple" };
-    }
-    if p.l >= 55.0 {
+    if p.l >= 60.0 {
         "pink"
     } else {
         "purple"
@@ -190,7 +189,7 @@ mod tests {
     fn palette_colours_name_themselves() {
         for (name, rgb) in socrates_map::palette::PALETTE {
             let n = garment_name(lch(*rgb));
-            let ok = n == *name || (*name == "navy" && n == "blue") || (*name == "blonde" && n == "beige");
+            let ok = n == *name || (*name == "navy" && n == "blue") || (*name == "blonde" && (n == "beige" || n == "yellow"));
             assert!(ok, "{name} {rgb:?} named {n} ({:?})", lch(*rgb));
         }
     }

@@ -9,3 +9,8 @@ pub mod models;
 pub mod offline;
 pub mod onnx;
 pub mod text;
+pub mod backend;
+pub mod service;
+
+pub use backend::{OracleNoise, PerceptionBackend, SimOracle};
+pub use offline::OfflineBackend;

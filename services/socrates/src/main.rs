@@ -14,6 +14,7 @@ use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
 
+mod perceive;
 mod tour;
 
 #[derive(Debug, Parser)]
@@ -83,6 +84,39 @@ enum Command {
     },
     /// Clear the robot's E-stop.
     Reset,
+    /// Find people in a photo, check an appearance description, read their gaze.
+    Perceive {
+        image: PathBuf,
+        #[arg(long)]
+        appearance: String,
+        /// Write the image with boxes and the answer drawn on it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Model folder (default: $SOCRATES_MODELS).
+        #[arg(long)]
+        models: Option<PathBuf>,
+    },
+    /// Measure the appearance model on labelled cases (CSV: image,appearance,expected).
+    AppearanceEval {
+        #[arg(long)]
+        cases: PathBuf,
+        /// Print one JSON object with the metrics.
+        #[arg(long)]
+        json: bool,
+        /// Write per-case results (with the evidence) to this CSV.
+        #[arg(long)]
+        per_case: Option<PathBuf>,
+        #[arg(long)]
+        models: Option<PathBuf>,
+    },
+    /// Run the perception service alone.
+    Perception {
+        /// `offline` (ONNX models, real photos) or `sim` (simulator ground truth with noise).
+        #[arg(long, default_value = "offline")]
+        backend: String,
+        #[arg(long)]
+        models: Option<PathBuf>,
+    },
     /// Map tools.
     Map {
         #[command(subcommand)]
@@ -222,6 +256,22 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 "arrived at ({:.2}, {:.2}) after {:.1} m planned",
                 outcome.final_pose.x, outcome.final_pose.y, outcome.planned_m
             );
+            Ok(())
+        }
+        Command::Perceive { image, appearance, out, models } => {
+            perceive::perceive(&image, &appearance, out.as_deref(), models.as_deref())
+        }
+        Command::AppearanceEval { cases, json, per_case, models } => {
+            perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
+        }
+        Command::Perception { backend, models } => {
+            let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
+                "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
+                "sim" => Arc::new(socrates_perception::SimOracle::default()),
+                other => bail!("unknown perception backend {other:?} (offline, sim)"),
+            };
+            let session = cli.common.open_session().await?;
+            socrates_perception::service::run(session, keys, backend, socrates_runtime::shutdown_signal()).await?;
             Ok(())
         }
         Command::Estop { reason } => send_control(&cli.common, keys, RobotControl::EStop { reason }).await,

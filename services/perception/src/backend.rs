@@ -1,0 +1,384 @@
+//! One trait for every way of perceiving, chosen by configuration:
+//! - [`OfflineBackend`](crate::offline::OfflineBackend) (`offline`, the embedded default): ONNX
+//!   models + measured colours;
+//! - [`SimOracle`] (`sim`): reads the simulator's ground truth through a documented noise model,
+//!   for benchmarks of hundreds of episodes. It refuses frames without ground truth, so it can
+//!   never answer about a real camera.
+
+use socrates_proto::{
+    AppearanceAnswer, BoundingBox, Evidence, Gaze, PerceptionError, PerceptionErrorKind, PerceptionInput,
+    PersonDetection, SimPersonInView,
+};
+
+use crate::appearance::T_C;
+use crate::offline::OfflineBackend;
+use crate::text;
+
+/// A way of perceiving. Calls block (models, HTTP): the service runs them off the async workers.
+pub trait PerceptionBackend: Send + Sync + std::fmt::Debug {
+    fn name(&self) -> &'static str;
+    /// Every person in the image.
+    fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError>;
+    /// "Is a person [appearance]?" about `person` (or the most prominent person).
+    fn appearance(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        appearance: &str,
+    ) -> Result<AppearanceAnswer, PerceptionError>;
+    /// One sentence about the person, mentioning `area` when given.
+    fn caption(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        area: Option<&str>,
+    ) -> Result<String, PerceptionError>;
+    /// Head yaw of the person, if a face is visible.
+    fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError>;
+}
+
+fn perr(kind: PerceptionErrorKind, message: impl Into<String>) -> PerceptionError {
+    PerceptionError { kind, message: message.into() }
+}
+
+fn text_error(e: text::TextError) -> PerceptionError {
+    perr(PerceptionErrorKind::BadText, e.to_string())
+}
+
+fn backend_error(e: impl std::fmt::Display) -> PerceptionError {
+    perr(PerceptionErrorKind::Backend, e.to_string())
+}
+
+/// Composes a caption from the same measurements the appearance answer uses.
+pub fn compose_caption(
+    upper: Option<&str>,
+    garment: Option<&str>,
+    striped: bool,
+    hair: Option<&str>,
+    hat: bool,
+    looking: Option<bool>,
+    area: Option<&str>,
+) -> String {
+    let mut s = String::from("a person");
+    if let Some(h) = hair {
+        s += &format!(" with {h} hair");
+    }
+    let garment = garment.unwrap_or("top");
+    match (upper, striped) {
+        (Some(c), true) => s += &format!(" in a {c} striped {garment}"),
+        (Some(c), false) => s += &format!(" in a {c} {garment}"),
+        (None, true) => s += &format!(" in a striped {garment}"),
+        (None, false) => {}
+    }
+    if hat {
+        s += " wearing a hat";
+    }
+    if let Some(a) = area {
+        s += &format!(", in the {a}");
+    }
+    match looking {
+        Some(true) => s += ", looking at the robot",
+        Some(false) => s += ", not looking at the robot",
+        None => {}
+    }
+    s
+}
+
+impl PerceptionBackend for OfflineBackend {
+    fn name(&self) -> &'static str {
+        "offline"
+    }
+
+    fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
+        let img = crate::image_io::decode(&input.image)?;
+        let people = self.people(&img).map_err(backend_error)?;
+        Ok(people.into_iter().map(|p| PersonDetection { bbox: p.detection.bbox, score: p.detection.score }).collect())
+    }
+
+    fn appearance(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        appearance: &str,
+    ) -> Result<AppearanceAnswer, PerceptionError> {
+        let constraints = text::parse(appearance).map_err(text_error)?;
+        let img = crate::image_io::decode(&input.image)?;
+        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        match OfflineBackend::appearance(self, &img, hint.as_ref(), &constraints).map_err(backend_error)? {
+            Some((answer, _)) => Ok(answer),
+            None => Ok(AppearanceAnswer {
+                matches: false,
+                score: 0.0,
+                bbox: None,
+                evidence: vec![Evidence {
+                    attribute: "person".into(),
+                    wanted: "a person".into(),
+                    measured: "no person detected".into(),
+                    region: "image".into(),
+                    score: 0.0,
+                    verifiable: true,
+                }],
+            }),
+        }
+    }
+
+    fn caption(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        area: Option<&str>,
+    ) -> Result<String, PerceptionError> {
+        let img = crate::image_io::decode(&input.image)?;
+        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        let Some(p) = self.main_person(&img, hint.as_ref()).map_err(backend_error)? else {
+            return Ok(match area {
+                Some(a) => format!("nobody, in the {a}"),
+                None => "nobody".into(),
+            });
+        };
+        let m = self.measure(&img, &p);
+        let hat = crate::appearance::hat_probability(&m).is_some_and(|h| h >= T_C);
+        let looking = OfflineBackend::gaze(&p).map(|g| g.looking_at_robot);
+        Ok(compose_caption(
+            m.torso.median_name,
+            None,
+            m.stripes > 0.35,
+            m.hair.median.map(crate::colour::hair_name),
+            hat,
+            looking,
+            area,
+        ))
+    }
+
+    fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
+        let img = crate::image_io::decode(&input.image)?;
+        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        let p = self.main_person(&img, hint.as_ref()).map_err(backend_error)?;
+        Ok(p.as_ref().and_then(OfflineBackend::gaze))
+    }
+}
+
+/// Noise model of the simulator oracle. Detection probability of a person in view:
+/// `visible_fraction x distance term x off-centre term`, where the distance term is 1 up to
+/// `full_range_m` and falls linearly to `floor` at `max_range_m`, and the off-centre term falls
+/// linearly to `edge_factor` at the image edge. Each attribute is reported wrong with
+/// probability `confusion x (0.5 + distance / max_range_m)`; a wrong colour is a similar one
+/// ([`socrates_map::palette`] neighbours), as a real model errs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OracleNoise {
+    pub full_range_m: f64,
+    pub max_range_m: f64,
+    pub floor: f64,
+    pub edge_factor: f64,
+    pub confusion: f64,
+    /// Seed for the deterministic pseudo-random draws (with the person id and frame time).
+    pub seed: u64,
+}
+
+impl Default for OracleNoise {
+    fn default() -> Self {
+        Self { full_range_m: 4.0, max_range_m: 8.0, floor: 0.2, edge_factor: 0.6, confusion: 0.12, seed: 0 }
+    }
+}
+
+/// The simulator oracle backend.
+#[derive(Debug, Clone, Default)]
+pub struct SimOracle {
+    pub noise: OracleNoise,
+}
+
+/// Similar colours a confused model may report instead.
+fn confusable(colour: &str) -> &'static [&'static str] {
+    match colour {
+        "white" => &["gray", "beige"],
+        "black" => &["gray", "navy", "brown"],
+        "gray" => &["white", "black", "blue"],
+        "red" => &["orange", "pink", "brown"],
+        "orange" => &["red", "yellow"],
+        "yellow" => &["orange", "beige"],
+        "green" => &["blue", "yellow"],
+        "blue" => &["purple", "gray", "green"],
+        "purple" => &["blue", "pink"],
+        "pink" => &["red", "purple"],
+        "brown" => &["black", "orange"],
+        "blonde" => &["brown", "white"],
+        _ => &["gray"],
+    }
+}
+
+/// SplitMix64: a deterministic draw in [0, 1) from a key.
+fn draw(key: u64) -> f64 {
+    let mut z = key.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn key(seed: u64, id: &str, salt: &str, frame: u64) -> u64 {
+    let mut h = 1469598103934665603u64 ^ seed ^ frame.wrapping_mul(0x100000001b3);
+    for b in id.bytes().chain(salt.bytes()) {
+        h = (h ^ u64::from(b)).wrapping_mul(1099511628211);
+    }
+    h
+}
+
+impl SimOracle {
+    fn truth(input: &PerceptionInput) -> Result<&[SimPersonInView], PerceptionError> {
+        input.sim_truth.as_deref().ok_or_else(|| {
+            perr(PerceptionErrorKind::UnsupportedFormat, "the sim oracle answers only about simulator frames")
+        })
+    }
+
+    fn frame_key(input: &PerceptionInput) -> u64 {
+        // Frames differ in content: hash a sample of the pixels as the frame's identity.
+        input.image.data.iter().step_by(997).fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
+    }
+
+    /// Detection probability of a person in view.
+    pub fn detection_probability(&self, p: &SimPersonInView, half_fov_rad: f64) -> f64 {
+        let n = &self.noise;
+        let d = p.distance_m;
+        let dist = if d <= n.full_range_m {
+            1.0
+        } else {
+            (1.0 - (1.0 - n.floor) * (d - n.full_range_m) / (n.max_range_m - n.full_range_m)).max(0.0)
+        };
+        let off = (p.bearing_rad.abs() / half_fov_rad).min(1.0);
+        let edge = 1.0 - (1.0 - n.edge_factor) * off;
+        (f64::from(p.visible_fraction) * dist * edge).clamp(0.0, 1.0)
+    }
+
+    fn seen<'a>(&self, input: &'a PerceptionInput) -> Result<Vec<&'a SimPersonInView>, PerceptionError> {
+        let frame = Self::frame_key(input);
+        let half_fov = (f64::from(input.image.width) / 2.0).atan2(f64::from(input.image.width) / 2.0);
+        Ok(Self::truth(input)?
+            .iter()
+            .filter(|p| draw(key(self.noise.seed, &p.person_id, "detect", frame)) < self.detection_probability(p, half_fov))
+            .collect())
+    }
+
+    /// The attribute the oracle "perceives", possibly confused.
+    fn perceived(&self, p: &SimPersonInView, attribute: &str, value: &str, frame: u64) -> String {
+        let q = self.noise.confusion * (0.5 + p.distance_m / self.noise.max_range_m);
+        let k = key(self.noise.seed, &p.person_id, attribute, frame);
+        if draw(k) < q {
+            let alts = confusable(value);
+            alts[(draw(k ^ 0xABCD) * alts.len() as f64) as usize % alts.len()].to_owned()
+        } else {
+            value.to_owned()
+        }
+    }
+
+    fn person<'a>(
+        &self,
+        input: &'a PerceptionInput,
+        hint: Option<&BoundingBox>,
+    ) -> Result<Option<&'a SimPersonInView>, PerceptionError> {
+        let seen = self.seen(input)?;
+        Ok(match hint {
+            Some(h) => {
+                seen.into_iter().max_by(|a, b| crate::models::iou(&a.bbox, h).total_cmp(&crate::models::iou(&b.bbox, h)))
+            }
+            None => seen.into_iter().max_by(|a, b| {
+                (a.bbox.width() * a.bbox.height()).total_cmp(&(b.bbox.width() * b.bbox.height()))
+            }),
+        })
+    }
+}
+
+impl PerceptionBackend for SimOracle {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+
+    fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
+        let half_fov = std::f64::consts::FRAC_PI_4;
+        Ok(self
+            .seen(input)?
+            .into_iter()
+            .map(|p| PersonDetection { bbox: p.bbox, score: self.detection_probability(p, half_fov) as f32 })
+            .collect())
+    }
+
+    fn appearance(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        appearance: &str,
+    ) -> Result<AppearanceAnswer, PerceptionError> {
+        let c = text::parse(appearance).map_err(text_error)?;
+        let Some(p) = self.person(input, person)? else {
+            return Ok(AppearanceAnswer { matches: false, score: 0.0, bbox: None, evidence: Vec::new() });
+        };
+        let frame = Self::frame_key(input);
+        let a = &p.attributes;
+        let mut evidence = Vec::new();
+        let mut check = |attribute: &str, wanted: Option<&str>, truth: &str| {
+            if let Some(w) = wanted {
+                let seen = self.perceived(p, attribute, truth, frame);
+                let ok = socrates_map::palette::canonical(&seen).unwrap_or(&seen) == w || seen == w;
+                evidence.push(Evidence {
+                    attribute: attribute.into(),
+                    wanted: w.into(),
+                    measured: seen,
+                    region: format!("sim truth at {:.1} m", p.distance_m),
+                    score: if ok { 0.9 } else { 0.1 },
+                    verifiable: true,
+                });
+            }
+        };
+        check("upper_colour", c.upper_colour, &a.upper_colour);
+        check("hair_colour", c.hair_colour, &a.hair_colour);
+        check("pattern", c.pattern, &a.pattern);
+        if let Some(want_hat) = c.hat {
+            let has = a.hat.is_some();
+            let seen = if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < self.noise.confusion { !has } else { has };
+            evidence.push(Evidence {
+                attribute: "hat".into(),
+                wanted: if want_hat { "yes" } else { "no" }.into(),
+                measured: if seen { "yes" } else { "no" }.into(),
+                region: "sim truth".into(),
+                score: if seen == want_hat { 0.9 } else { 0.1 },
+                verifiable: true,
+            });
+        }
+        let score = evidence.iter().map(|e| e.score).fold(1.0f32, f32::min);
+        Ok(AppearanceAnswer { matches: score >= T_C, score, bbox: Some(p.bbox), evidence })
+    }
+
+    fn caption(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+        area: Option<&str>,
+    ) -> Result<String, PerceptionError> {
+        let Some(p) = self.person(input, person)? else { return Ok("nobody".into()) };
+        let a = &p.attributes;
+        Ok(compose_caption(
+            Some(&a.upper_colour),
+            Some(&a.upper_garment),
+            a.pattern == "striped",
+            Some(&a.hair_colour),
+            a.hat.is_some(),
+            Some(p.facing_rad.abs().to_degrees() < 40.0),
+            area,
+        ))
+    }
+
+    fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
+        Ok(self.person(input, person)?.map(|p| {
+            let yaw = p.facing_rad.to_degrees() as f32;
+            let (bw, bh) = (p.bbox.width(), p.bbox.height());
+            Gaze {
+                face: BoundingBox {
+                    x1: p.bbox.x1 + 0.3 * bw,
+                    y1: p.bbox.y1,
+                    x2: p.bbox.x2 - 0.3 * bw,
+                    y2: p.bbox.y1 + 0.14 * bh,
+                },
+                yaw_deg: yaw,
+                looking_at_robot: yaw.abs() < crate::offline::GAZE_LIMIT_DEG,
+            }
+        }))
+    }
+}

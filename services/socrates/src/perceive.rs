@@ -1,0 +1,136 @@
+//! `socrates perceive` and `socrates appearance-eval`: the perception models from the command
+//! line, on real photos.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use image::{Rgb, RgbImage};
+use indicatif::{ProgressBar, ProgressStyle};
+use socrates_perception::{eval, image_io, onnx, text, OfflineBackend};
+
+/// Loads the offline models from `--models` or `SOCRATES_MODELS`.
+pub fn load_backend(models: Option<&Path>) -> Result<OfflineBackend> {
+    let dir = match models {
+        Some(d) => d.to_owned(),
+        None => onnx::model_dir_from_env()?,
+    };
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    Ok(OfflineBackend::load(&dir, threads)?)
+}
+
+fn rect(img: &mut RgbImage, b: &socrates_proto::BoundingBox, c: [u8; 3], thick: u32) {
+    let (w, h) = img.dimensions();
+    let (x1, y1) = (b.x1.max(0.0) as u32, b.y1.max(0.0) as u32);
+    let (x2, y2) = ((b.x2.max(0.0) as u32).min(w.saturating_sub(1)), (b.y2.max(0.0) as u32).min(h.saturating_sub(1)));
+    for t in 0..thick {
+        for x in x1..=x2 {
+            for y in [y1 + t, y2.saturating_sub(t)] {
+                if y < h {
+                    img.put_pixel(x, y, Rgb(c));
+                }
+            }
+        }
+        for y in y1..=y2 {
+            for x in [x1 + t, x2.saturating_sub(t)] {
+                if x < w {
+                    img.put_pixel(x, y, Rgb(c));
+                }
+            }
+        }
+    }
+}
+
+/// `socrates perceive IMAGE --appearance TEXT [--out annotated.png]`.
+pub fn perceive(image: &Path, appearance: &str, out: Option<&Path>, models: Option<&Path>) -> Result<()> {
+    let constraints = text::parse(appearance)?;
+    let backend = load_backend(models)?;
+    let bytes = std::fs::read(image).with_context(|| format!("reading {}", image.display()))?;
+    let img = image_io::decode_file_bytes(&bytes).map_err(|e| anyhow::anyhow!("{}: {}", image.display(), e.message))?;
+    let people = backend.people(&img)?;
+    println!("{}: {}x{}, {} people", image.display(), img.width(), img.height(), people.len());
+    for (i, p) in people.iter().enumerate() {
+        let b = p.detection.bbox;
+        let gaze = OfflineBackend::gaze(p)
+            .map(|g| format!("yaw {:+.0}°, {}", g.yaw_deg, if g.looking_at_robot { "looking" } else { "not looking" }))
+            .unwrap_or_else(|| "no face".into());
+        println!("  person {i}: score {:.2} box ({:.0},{:.0})-({:.0},{:.0}) {gaze}", p.detection.score, b.x1, b.y1, b.x2, b.y2);
+    }
+    let judged = backend.appearance(&img, None, &constraints)?;
+    let mut annotated = img.clone();
+    for p in &people {
+        rect(&mut annotated, &p.detection.bbox, [40, 200, 60], 3);
+        if let Some(f) = &p.face {
+            rect(&mut annotated, &f.face, [60, 120, 255], 2);
+        }
+    }
+    match &judged {
+        Some((answer, m)) => {
+            println!(
+                "\"Is a person {appearance}?\" -> {} (score {:.2}, threshold {})",
+                if answer.matches { "yes" } else { "no" },
+                answer.score,
+                socrates_perception::appearance::T_C
+            );
+            for e in &answer.evidence {
+                let tag = if e.verifiable { "" } else { " (not verifiable)" };
+                println!("  {}: wanted {}, measured {} in {} -> {:.2}{tag}", e.attribute, e.wanted, e.measured, e.region, e.score);
+            }
+            let colour = if answer.matches { [230, 30, 30] } else { [250, 200, 0] };
+            rect(&mut annotated, &m.bbox, colour, 5);
+            let label = format!("{} {:.2}", if answer.matches { "MATCH" } else { "no match" }, answer.score);
+            socrates_map::render::draw_text(&mut annotated, m.bbox.x1 as i64 + 6, m.bbox.y1 as i64 + 6, &label, [255, 255, 255], Some([0, 0, 0]));
+        }
+        None => println!("\"Is a person {appearance}?\" -> no (nobody detected)"),
+    }
+    if let Some(out) = out {
+        annotated.save(out).with_context(|| format!("writing {}", out.display()))?;
+        println!("annotated image -> {}", out.display());
+    }
+    Ok(())
+}
+
+/// `socrates appearance-eval --cases CASES.csv [--json] [--per-case FILE]`.
+pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, models: Option<&Path>) -> Result<()> {
+    let cases = eval::read_cases(cases)?;
+    let backend = load_backend(models)?;
+    let pb = ProgressBar::new(eval::image_count(&cases) as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} images {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let results = eval::run_offline(&cases, &backend, |n| pb.set_position(n as u64));
+    pb.finish_and_clear();
+    let r = eval::report(&results);
+    if let Some(path) = per_case {
+        let mut w = String::from("image,appearance,expected,predicted,score,changed_attribute,evidence,error\n");
+        let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+        for c in &results {
+            w += &format!(
+                "{},{},{},{},{:.3},{},{},{}\n",
+                c.image,
+                q(&c.appearance),
+                if c.expected { "yes" } else { "no" },
+                if c.predicted { "yes" } else { "no" },
+                c.score,
+                c.error_attribute.as_deref().unwrap_or(""),
+                q(&c.evidence),
+                q(c.error.as_deref().unwrap_or(""))
+            );
+        }
+        std::fs::write(path, w).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    println!("cases {}  (failures counted as no: {})", r.cases, r.failures);
+    println!("accuracy {:.3}  balanced accuracy {:.3}", r.accuracy, r.balanced_accuracy);
+    println!("precision {:.3}  recall {:.3}  F1 {:.3}", r.precision, r.recall, r.f1);
+    println!("confusion matrix     predicted yes  predicted no");
+    println!("  expected yes       {:>13}  {:>12}", r.tp, r.fn_);
+    println!("  expected no        {:>13}  {:>12}", r.fp, r.tn);
+    println!("false descriptions wrongly accepted, by the attribute they change:");
+    for (a, n, accepted) in &r.false_cases_by_attribute {
+        println!("  {a:<14} {accepted:>3} of {n}");
+    }
+    Ok(())
+}
