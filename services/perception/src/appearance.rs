@@ -216,9 +216,20 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
                     .into_iter()
                     .filter(keep)
                     .collect();
-            let mut sides: Vec<[u8; 3]> =
-                region_pixels(img, f.face.x1 - 0.25 * fw, f.eye_y - 0.2 * fh, f.face.x1 + 0.02 * fw, f.eye_y + 0.3 * fh);
-            sides.extend(region_pixels(img, f.face.x2 - 0.02 * fw, f.eye_y - 0.2 * fh, f.face.x2 + 0.25 * fw, f.eye_y + 0.3 * fh));
+            let mut sides: Vec<[u8; 3]> = region_pixels(
+                img,
+                f.face.x1 - 0.25 * fw,
+                f.eye_y - 0.2 * fh,
+                f.face.x1 + 0.02 * fw,
+                f.eye_y + 0.3 * fh,
+            );
+            sides.extend(region_pixels(
+                img,
+                f.face.x2 - 0.02 * fw,
+                f.eye_y - 0.2 * fh,
+                f.face.x2 + 0.25 * fw,
+                f.eye_y + 0.3 * fh,
+            ));
             let sides: Vec<[u8; 3]> = sides.into_iter().filter(keep).collect();
             let mut hair = crown.clone();
             hair.extend_from_slice(&sides);
@@ -255,8 +266,7 @@ fn colour_agreement(stats: &ColourStats, wanted: &str) -> f32 {
     if stats.pixels == 0 {
         return 0.5;
     }
-    let related: f32 =
-        stats.fractions.iter().filter(|(n, _)| colour::related(n, wanted)).map(|(_, f)| 0.5 * f).sum();
+    let related: f32 = stats.fractions.iter().filter(|(n, _)| colour::related(n, wanted)).map(|(_, f)| 0.5 * f).sum();
     let share = stats.fraction(wanted) + related;
     let dominance = (share / stats.top().max(1e-6)).min(1.0);
     let mut s = logistic(8.0 * (dominance - 0.45));

@@ -253,7 +253,9 @@ impl SimOracle {
         let half_fov = (f64::from(input.image.width) / 2.0).atan2(f64::from(input.image.width) / 2.0);
         Ok(Self::truth(input)?
             .iter()
-            .filter(|p| draw(key(self.noise.seed, &p.person_id, "detect", frame)) < self.detection_probability(p, half_fov))
+            .filter(|p| {
+                draw(key(self.noise.seed, &p.person_id, "detect", frame)) < self.detection_probability(p, half_fov)
+            })
             .collect())
     }
 
@@ -276,12 +278,12 @@ impl SimOracle {
     ) -> Result<Option<&'a SimPersonInView>, PerceptionError> {
         let seen = self.seen(input)?;
         Ok(match hint {
-            Some(h) => {
-                seen.into_iter().max_by(|a, b| crate::models::iou(&a.bbox, h).total_cmp(&crate::models::iou(&b.bbox, h)))
-            }
-            None => seen.into_iter().max_by(|a, b| {
-                (a.bbox.width() * a.bbox.height()).total_cmp(&(b.bbox.width() * b.bbox.height()))
-            }),
+            Some(h) => seen
+                .into_iter()
+                .max_by(|a, b| crate::models::iou(&a.bbox, h).total_cmp(&crate::models::iou(&b.bbox, h))),
+            None => seen
+                .into_iter()
+                .max_by(|a, b| (a.bbox.width() * a.bbox.height()).total_cmp(&(b.bbox.width() * b.bbox.height()))),
         })
     }
 }
@@ -332,7 +334,8 @@ impl PerceptionBackend for SimOracle {
         check("pattern", c.pattern, &a.pattern);
         if let Some(want_hat) = c.hat {
             let has = a.hat.is_some();
-            let seen = if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < self.noise.confusion { !has } else { has };
+            let seen =
+                if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < self.noise.confusion { !has } else { has };
             evidence.push(Evidence {
                 attribute: "hat".into(),
                 wanted: if want_hat { "yes" } else { "no" }.into(),

@@ -189,7 +189,9 @@ mod tests {
     fn palette_colours_name_themselves() {
         for (name, rgb) in socrates_map::palette::PALETTE {
             let n = garment_name(lch(*rgb));
-            let ok = n == *name || (*name == "navy" && n == "blue") || (*name == "blonde" && (n == "beige" || n == "yellow"));
+            let ok = n == *name
+                || (*name == "navy" && n == "blue")
+                || (*name == "blonde" && (n == "beige" || n == "yellow"));
             assert!(ok, "{name} {rgb:?} named {n} ({:?})", lch(*rgb));
         }
     }

@@ -223,8 +223,11 @@ pub fn run_offline(
             });
         for c in group {
             let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            let error_attribute =
-                if c.expected { None } else { changed_attribute(&c.appearance, true_text.get(path.as_path()).copied()) };
+            let error_attribute = if c.expected {
+                None
+            } else {
+                changed_attribute(&c.appearance, true_text.get(path.as_path()).copied())
+            };
             let base = CaseResult {
                 image: name,
                 appearance: c.appearance.clone(),

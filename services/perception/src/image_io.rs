@@ -47,17 +47,22 @@ pub fn decode_file_bytes(bytes: &[u8]) -> Result<RgbImage, PerceptionError> {
     if reader.format().is_none() {
         return Err(err(PerceptionErrorKind::UnsupportedFormat, "not an image format this service reads"));
     }
-    let (w, h) = reader.into_dimensions().map_err(|e| err(PerceptionErrorKind::CorruptImage, e.to_string()))?;
+    let (w, h) = reader.into_dimensions().map_err(image_error)?;
     check_size(w, h)?;
     let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| err(PerceptionErrorKind::CorruptImage, e.to_string()))?;
     reader.no_limits();
-    let img = reader.decode().map_err(|e| match e {
-        image::ImageError::Unsupported(u) => err(PerceptionErrorKind::UnsupportedFormat, u.to_string()),
-        other => err(PerceptionErrorKind::CorruptImage, other.to_string()),
-    })?;
+    let img = reader.decode().map_err(image_error)?;
     Ok(img.to_rgb8())
+}
+
+fn image_error(e: image::ImageError) -> PerceptionError {
+    match e {
+        image::ImageError::Unsupported(u) => err(PerceptionErrorKind::UnsupportedFormat, u.to_string()),
+        image::ImageError::Limits(l) => err(PerceptionErrorKind::ImageSize, l.to_string()),
+        other => err(PerceptionErrorKind::CorruptImage, other.to_string()),
+    }
 }
 
 /// Checks that `b` lies (mostly) inside a `w` x `h` image and clips it.

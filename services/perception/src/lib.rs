@@ -2,15 +2,15 @@
 //! See `docs/perception.md`.
 
 pub mod appearance;
+pub mod backend;
 pub mod colour;
 pub mod eval;
 pub mod image_io;
 pub mod models;
 pub mod offline;
 pub mod onnx;
-pub mod text;
-pub mod backend;
 pub mod service;
+pub mod text;
 
 pub use backend::{OracleNoise, PerceptionBackend, SimOracle};
 pub use offline::OfflineBackend;

@@ -114,7 +114,8 @@ impl OfflineBackend {
         let people = self.people(img)?;
         Ok(match hint {
             Some(h) => {
-                let best = people.into_iter().max_by(|a, b| iou(&a.detection.bbox, h).total_cmp(&iou(&b.detection.bbox, h)));
+                let best =
+                    people.into_iter().max_by(|a, b| iou(&a.detection.bbox, h).total_cmp(&iou(&b.detection.bbox, h)));
                 match best {
                     Some(p) if iou(&p.detection.bbox, h) > 0.3 => Some(p),
                     // The caller's box does not match a detection: measure inside it anyway.

@@ -36,8 +36,8 @@ pub fn environment() -> Result<&'static ort::environment::Environment, ModelErro
             if !path.exists() {
                 return Err(ModelError::Runtime { path, message: "file does not exist".into() });
             }
-            let builder =
-                ort::init_from(&path).map_err(|e| ModelError::Runtime { path: path.clone(), message: e.to_string() })?;
+            let builder = ort::init_from(&path)
+                .map_err(|e| ModelError::Runtime { path: path.clone(), message: e.to_string() })?;
             #[cfg(feature = "cuda")]
             let builder = builder.with_execution_providers([ort::ep::CUDA::default().build()]);
             builder.build().map_err(|e| ModelError::Runtime { path, message: e.to_string() })

@@ -30,7 +30,9 @@ pub fn handle(backend: &dyn PerceptionBackend, request: &PerceptionRequest) -> P
         });
     }
     match request {
-        PerceptionRequest::Detect { inputs } => PerceptionReply::Detect(inputs.iter().map(|i| backend.detect(i)).collect()),
+        PerceptionRequest::Detect { inputs } => {
+            PerceptionReply::Detect(inputs.iter().map(|i| backend.detect(i)).collect())
+        }
         PerceptionRequest::Appearance { inputs, person, appearance } => PerceptionReply::Appearance(
             inputs.iter().map(|i| backend.appearance(i, person.as_ref(), appearance)).collect(),
         ),
@@ -70,7 +72,10 @@ pub async fn run(
             tokio::task::spawn_blocking(move || span.in_scope(|| handle(b.as_ref(), &request))).await
         };
         let reply = reply.unwrap_or_else(|e| {
-            PerceptionReply::Refused(PerceptionError { kind: PerceptionErrorKind::Backend, message: format!("backend panicked: {e}") })
+            PerceptionReply::Refused(PerceptionError {
+                kind: PerceptionErrorKind::Backend,
+                message: format!("backend panicked: {e}"),
+            })
         });
         let _g = span.enter();
         if let Err(e) = query.reply(&reply).await {

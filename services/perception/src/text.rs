@@ -87,9 +87,33 @@ const HAIR_WORDS: &[(&str, &str)] = &[
 ];
 
 const GARMENTS: &[&str] = &[
-    "shirt", "tshirt", "t-shirt", "tee", "blouse", "coat", "jacket", "dress", "suit", "sweater", "jumper", "knit",
-    "vest", "top", "blazer", "cape", "hoodie", "cardigan", "uniform", "spacesuit", "jumpsuit", "parka", "polo",
-    "tank", "sweatshirt", "overcoat", "trench",
+    "shirt",
+    "tshirt",
+    "t-shirt",
+    "tee",
+    "blouse",
+    "coat",
+    "jacket",
+    "dress",
+    "suit",
+    "sweater",
+    "jumper",
+    "knit",
+    "vest",
+    "top",
+    "blazer",
+    "cape",
+    "hoodie",
+    "cardigan",
+    "uniform",
+    "spacesuit",
+    "jumpsuit",
+    "parka",
+    "polo",
+    "tank",
+    "sweatshirt",
+    "overcoat",
+    "trench",
 ];
 
 const PATTERNS: &[(&str, &str)] = &[("striped", "striped"), ("stripes", "striped"), ("stripy", "striped")];
@@ -177,7 +201,10 @@ mod tests {
     #[test]
     fn parses_the_papers_prompts() {
         let c = parse("wearing a white shirt with black hair").unwrap();
-        assert_eq!((c.upper_colour, c.garment.as_deref(), c.hair_colour, c.hat), (Some("white"), Some("shirt"), Some("black"), None));
+        assert_eq!(
+            (c.upper_colour, c.garment.as_deref(), c.hair_colour, c.hat),
+            (Some("white"), Some("shirt"), Some("black"), None)
+        );
         let c = parse("wearing a striped shirt with brown hair").unwrap();
         assert_eq!((c.pattern, c.upper_colour, c.hair_colour), (Some("striped"), None, Some("brown")));
         let c = parse("wearing a black shirt with a hat").unwrap();

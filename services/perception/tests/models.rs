@@ -9,7 +9,8 @@ use std::path::PathBuf;
 use socrates_perception::{eval, image_io, OfflineBackend};
 
 fn env_dir(var: &str) -> PathBuf {
-    let v = std::env::var_os(var).unwrap_or_else(|| panic!("{var} is not set: run the tests through .ci/run, or see the README"));
+    let v = std::env::var_os(var)
+        .unwrap_or_else(|| panic!("{var} is not set: run the tests through .ci/run, or see the README"));
     PathBuf::from(v)
 }
 
@@ -72,7 +73,9 @@ fn every_labelled_person_is_detected_and_gaze_matches_facing_labels() {
                     !used[*i] && c >= *a - 0.03 && c <= *bnd + 0.03
                 })
                 .min_by(|x, y| {
-                    let cx = |p: &socrates_perception::offline::PersonView| ((p.detection.bbox.x1 + p.detection.bbox.x2) / 2.0 / w - mid).abs();
+                    let cx = |p: &socrates_perception::offline::PersonView| {
+                        ((p.detection.bbox.x1 + p.detection.bbox.x2) / 2.0 / w - mid).abs()
+                    };
                     cx(x.1).total_cmp(&cx(y.1))
                 });
             match best {
@@ -83,7 +86,10 @@ fn every_labelled_person_is_detected_and_gaze_matches_facing_labels() {
                     if looking == *facing {
                         gaze_ok += 1;
                     } else {
-                        misses.push(format!("{file} x~{a}-{bnd}: facing {facing}, gaze {:?}", OfflineBackend::gaze(p).map(|g| g.yaw_deg)));
+                        misses.push(format!(
+                            "{file} x~{a}-{bnd}: facing {facing}, gaze {:?}",
+                            OfflineBackend::gaze(p).map(|g| g.yaw_deg)
+                        ));
                     }
                 }
                 None => misses.push(format!("{file} x~{a}-{bnd}: NOT DETECTED")),

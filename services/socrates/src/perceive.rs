@@ -53,7 +53,10 @@ pub fn perceive(image: &Path, appearance: &str, out: Option<&Path>, models: Opti
         let gaze = OfflineBackend::gaze(p)
             .map(|g| format!("yaw {:+.0}°, {}", g.yaw_deg, if g.looking_at_robot { "looking" } else { "not looking" }))
             .unwrap_or_else(|| "no face".into());
-        println!("  person {i}: score {:.2} box ({:.0},{:.0})-({:.0},{:.0}) {gaze}", p.detection.score, b.x1, b.y1, b.x2, b.y2);
+        println!(
+            "  person {i}: score {:.2} box ({:.0},{:.0})-({:.0},{:.0}) {gaze}",
+            p.detection.score, b.x1, b.y1, b.x2, b.y2
+        );
     }
     let judged = backend.appearance(&img, None, &constraints)?;
     let mut annotated = img.clone();
@@ -73,12 +76,22 @@ pub fn perceive(image: &Path, appearance: &str, out: Option<&Path>, models: Opti
             );
             for e in &answer.evidence {
                 let tag = if e.verifiable { "" } else { " (not verifiable)" };
-                println!("  {}: wanted {}, measured {} in {} -> {:.2}{tag}", e.attribute, e.wanted, e.measured, e.region, e.score);
+                println!(
+                    "  {}: wanted {}, measured {} in {} -> {:.2}{tag}",
+                    e.attribute, e.wanted, e.measured, e.region, e.score
+                );
             }
             let colour = if answer.matches { [230, 30, 30] } else { [250, 200, 0] };
             rect(&mut annotated, &m.bbox, colour, 5);
             let label = format!("{} {:.2}", if answer.matches { "MATCH" } else { "no match" }, answer.score);
-            socrates_map::render::draw_text(&mut annotated, m.bbox.x1 as i64 + 6, m.bbox.y1 as i64 + 6, &label, [255, 255, 255], Some([0, 0, 0]));
+            socrates_map::render::draw_text(
+                &mut annotated,
+                m.bbox.x1 as i64 + 6,
+                m.bbox.y1 as i64 + 6,
+                &label,
+                [255, 255, 255],
+                Some([0, 0, 0]),
+            );
         }
         None => println!("\"Is a person {appearance}?\" -> no (nobody detected)"),
     }
@@ -95,7 +108,8 @@ pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, mod
     let backend = load_backend(models)?;
     let pb = ProgressBar::new(eval::image_count(&cases) as u64);
     pb.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} images {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template("{bar:40} {pos}/{len} images {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let results = eval::run_offline(&cases, &backend, |n| pb.set_position(n as u64));
     pb.finish_and_clear();
