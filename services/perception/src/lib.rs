@@ -11,6 +11,7 @@ pub mod offline;
 pub mod onnx;
 pub mod service;
 pub mod text;
+pub mod vlm;
 
 pub use backend::{OracleNoise, PerceptionBackend, SimOracle};
 pub use offline::OfflineBackend;

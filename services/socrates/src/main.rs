@@ -111,11 +111,22 @@ enum Command {
     },
     /// Run the perception service alone.
     Perception {
-        /// `offline` (ONNX models, real photos) or `sim` (simulator ground truth with noise).
+        /// `offline` (ONNX models, real photos), `vlm` (an OpenAI-compatible multimodal chat
+        /// endpoint, with the offline models for detection and gaze) or `sim` (simulator ground
+        /// truth with noise, for benchmarks).
         #[arg(long, default_value = "offline")]
         backend: String,
         #[arg(long)]
         models: Option<PathBuf>,
+        /// VLM base URL, e.g. `http://workstation:8000/v1`.
+        #[arg(long, env = "SOCRATES_VLM_URL")]
+        vlm_url: Option<String>,
+        /// VLM model name.
+        #[arg(long, env = "SOCRATES_VLM_MODEL", default_value = "default")]
+        vlm_model: String,
+        /// VLM request timeout, seconds.
+        #[arg(long, default_value_t = 20)]
+        vlm_timeout_s: u64,
     },
     /// Map tools.
     Map {
@@ -264,11 +275,28 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::AppearanceEval { cases, json, per_case, models } => {
             perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
         }
-        Command::Perception { backend, models } => {
+        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
                 "sim" => Arc::new(socrates_perception::SimOracle::default()),
-                other => bail!("unknown perception backend {other:?} (offline, sim)"),
+                "vlm" => {
+                    let base_url = vlm_url.context("--backend vlm needs --vlm-url (or SOCRATES_VLM_URL)")?;
+                    let offline = match perceive::load_backend(models.as_deref()) {
+                        Ok(b) => Some(Arc::new(b)),
+                        Err(e) => {
+                            tracing::warn!("no offline models ({e:#}): detection and gaze requests will fail");
+                            None
+                        }
+                    };
+                    let config = socrates_perception::vlm::VlmConfig {
+                        base_url,
+                        model: vlm_model,
+                        api_key: std::env::var("SOCRATES_VLM_KEY").ok(),
+                        timeout: Duration::from_secs(vlm_timeout_s),
+                    };
+                    Arc::new(socrates_perception::vlm::VlmBackend::new(config, offline).map_err(|e| anyhow::anyhow!(e.message))?)
+                }
+                other => bail!("unknown perception backend {other:?} (offline, vlm, sim)"),
             };
             let session = cli.common.open_session().await?;
             socrates_perception::service::run(session, keys, backend, socrates_runtime::shutdown_signal()).await?;
