@@ -22,7 +22,7 @@ fn main() {
         );
     }
     std::fs::write("/tmp/o/cases.csv", w).unwrap();
-    let mut f = String::from("image,hair_l,hair_c,hair_h,hair_n,gap,contrast,stripes,torso_l,torso_c,torso_h\n");
+    let mut f = String::from("image,hair_l,hair_c,hair_h,hair_n,gap,contrast,stripes,torso_l,torso_c,torso_h,brim\n");
     let mut seen = std::collections::HashSet::new();
     for c in &cases {
         if !seen.insert(c.image.clone()) {
@@ -34,7 +34,7 @@ fn main() {
         let h = m.hair.median.unwrap_or(socrates_perception::colour::Lch { l: -1.0, c: -1.0, h: -1.0 });
         let t = m.torso.median.unwrap_or(socrates_perception::colour::Lch { l: -1.0, c: -1.0, h: -1.0 });
         f += &format!(
-            "{},{:.1},{:.1},{:.0},{},{:.2},{:.1},{:.2},{:.1},{:.1},{:.0}\n",
+            "{},{:.1},{:.1},{:.0},{},{:.2},{:.1},{:.2},{:.1},{:.1},{:.0},{:.2}\n",
             c.image.file_name().unwrap().to_string_lossy(),
             h.l,
             h.c,
@@ -45,7 +45,8 @@ fn main() {
             m.stripes,
             t.l,
             t.c,
-            t.h
+            t.h,
+            m.brim_span.unwrap_or(-1.0)
         );
     }
     std::fs::write("/tmp/o/features.csv", f).unwrap();

@@ -8,8 +8,10 @@
 //! - **hair**: a band above the forehead (0.05-0.45 fh up, 0.9 fw wide) plus the strips beside
 //!   the face from the eyes to the chin where long hair falls; pixels close to the skin colour
 //!   (measured on the cheeks) are dropped;
-//! - **head top**: how far the person's box reaches above the forehead, in face heights, and
-//!   whether the band above the forehead differs from the hair beside the face (a hat).
+//! - **head top**: the longest straight horizontal edge across the head above the forehead, in
+//!   face widths (a hat's brim or band; hair draws an arc), plus, for the evidence, how far the
+//!   person's box reaches above the forehead and how the band above the forehead differs from
+//!   the hair beside the face.
 //!
 //! Without a face (seen from behind, too small) the regions come from fixed fractions of the
 //! person box and the evidence says so.
@@ -54,6 +56,8 @@ pub struct Measurement {
     pub head_top_gap: Option<f32>,
     /// Colour difference (ΔE) between the band above the forehead and the hair beside the face.
     pub crown_contrast: Option<f32>,
+    /// Longest horizontal edge above the forehead, in face widths (a hat's brim or band).
+    pub brim_span: Option<f32>,
     /// Periodicity of the torso's brightness (0 = none, 1 = strong stripes).
     pub stripes: f32,
     /// Where the regions came from (`face` or `box fractions`).
@@ -176,6 +180,35 @@ fn periodicity(profile: &[f32]) -> f32 {
     best.clamp(0.0, 1.0)
 }
 
+/// Length (pixels) of the longest run of strong vertical-gradient pixels along one row of the
+/// region: a hat's brim or band draws a long straight edge across the head, hair an arc.
+fn longest_horizontal_edge(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> f32 {
+    let (w, h) = img.dimensions();
+    let (xa, ya) = (x1.max(0.0) as u32, (y1.max(1.0)) as u32);
+    let (xb, yb) = ((x2.max(0.0) as u32).min(w), (y2.max(0.0) as u32).min(h.saturating_sub(1)));
+    let luma = |x: u32, y: u32| {
+        let p = img.get_pixel(x, y).0;
+        0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
+    };
+    let mut best = 0u32;
+    for y in ya..yb {
+        let (mut run, mut gap) = (0u32, 0u32);
+        for x in xa..xb {
+            if (luma(x, y + 1) - luma(x, y - 1)).abs() > 24.0 {
+                run += 1 + gap;
+                gap = 0;
+                best = best.max(run);
+            } else if run > 0 && gap < 2 {
+                gap += 1;
+            } else {
+                run = 0;
+                gap = 0;
+            }
+        }
+    }
+    best as f32
+}
+
 /// Measures the person in `bbox`, with face geometry when a face was found.
 pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) -> Measurement {
     let mut m = Measurement { bbox, ..Default::default() };
@@ -235,6 +268,7 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             hair.extend_from_slice(&sides);
             m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
             m.head_top_gap = Some((f.forehead_y - bbox.y1) / fh);
+            m.brim_span = Some(longest_horizontal_edge(img, cx - 0.9 * fw, f.forehead_y - 0.9 * fh, cx + 0.9 * fw, f.forehead_y) / fw);
             let crown_lab = median_lab(&crown.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
             let side_lab = median_lab(&sides.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
             m.crown_contrast = match (crown_lab, side_lab) {
@@ -349,9 +383,9 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
         evidence.push(Evidence {
             attribute: "hat".into(),
             wanted: if want_hat { "yes" } else { "no" }.into(),
-            measured: match (m.head_top_gap, m.crown_contrast) {
-                (Some(g), Some(d)) => format!("head top {g:.2} faces above forehead, crown contrast {d:.0}"),
-                _ => "no face found".into(),
+            measured: match m.brim_span {
+                Some(b) => format!("straight edge across the head {b:.2} face widths"),
+                None => "no face found".into(),
             },
             region: "head top".into(),
             score: s,
@@ -382,9 +416,9 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
     AppearanceAnswer { matches: score >= T_C, score, bbox: Some(m.bbox), evidence }
 }
 
-/// Probability that the person wears headwear, from the head-top features (None without a face).
+/// Probability that the person wears headwear (None without a face): from the longest straight
+/// edge across the head above the forehead (a brim or band), 0.5 at 0.82 face widths.
 pub fn hat_probability(m: &Measurement) -> Option<f32> {
-    let gap = m.head_top_gap?;
-    let contrast = m.crown_contrast.unwrap_or(0.0);
-    Some(logistic(10.0 * (gap - 0.62) + 0.03 * (contrast - 20.0)))
+    let span = m.brim_span?;
+    Some(logistic(12.0 * (span - 0.82)))
 }

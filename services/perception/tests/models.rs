@@ -110,8 +110,8 @@ fn appearance_on_the_dev_cases_beats_the_plain_baseline() {
     assert_eq!(r.cases, 337);
     assert_eq!(r.failures, 0);
     // The plain torso + hair-ring pipeline reaches about 0.84 / 0.75 on photos like these.
-    assert!(r.balanced_accuracy >= 0.83, "balanced accuracy {:.3}", r.balanced_accuracy);
-    assert!(r.precision >= 0.82, "precision {:.3}", r.precision);
+    assert!(r.balanced_accuracy >= 0.85, "balanced accuracy {:.3}", r.balanced_accuracy);
+    assert!(r.precision >= 0.85, "precision {:.3}", r.precision);
 }
 
 #[test]
