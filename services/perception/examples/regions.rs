@@ -1,4 +1,5 @@
-//! Developer tool: draw the measurement regions on photos (for docs and debugging).
+//! Developer tool: draw the measurement regions on photos side by side.
+//! `cargo run --release -p socrates-perception --example regions -- OUT.png PHOTO...`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 use image::Rgb;
 use socrates_perception::{image_io, offline::OfflineBackend, onnx};
@@ -24,7 +25,8 @@ fn rect(img: &mut image::RgbImage, x1: f32, y1: f32, x2: f32, y2: f32, c: [u8; 3
 fn main() {
     let backend = OfflineBackend::load(&onnx::model_dir_from_env().unwrap(), 2).unwrap();
     let mut tiles = Vec::new();
-    for path in std::env::args().skip(1) {
+    let out_path = std::env::args().nth(1).expect("usage: regions OUT.png PHOTO...");
+    for path in std::env::args().skip(2) {
         let mut img = image_io::decode_file_bytes(&std::fs::read(&path).unwrap()).unwrap();
         let p = backend.main_person(&img, None).unwrap().unwrap();
         let b = p.detection.bbox;
@@ -58,5 +60,5 @@ fn main() {
     for (i, t) in tiles.iter().enumerate() {
         image::imageops::replace(&mut out, t, 275 * i as i64, 0);
     }
-    out.save("/tmp/o/regions.png").unwrap();
+    out.save(out_path).unwrap();
 }

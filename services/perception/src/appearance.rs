@@ -131,6 +131,46 @@ fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
     Some(m)
 }
 
+/// The colours of a region, bucketed in 9-unit L*a*b* cells (up to 8 samples per cell), so that
+/// "is this pixel within ΔE 9 of some background pixel?" looks at 27 cells instead of every pixel.
+struct ColourSet {
+    cells: std::collections::HashMap<(i32, i32, i32), Vec<[f32; 3]>>,
+}
+
+impl ColourSet {
+    const RADIUS: f32 = 9.0;
+
+    fn key(l: [f32; 3]) -> (i32, i32, i32) {
+        let k = |v: f32| (v / Self::RADIUS).floor() as i32;
+        (k(l[0]), k(l[1]), k(l[2]))
+    }
+
+    fn from_pixels(pixels: &[[u8; 3]]) -> Self {
+        let mut cells: std::collections::HashMap<(i32, i32, i32), Vec<[f32; 3]>> = std::collections::HashMap::new();
+        for p in pixels {
+            let l = colour::lab(*p);
+            let cell = cells.entry(Self::key(l)).or_default();
+            if cell.len() < 8 {
+                cell.push(l);
+            }
+        }
+        Self { cells }
+    }
+
+    fn near(&self, l: [f32; 3]) -> bool {
+        let (a, b, c) = Self::key(l);
+        (-1..=1).any(|i| {
+            (-1..=1).any(|j| {
+                (-1..=1).any(|k| {
+                    self.cells
+                        .get(&(a + i, b + j, c + k))
+                        .is_some_and(|v| v.iter().any(|s| delta_e(*s, l) < Self::RADIUS))
+                })
+            })
+        })
+    }
+}
+
 fn delta_e(a: [f32; 3], b: [f32; 3]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -230,19 +270,17 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             // Hair: a band on top of the head and strips beside the face. Pixels like the skin
             // (cheeks) or like the background beside the head are dropped.
             let skin = f.skin;
-            let background: Vec<[f32; 3]> = [
-                region_pixels(img, f.face.x1 - 1.3 * fw, f.forehead_y - 0.6 * fh, f.face.x1 - 0.8 * fw, f.eye_y),
-                region_pixels(img, f.face.x2 + 0.8 * fw, f.forehead_y - 0.6 * fh, f.face.x2 + 1.3 * fw, f.eye_y),
-                region_pixels(img, cx - 0.5 * fw, f.forehead_y - 1.6 * fh, cx + 0.5 * fw, f.forehead_y - 1.2 * fh),
-            ]
-            .concat()
-            .iter()
-            .step_by(4)
-            .map(|p| colour::lab(*p))
-            .collect();
+            let background = ColourSet::from_pixels(
+                &[
+                    region_pixels(img, f.face.x1 - 1.3 * fw, f.forehead_y - 0.6 * fh, f.face.x1 - 0.8 * fw, f.eye_y),
+                    region_pixels(img, f.face.x2 + 0.8 * fw, f.forehead_y - 0.6 * fh, f.face.x2 + 1.3 * fw, f.eye_y),
+                    region_pixels(img, cx - 0.5 * fw, f.forehead_y - 1.6 * fh, cx + 0.5 * fw, f.forehead_y - 1.2 * fh),
+                ]
+                .concat(),
+            );
             let keep = |p: &[u8; 3]| {
                 let l = colour::lab(*p);
-                delta_e(l, skin) > 14.0 && background.iter().all(|b| delta_e(l, *b) > 9.0)
+                delta_e(l, skin) > 14.0 && !background.near(l)
             };
             let crown: Vec<[u8; 3]> =
                 region_pixels(img, cx - 0.4 * fw, f.forehead_y - 0.35 * fh, cx + 0.4 * fw, f.forehead_y - 0.02 * fh)
@@ -268,7 +306,9 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             hair.extend_from_slice(&sides);
             m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
             m.head_top_gap = Some((f.forehead_y - bbox.y1) / fh);
-            m.brim_span = Some(longest_horizontal_edge(img, cx - 0.9 * fw, f.forehead_y - 0.9 * fh, cx + 0.9 * fw, f.forehead_y) / fw);
+            m.brim_span = Some(
+                longest_horizontal_edge(img, cx - 0.9 * fw, f.forehead_y - 0.9 * fh, cx + 0.9 * fw, f.forehead_y) / fw,
+            );
             let crown_lab = median_lab(&crown.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
             let side_lab = median_lab(&sides.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
             m.crown_contrast = match (crown_lab, side_lab) {

@@ -31,13 +31,19 @@ pub struct Lch {
     pub h: f32,
 }
 
-fn srgb_to_linear(v: u8) -> f32 {
+fn srgb_to_linear_exact(v: u8) -> f32 {
     let c = f32::from(v) / 255.0;
     if c <= 0.04045 {
         c / 12.92
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
     }
+}
+
+/// sRGB decoding is a fixed curve over 256 values: look it up instead of calling `powf`.
+fn srgb_to_linear(v: u8) -> f32 {
+    static LUT: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    LUT.get_or_init(|| std::array::from_fn(|i| srgb_to_linear_exact(i as u8)))[usize::from(v)]
 }
 
 fn lab_f(t: f32) -> f32 {

@@ -71,6 +71,11 @@ impl OfflineModels {
         })
     }
 
+    /// Time spent inside ONNX Runtime by all three models so far.
+    pub fn ort_time(&self) -> std::time::Duration {
+        self.yolox.ort_time() + self.blazeface.ort_time() + self.mesh.ort_time()
+    }
+
     /// People in `img`, best first.
     pub fn detect_people(&self, img: &RgbImage) -> Result<Vec<Detection>, ModelError> {
         let (w, h) = img.dimensions();
@@ -116,8 +121,7 @@ impl OfflineModels {
                 }
             }
         }
-        let iou_t = std::env::var("NMS").ok().and_then(|v| v.parse().ok()).unwrap_or(NMS_IOU);
-        Ok(nms(dets, iou_t, |d| (d.bbox, d.score)))
+        Ok(nms(dets, NMS_IOU, |d| (d.bbox, d.score)))
     }
 
     /// Faces inside `region` of `img` (the head area of a person box), best first.

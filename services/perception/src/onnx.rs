@@ -5,6 +5,7 @@
 //! (`SOCRATES_MODELS` or `--models`); a missing file is reported by name at start-up.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 use ort::session::Session;
@@ -57,6 +58,8 @@ pub fn model_dir_from_env() -> Result<PathBuf, ModelError> {
 pub struct Model {
     pub name: &'static str,
     session: Mutex<Session>,
+    /// Time spent inside ONNX Runtime's `run`, nanoseconds (for the benchmark's "outside ORT").
+    ort_nanos: AtomicU64,
 }
 
 impl Model {
@@ -74,7 +77,12 @@ impl Model {
             .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
             .commit_from_file(&path)
             .map_err(load)?;
-        Ok(Self { name, session: Mutex::new(session) })
+        Ok(Self { name, session: Mutex::new(session), ort_nanos: AtomicU64::new(0) })
+    }
+
+    /// Total time spent inside ONNX Runtime so far.
+    pub fn ort_time(&self) -> std::time::Duration {
+        std::time::Duration::from_nanos(self.ort_nanos.load(Ordering::Relaxed))
     }
 
     /// Runs the model on one named f32 input and returns the named f32 outputs, flattened.
@@ -88,7 +96,9 @@ impl Model {
         let tensor = ort::value::Tensor::from_array(input).map_err(fail)?;
         let mut session =
             self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
+        let started = std::time::Instant::now();
         let result = session.run(ort::inputs![input_name => tensor]).map_err(fail)?;
+        self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
         outputs
             .iter()
             .map(|name| {

@@ -94,7 +94,11 @@ impl VlmBackend {
         parse_chat(&text)
     }
 
-    fn crop(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<(RgbImage, Option<BoundingBox>), PerceptionError> {
+    fn crop(
+        &self,
+        input: &PerceptionInput,
+        person: Option<&BoundingBox>,
+    ) -> Result<(RgbImage, Option<BoundingBox>), PerceptionError> {
         let img = crate::image_io::decode(&input.image)?;
         let person = match person {
             Some(b) => Some(crate::image_io::clip_box(b, img.width(), img.height())?),
@@ -126,9 +130,10 @@ fn truncate(s: &str) -> String {
 pub fn parse_chat(body: &str) -> Result<(String, Option<f64>), PerceptionError> {
     let v: Value = serde_json::from_str(body)
         .map_err(|e| perr(PerceptionErrorKind::Backend, format!("VLM reply is not JSON ({e}): {}", truncate(body))))?;
-    let choice = v.get("choices").and_then(|c| c.get(0)).ok_or_else(|| {
-        perr(PerceptionErrorKind::Backend, format!("VLM reply has no choices: {}", truncate(body)))
-    })?;
+    let choice = v
+        .get("choices")
+        .and_then(|c| c.get(0))
+        .ok_or_else(|| perr(PerceptionErrorKind::Backend, format!("VLM reply has no choices: {}", truncate(body))))?;
     let text = choice
         .pointer("/message/content")
         .and_then(Value::as_str)
@@ -157,7 +162,10 @@ impl PerceptionBackend for VlmBackend {
     fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
         match &self.offline {
             Some(o) => o.detect(input),
-            None => Err(perr(PerceptionErrorKind::Backend, "the VLM backend detects people with the offline models, which are not loaded")),
+            None => Err(perr(
+                PerceptionErrorKind::Backend,
+                "the VLM backend detects people with the offline models, which are not loaded",
+            )),
         }
     }
 
@@ -174,8 +182,9 @@ impl PerceptionBackend for VlmBackend {
         let (crop, bbox) = self.crop(input, person)?;
         let prompt = format!("Is a person {text}? Answer yes or no.");
         let (answer, logprob) = self.chat(&prompt, &crop, 3)?;
-        let yes = yes_no(&answer)
-            .ok_or_else(|| perr(PerceptionErrorKind::Backend, format!("VLM answered neither yes nor no: {}", truncate(&answer))))?;
+        let yes = yes_no(&answer).ok_or_else(|| {
+            perr(PerceptionErrorKind::Backend, format!("VLM answered neither yes nor no: {}", truncate(&answer)))
+        })?;
         // The probability of the answer given, when the server reports it; else a firm 0.9.
         let p_answer = logprob.map(f64::exp).unwrap_or(0.9).clamp(0.0, 1.0) as f32;
         let score = if yes { p_answer } else { 1.0 - p_answer };
@@ -216,7 +225,10 @@ impl PerceptionBackend for VlmBackend {
     fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
         match &self.offline {
             Some(o) => o.gaze(input, person),
-            None => Err(perr(PerceptionErrorKind::Backend, "the VLM backend reads gaze with the offline models, which are not loaded")),
+            None => Err(perr(
+                PerceptionErrorKind::Backend,
+                "the VLM backend reads gaze with the offline models, which are not loaded",
+            )),
         }
     }
 }

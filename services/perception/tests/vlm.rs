@@ -58,7 +58,11 @@ fn server(mode: Mode, n: usize) -> (String, Arc<Mutex<Vec<Value>>>) {
             let (status, reply) = match mode {
                 Mode::Answer => {
                     let word = if prompt.contains("white") { "Yes" } else { "No" };
-                    let content = if prompt.starts_with("Describe") { "A person in a white shirt with black hair." } else { word };
+                    let content = if prompt.starts_with("Describe") {
+                        "A person in a white shirt with black hair."
+                    } else {
+                        word
+                    };
                     let r = serde_json::json!({
                         "id": "chatcmpl-1", "object": "chat.completion", "model": "test-vlm",
                         "choices": [{"index": 0, "finish_reason": "stop",
@@ -113,7 +117,10 @@ fn asks_the_papers_question_with_the_image_and_reads_the_answer() {
     let bodies = seen.lock().unwrap();
     let first = &bodies[0];
     assert_eq!(first["model"], "test-vlm");
-    assert_eq!(first.pointer("/messages/0/content/0/text").unwrap(), "Is a person wearing a white shirt with black hair? Answer yes or no.");
+    assert_eq!(
+        first.pointer("/messages/0/content/0/text").unwrap(),
+        "Is a person wearing a white shirt with black hair? Answer yes or no."
+    );
     let url = first.pointer("/messages/0/content/1/image_url/url").unwrap().as_str().unwrap();
     assert!(url.starts_with("data:image/jpeg;base64,"), "image sent as a data URL");
     // The crop of the person box was sent, not the whole photo.
@@ -132,7 +139,9 @@ fn malformed_replies_http_errors_dead_and_hanging_servers_are_backend_errors() {
     }
     // Nobody listening.
     let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let err = backend(&format!("http://127.0.0.1:{port}/v1"), Duration::from_secs(2)).appearance(&photo(), None, "a white shirt").unwrap_err();
+    let err = backend(&format!("http://127.0.0.1:{port}/v1"), Duration::from_secs(2))
+        .appearance(&photo(), None, "a white shirt")
+        .unwrap_err();
     assert_eq!(err.kind, PerceptionErrorKind::Backend);
     // A server slower than the timeout.
     let (url, _) = server(Mode::Hang, 1);

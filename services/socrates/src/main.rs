@@ -109,6 +109,23 @@ enum Command {
         #[arg(long)]
         models: Option<PathBuf>,
     },
+    /// Benchmark: per-frame detect + appearance + gaze, Rust and the Python reference
+    /// (onnxruntime, same models and pre-processing) side by side.
+    BenchPerception {
+        /// Folder of photos.
+        #[arg(long)]
+        photos: PathBuf,
+        #[arg(long, default_value_t = 5)]
+        iterations: usize,
+        /// The Python reference script.
+        #[arg(long, default_value = "services/perception/bench/reference.py")]
+        python: PathBuf,
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// ONNX Runtime intra-op threads (both sides).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
     /// Run the perception service alone.
     Perception {
         /// `offline` (ONNX models, real photos), `vlm` (an OpenAI-compatible multimodal chat
@@ -275,6 +292,9 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::AppearanceEval { cases, json, per_case, models } => {
             perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
         }
+        Command::BenchPerception { photos, iterations, python, models, threads } => {
+            perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads)
+        }
         Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
@@ -294,7 +314,10 @@ async fn dispatch(cli: Cli) -> Result<()> {
                         api_key: std::env::var("SOCRATES_VLM_KEY").ok(),
                         timeout: Duration::from_secs(vlm_timeout_s),
                     };
-                    Arc::new(socrates_perception::vlm::VlmBackend::new(config, offline).map_err(|e| anyhow::anyhow!(e.message))?)
+                    Arc::new(
+                        socrates_perception::vlm::VlmBackend::new(config, offline)
+                            .map_err(|e| anyhow::anyhow!(e.message))?,
+                    )
                 }
                 other => bail!("unknown perception backend {other:?} (offline, vlm, sim)"),
             };

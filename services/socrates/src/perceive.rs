@@ -148,3 +148,90 @@ pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, mod
     }
     Ok(())
 }
+
+/// `socrates bench-perception`: per-frame time of detect + appearance + gaze on a folder of
+/// photos, Rust and the Python reference side by side in one run.
+pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Path>, threads: usize) -> Result<()> {
+    let dir = match models {
+        Some(d) => d.to_owned(),
+        None => onnx::model_dir_from_env()?,
+    };
+    let backend = OfflineBackend::load(&dir, threads)?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(photos)
+        .with_context(|| format!("reading {}", photos.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg" || x == "png"))
+        .collect();
+    files.sort();
+    anyhow::ensure!(!files.is_empty(), "no .jpg or .png photos in {}", photos.display());
+    let constraints = text::parse("wearing a white shirt with black hair")?;
+    let pb = ProgressBar::new(((iterations + 1) * files.len()) as u64);
+    let (mut total, mut people, mut faces) = (std::time::Duration::ZERO, 0, 0);
+    let mut ort_at_start = std::time::Duration::ZERO;
+    for it in 0..=iterations {
+        if it == 1 {
+            ort_at_start = backend.models().ort_time();
+        }
+        for f in &files {
+            let started = std::time::Instant::now();
+            let img = image_io::decode_file_bytes(&std::fs::read(f)?).map_err(|e| anyhow::anyhow!(e.message))?;
+            let found = backend.people(&img)?;
+            for p in &found {
+                let m = backend.measure(&img, p);
+                std::hint::black_box(socrates_perception::appearance::judge(&constraints, &m));
+                std::hint::black_box(OfflineBackend::gaze(p));
+            }
+            if it > 0 {
+                total += started.elapsed();
+                if it == 1 {
+                    people += found.len();
+                    faces += found.iter().filter(|p| p.face.is_some()).count();
+                }
+            }
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    let frames = (iterations * files.len()) as f64;
+    let rust_ms = total.as_secs_f64() * 1000.0 / frames;
+    let rust_ort = (backend.models().ort_time() - ort_at_start).as_secs_f64() * 1000.0 / frames;
+
+    let out = std::process::Command::new("python3")
+        .arg(python)
+        .arg("--models")
+        .arg(&dir)
+        .arg("--photos")
+        .arg(photos)
+        .arg("--iterations")
+        .arg(iterations.to_string())
+        .arg("--threads")
+        .arg(threads.to_string())
+        .output()
+        .with_context(|| format!("running {}", python.display()))?;
+    anyhow::ensure!(out.status.success(), "python reference failed: {}", String::from_utf8_lossy(&out.stderr));
+    let py: serde_json::Value = serde_json::from_slice(&out.stdout).context("python reference output")?;
+    let py_ms = py["ms_per_frame"].as_f64().unwrap_or(f64::NAN);
+    let py_ort = py["ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
+    println!("{} photos x {iterations} iterations, {threads} ONNX Runtime threads", files.len());
+    println!("{:<8} {:>10} {:>10} {:>12} {:>7} {:>6}", "", "ms/frame", "ORT ms", "outside ORT", "people", "faces");
+    println!(
+        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
+        "rust",
+        rust_ms,
+        rust_ort,
+        100.0 * (rust_ms - rust_ort) / rust_ms,
+        people,
+        faces
+    );
+    println!(
+        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
+        "python",
+        py_ms,
+        py_ort,
+        100.0 * (py_ms - py_ort) / py_ms,
+        py["people"],
+        py["faces"]
+    );
+    println!("rust / python time: {:.2}", rust_ms / py_ms);
+    Ok(())
+}
