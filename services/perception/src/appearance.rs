@@ -131,39 +131,50 @@ fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
     Some(m)
 }
 
-/// The colours of a region, bucketed in 9-unit L*a*b* cells (up to 8 samples per cell), so that
-/// "is this pixel within ΔE 9 of some background pixel?" looks at 27 cells instead of every pixel.
+/// The colours of a region, bucketed in a dense grid of 9-unit L*a*b* cells (up to 8 samples per
+/// cell), so that "is this pixel within ΔE 9 of some background pixel?" looks at 27 cells
+/// instead of every background pixel.
 struct ColourSet {
-    cells: std::collections::HashMap<(i32, i32, i32), Vec<[f32; 3]>>,
+    cells: Vec<Vec<[f32; 3]>>,
 }
 
 impl ColourSet {
     const RADIUS: f32 = 9.0;
+    /// Cells per axis: L in [0, 100], a and b in [-135, 135].
+    const NL: i32 = 13;
+    const NAB: i32 = 31;
 
-    fn key(l: [f32; 3]) -> (i32, i32, i32) {
-        let k = |v: f32| (v / Self::RADIUS).floor() as i32;
-        (k(l[0]), k(l[1]), k(l[2]))
+    fn cell(l: [f32; 3]) -> (i32, i32, i32) {
+        let k = |v: f32, off: f32, n: i32| (((v + off) / Self::RADIUS).floor() as i32).clamp(0, n - 1);
+        (k(l[0], 0.0, Self::NL), k(l[1], 135.0, Self::NAB), k(l[2], 135.0, Self::NAB))
+    }
+
+    fn index(c: (i32, i32, i32)) -> Option<usize> {
+        let inside = |v: i32, n: i32| (0..n).contains(&v);
+        (inside(c.0, Self::NL) && inside(c.1, Self::NAB) && inside(c.2, Self::NAB))
+            .then(|| ((c.0 * Self::NAB + c.1) * Self::NAB + c.2) as usize)
     }
 
     fn from_pixels(pixels: &[[u8; 3]]) -> Self {
-        let mut cells: std::collections::HashMap<(i32, i32, i32), Vec<[f32; 3]>> = std::collections::HashMap::new();
+        let mut cells = vec![Vec::new(); (Self::NL * Self::NAB * Self::NAB) as usize];
         for p in pixels {
             let l = colour::lab(*p);
-            let cell = cells.entry(Self::key(l)).or_default();
-            if cell.len() < 8 {
-                cell.push(l);
+            if let Some(cell) = Self::index(Self::cell(l)).and_then(|i| cells.get_mut(i)) {
+                if cell.len() < 8 {
+                    cell.push(l);
+                }
             }
         }
         Self { cells }
     }
 
     fn near(&self, l: [f32; 3]) -> bool {
-        let (a, b, c) = Self::key(l);
+        let (a, b, c) = Self::cell(l);
         (-1..=1).any(|i| {
             (-1..=1).any(|j| {
                 (-1..=1).any(|k| {
-                    self.cells
-                        .get(&(a + i, b + j, c + k))
+                    Self::index((a + i, b + j, c + k))
+                        .and_then(|x| self.cells.get(x))
                         .is_some_and(|v| v.iter().any(|s| delta_e(*s, l) < Self::RADIUS))
                 })
             })

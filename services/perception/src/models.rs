@@ -81,7 +81,7 @@ impl OfflineModels {
         let (w, h) = img.dimensions();
         let r = (YOLOX_SIDE as f32 / h as f32).min(YOLOX_SIDE as f32 / w as f32);
         let (nw, nh) = (((w as f32 * r).round() as u32).max(1), ((h as f32 * r).round() as u32).max(1));
-        let resized = image::imageops::resize(img, nw, nh, FilterType::Triangle);
+        let resized = resize_rgb(img, nw, nh);
         let side = YOLOX_SIDE as usize;
         let mut input = vec![114.0f32; 3 * side * side];
         for (x, y, p) in resized.enumerate_pixels() {
@@ -184,6 +184,19 @@ impl OfflineModels {
         let (r, l) = (points.get(234).copied().unwrap_or_default(), points.get(454).copied().unwrap_or_default());
         let yaw_deg = (l.2 - r.2).atan2(l.0 - r.0).to_degrees();
         Ok(Mesh { points, presence, yaw_deg })
+    }
+}
+
+/// Bilinear downscaling with SIMD (`fast_image_resize`); the `image` crate's generic resize took
+/// twice as long as YOLOX itself on 1920-pixel photos.
+fn resize_rgb(img: &RgbImage, w: u32, h: u32) -> RgbImage {
+    use fast_image_resize::{images::Image, FilterType as F, PixelType, ResizeAlg, ResizeOptions, Resizer};
+    let mut dst = Image::new(w, h, PixelType::U8x3);
+    let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(F::Bilinear));
+    match Resizer::new().resize(img, &mut dst, &options) {
+        Ok(()) => RgbImage::from_raw(w, h, dst.into_vec())
+            .unwrap_or_else(|| image::imageops::resize(img, w, h, FilterType::Triangle)),
+        Err(_) => image::imageops::resize(img, w, h, FilterType::Triangle),
     }
 }
 
