@@ -172,6 +172,13 @@ enum MapCommand {
 
 #[derive(Debug, Subcommand)]
 enum SimCommand {
+    /// How often the real person detector finds simulated people (photo sprites) by distance.
+    DetectionRange {
+        #[command(flatten)]
+        sim: SimArgs,
+        #[arg(long)]
+        models: Option<PathBuf>,
+    },
     /// Render one camera frame from a pose to a PNG (and print who is in view).
     Snapshot {
         #[command(flatten)]
@@ -343,6 +350,11 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 out.display()
             );
             Ok(())
+        }
+        Command::Sim { command: SimCommand::DetectionRange { sim, models } } => {
+            let cfg = sim_config(&sim)?;
+            anyhow::ensure!(cfg.sprites.is_some(), "--sprites is needed: the detector does not see painted figures");
+            perceive::detection_range(cfg, models.as_deref())
         }
         Command::Sim { command: SimCommand::Snapshot { sim, pose, out } } => {
             let mut cfg = sim_config(&sim)?;

@@ -235,3 +235,63 @@ pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Pa
     println!("rust / python time: {:.2}", rust_ms / py_ms);
     Ok(())
 }
+
+/// `socrates sim detection-range`: how often the real detector finds simulated people (drawn as
+/// photo sprites) at each distance: the camera is placed at 1..8 m from each scenario person,
+/// looking at them, along every free bearing around them.
+pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path>) -> Result<()> {
+    use socrates_robot::RobotBackend;
+    let backend = load_backend(models)?;
+    let robot = socrates_robot::sim::SimRobot::new(&sim)?;
+    let world = robot.world().clone();
+    let sensors = robot.sensors();
+    let distances = [1.5f64, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
+    let mut rows = Vec::new();
+    let pb = ProgressBar::new(distances.len() as u64);
+    for &d in &distances {
+        let (mut shown, mut found, mut asked, mut matched) = (0usize, 0usize, 0usize, 0usize);
+        for p in world.people.iter().filter(|p| p.sprite.is_some()) {
+            let appearance = world.map.scenario.person(&p.id).map(|t| t.appearance.clone());
+            for k in 0..12 {
+                let a = k as f64 * std::f64::consts::TAU / 12.0;
+                let (x, y) = (p.pose.x + d * a.cos(), p.pose.y + d * a.sin());
+                if !world.robot_fits(x, y) || !world.map.grid.line_of_sight((x, y), (p.pose.x, p.pose.y)) {
+                    continue;
+                }
+                let cam = socrates_proto::Pose2D::new(x, y, (p.pose.y - y).atan2(p.pose.x - x));
+                let Some(frame) = sensors.camera(cam, 0) else { continue };
+                let Some(truth) =
+                    frame.sim_truth.as_ref().and_then(|t| t.iter().find(|t| t.person_id == p.id)).cloned()
+                else {
+                    continue;
+                };
+                if truth.visible_fraction < 0.9 {
+                    continue;
+                }
+                let img = image_io::decode(&frame.image).map_err(|e| anyhow::anyhow!(e.message))?;
+                let people = backend.models().detect_people(&img)?;
+                shown += 1;
+                if people.iter().any(|q| socrates_perception::models::iou(&q.bbox, &truth.bbox) > 0.4) {
+                    found += 1;
+                }
+                // Does the appearance model accept the target's own description from here?
+                if let Some(text) = &appearance {
+                    let c = text::parse(text)?;
+                    if let Some((answer, _)) = backend.appearance(&img, Some(&truth.bbox), &c)? {
+                        asked += 1;
+                        matched += usize::from(answer.matches);
+                    }
+                }
+            }
+        }
+        rows.push((d, shown, found, asked, matched));
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    println!("distance  views  detected  rate   target views  own description accepted");
+    let r = |a: usize, b: usize| if b > 0 { format!("{:.2}", a as f64 / b as f64) } else { "-".into() };
+    for (d, shown, found, asked, matched) in rows {
+        println!("{d:>6.1} m {shown:>6} {found:>9}  {:>4}  {asked:>12}  {:>6}", r(found, shown), r(matched, asked));
+    }
+    Ok(())
+}
