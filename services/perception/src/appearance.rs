@@ -51,6 +51,9 @@ pub struct Measurement {
     pub face: Option<BoundingBox>,
     pub yaw_deg: Option<f32>,
     pub torso: ColourStats,
+    /// Below the torso, to the hips: where a dress or long coat shows when a jacket or a bag
+    /// covers the chest.
+    pub lower: ColourStats,
     pub hair: ColourStats,
     /// Person-box top to forehead, in face heights (larger with a hat).
     pub head_top_gap: Option<f32>,
@@ -277,6 +280,12 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             let (tx1, tx2) = ((cx - 0.9 * fw).max(bbox.x1), (cx + 0.9 * fw).min(bbox.x2));
             let (ty1, ty2) = (f.chin_y + 0.5 * fh, (f.chin_y + 2.6 * fh).min(bbox.y2));
             m.torso = stats(&region_pixels(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
+            let (lx1, lx2) = ((cx - 0.7 * fw).max(bbox.x1), (cx + 0.7 * fw).min(bbox.x2));
+            m.lower = stats(
+                &region_pixels(img, lx1, f.chin_y + 2.8 * fh, lx2, (f.chin_y + 4.2 * fh).min(bbox.y2)),
+                colour::garment_name,
+                &colour::GARMENT_COLOURS,
+            );
             m.stripes = stripe_strength(img, tx1, ty1, tx2, ty2);
             // Hair: a band on top of the head and strips beside the face. Pixels like the skin
             // (cheeks) or like the background beside the head are dropped.
@@ -363,7 +372,7 @@ fn colour_agreement(stats: &ColourStats, wanted: &str) -> f32 {
 
 /// Agreement of the hair sample with a hair colour, from its median lightness L and chroma C
 /// (hair colours differ mostly in lightness and in how grey they are): dark for black
-/// (L < 38) and brown (L < 56), lighter than L 30 with a warm tint (C > 5) for blonde, light and
+/// (L < 38) and brown (L < 56, or up to L 80 with a warm tint, C > 8: sunlit brown), lighter than L 30 with a warm tint (C > 5) for blonde, light and
 /// nearly colourless (L > 40, C < 6) for gray and white, coloured and warm for red. Each is a
 /// product of logistic ramps, so the score is 0.5 on the boundary. The boundaries were set on
 /// the dev photos (see docs/perception.md); hair in photos is darker than people call it.
@@ -375,7 +384,8 @@ fn hair_agreement(stats: &ColourStats, wanted: &str) -> f32 {
     let warm = (15.0..100.0).contains(&p.h);
     match wanted {
         "black" => dark(38.0),
-        "brown" => dark(56.0),
+        // Brown hair spans dark to sunlit light brown; what it is not is grey.
+        "brown" => dark(56.0).max(if warm { logistic((p.c - 8.0) / 2.5) * dark(80.0) } else { 0.0 }),
         "blonde" => light(30.0) * if warm { logistic((p.c - 5.0) / 2.5) } else { 0.3 },
         "gray" => light(40.0) * greyish,
         "white" => light(72.0) * greyish,
@@ -388,17 +398,28 @@ fn fmt_top(stats: &ColourStats) -> String {
     stats.fractions.iter().take(2).map(|(n, f)| format!("{n} {f:.2}")).collect::<Vec<_>>().join(", ")
 }
 
+/// Garments long enough to be seen below the torso.
+const LONG_GARMENTS: &[&str] = &["dress", "coat", "overcoat", "trench", "cape", "parka", "jumpsuit"];
+
 /// Checks `c` against `m`: each verifiable constraint gets a score in [0, 1]; the answer's score
 /// is the smallest (a description is true only if all of it is), and it matches at `T_C`.
 pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
     let mut evidence = Vec::new();
     if let Some(want) = c.upper_colour {
-        let s = colour_agreement(&m.torso, want);
+        let torso = colour_agreement(&m.torso, want);
+        // Garments that reach the hips may show there when the chest is covered.
+        let long = c.garment.as_deref().is_some_and(|g| LONG_GARMENTS.contains(&g));
+        let lower = if long && m.lower.pixels > 0 { 0.9 * colour_agreement(&m.lower, want) } else { 0.0 };
+        let (s, measured, region) = if lower > torso {
+            (lower, fmt_top(&m.lower), format!("below the torso ({})", m.regions_from))
+        } else {
+            (torso, fmt_top(&m.torso), format!("torso ({})", m.regions_from))
+        };
         evidence.push(Evidence {
             attribute: "upper_colour".into(),
             wanted: want.into(),
-            measured: fmt_top(&m.torso),
-            region: format!("torso ({})", m.regions_from),
+            measured,
+            region,
             score: s,
             verifiable: true,
         });

@@ -109,8 +109,9 @@ fn appearance_on_the_dev_cases_beats_the_plain_baseline() {
     println!("{}", serde_json::to_string_pretty(&r).unwrap());
     assert_eq!(r.cases, 337);
     assert_eq!(r.failures, 0);
-    // The plain torso + hair-ring pipeline reaches about 0.84 / 0.75 on photos like these.
-    assert!(r.balanced_accuracy >= 0.85, "balanced accuracy {:.3}", r.balanced_accuracy);
+    // The plain torso + hair-ring pipeline reaches about 0.84 / 0.75 on photos like these;
+    // the target is 0.90 / 0.85 (this guards against regressions on the tuning set).
+    assert!(r.balanced_accuracy >= 0.89, "balanced accuracy {:.3}", r.balanced_accuracy);
     assert!(r.precision >= 0.85, "precision {:.3}", r.precision);
 }
 
