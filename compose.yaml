@@ -1,5 +1,6 @@
 # Minimal distributed set-up: a Zenoh router and the simulated robot as separate containers.
-# Build the binary first: `cargo build --release -p socrates && docker compose up --build`.
+# Build the binary first (`cargo build --release -p socrates`), then `docker compose up --build`;
+# the image starts FROM debian:bookworm-slim, which must be pullable or present locally.
 # The deployment issue adds perception, search, approach, console, profiles and TLS.
 services:
   router:

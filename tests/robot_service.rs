@@ -68,17 +68,21 @@ async fn commands_move_the_robot_and_the_deadman_stops_it() {
     let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity(), Qos::Command).await.unwrap();
     let x0 = rig.pose().x;
     // Drive at 0.5 m/s for about a second, sending at 10 Hz.
+    let mut last_put = Instant::now();
     for _ in 0..10 {
         cmd.put(&fwd(0.5)).await.unwrap();
+        last_put = Instant::now();
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let moving = rig.now();
     assert!(moving.command_fresh, "commands are being applied");
     assert!(moving.pose.x - x0 > 0.3, "moved {:.2} m", moving.pose.x - x0);
-    // Stop sending: the 300 ms deadman (not the 1000 ms ttl) must stop the robot.
-    let stopped_sending = Instant::now();
+    // Stop sending: the 300 ms deadman (not the 1000 ms ttl) must stop the robot. The stop is
+    // seen through the 25 Hz state, so allow the deadman plus a control tick and a state period.
     eventually(T, "deadman stop", || !rig.now().command_fresh).await;
-    let reaction = stopped_sending.elapsed();
+    let reaction = last_put.elapsed();
+    println!("deadman stop seen {reaction:?} after the last command");
+    assert!(reaction >= Duration::from_millis(250), "stopped {reaction:?} after the last command: before the deadman");
     assert!(reaction < Duration::from_millis(500), "stopped {reaction:?} after the last command");
     let x_stop = rig.pose().x;
     tokio::time::sleep(Duration::from_millis(300)).await;

@@ -84,6 +84,16 @@ pub fn compose_caption(
     s
 }
 
+/// Decodes the image and checks the optional person box against it.
+fn decode_with_hint(
+    input: &PerceptionInput,
+    person: Option<&BoundingBox>,
+) -> Result<(image::RgbImage, Option<BoundingBox>), PerceptionError> {
+    let img = crate::image_io::decode(&input.image)?;
+    let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+    Ok((img, hint))
+}
+
 impl PerceptionBackend for OfflineBackend {
     fn name(&self) -> &'static str {
         "offline"
@@ -102,8 +112,7 @@ impl PerceptionBackend for OfflineBackend {
         appearance: &str,
     ) -> Result<AppearanceAnswer, PerceptionError> {
         let constraints = text::parse(appearance).map_err(text_error)?;
-        let img = crate::image_io::decode(&input.image)?;
-        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        let (img, hint) = decode_with_hint(input, person)?;
         match OfflineBackend::appearance(self, &img, hint.as_ref(), &constraints).map_err(backend_error)? {
             Some((answer, _)) => Ok(answer),
             None => Ok(AppearanceAnswer {
@@ -128,8 +137,7 @@ impl PerceptionBackend for OfflineBackend {
         person: Option<&BoundingBox>,
         area: Option<&str>,
     ) -> Result<String, PerceptionError> {
-        let img = crate::image_io::decode(&input.image)?;
-        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        let (img, hint) = decode_with_hint(input, person)?;
         let Some(p) = self.main_person(&img, hint.as_ref()).map_err(backend_error)? else {
             return Ok(match area {
                 Some(a) => format!("nobody, in the {a}"),
@@ -151,8 +159,7 @@ impl PerceptionBackend for OfflineBackend {
     }
 
     fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
-        let img = crate::image_io::decode(&input.image)?;
-        let hint = person.map(|b| crate::image_io::clip_box(b, img.width(), img.height())).transpose()?;
+        let (img, hint) = decode_with_hint(input, person)?;
         let p = self.main_person(&img, hint.as_ref()).map_err(backend_error)?;
         Ok(p.as_ref().and_then(OfflineBackend::gaze))
     }
