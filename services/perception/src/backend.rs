@@ -188,6 +188,9 @@ impl Default for OracleNoise {
     }
 }
 
+/// Half the simulator camera's horizontal field of view (90°), for the off-centre term.
+pub const SIM_HALF_FOV_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
 /// The simulator oracle backend.
 #[derive(Debug, Clone, Default)]
 pub struct SimOracle {
@@ -257,11 +260,11 @@ impl SimOracle {
 
     fn seen<'a>(&self, input: &'a PerceptionInput) -> Result<Vec<&'a SimPersonInView>, PerceptionError> {
         let frame = Self::frame_key(input);
-        let half_fov = (f64::from(input.image.width) / 2.0).atan2(f64::from(input.image.width) / 2.0);
         Ok(Self::truth(input)?
             .iter()
             .filter(|p| {
-                draw(key(self.noise.seed, &p.person_id, "detect", frame)) < self.detection_probability(p, half_fov)
+                draw(key(self.noise.seed, &p.person_id, "detect", frame))
+                    < self.detection_probability(p, SIM_HALF_FOV_RAD)
             })
             .collect())
     }
@@ -301,11 +304,10 @@ impl PerceptionBackend for SimOracle {
     }
 
     fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
-        let half_fov = std::f64::consts::FRAC_PI_4;
         Ok(self
             .seen(input)?
             .into_iter()
-            .map(|p| PersonDetection { bbox: p.bbox, score: self.detection_probability(p, half_fov) as f32 })
+            .map(|p| PersonDetection { bbox: p.bbox, score: self.detection_probability(p, SIM_HALF_FOV_RAD) as f32 })
             .collect())
     }
 
