@@ -3,6 +3,7 @@
 
 pub mod appearance;
 pub mod backend;
+pub mod clip;
 pub mod colour;
 pub mod eval;
 pub mod image_io;

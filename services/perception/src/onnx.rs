@@ -85,6 +85,25 @@ impl Model {
         std::time::Duration::from_nanos(self.ort_nanos.load(Ordering::Relaxed))
     }
 
+    /// Runs the model on two named i64 inputs (token ids and attention mask) and returns the
+    /// named f32 outputs, flattened.
+    pub fn run_i64_pair(
+        &self,
+        inputs: [(&str, ndarray::ArrayD<i64>); 2],
+        outputs: &[&str],
+    ) -> Result<Vec<Vec<f32>>, ModelError> {
+        let fail = |e: ort::Error| ModelError::Inference { model: self.name, message: e.to_string() };
+        let [(n0, a0), (n1, a1)] = inputs;
+        let (t0, t1) =
+            (ort::value::Tensor::from_array(a0).map_err(fail)?, ort::value::Tensor::from_array(a1).map_err(fail)?);
+        let mut session =
+            self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
+        let started = std::time::Instant::now();
+        let result = session.run(ort::inputs![n0 => t0, n1 => t1]).map_err(fail)?;
+        self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        extract(self.name, &result, outputs)
+    }
+
     /// Runs the model on one named f32 input and returns the named f32 outputs, flattened.
     pub fn run(
         &self,
@@ -99,15 +118,25 @@ impl Model {
         let started = std::time::Instant::now();
         let result = session.run(ort::inputs![input_name => tensor]).map_err(fail)?;
         self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
-        outputs
-            .iter()
-            .map(|name| {
-                let value = result
-                    .get(*name)
-                    .ok_or_else(|| ModelError::Inference { model: self.name, message: format!("no output {name}") })?;
-                let (_, data) = value.try_extract_tensor::<f32>().map_err(fail)?;
-                Ok(data.to_vec())
-            })
-            .collect()
+        extract(self.name, &result, outputs)
     }
+}
+
+fn extract(
+    model: &'static str,
+    result: &ort::session::SessionOutputs<'_>,
+    outputs: &[&str],
+) -> Result<Vec<Vec<f32>>, ModelError> {
+    outputs
+        .iter()
+        .map(|name| {
+            let value = result
+                .get(*name)
+                .ok_or_else(|| ModelError::Inference { model, message: format!("no output {name}") })?;
+            let (_, data) = value
+                .try_extract_tensor::<f32>()
+                .map_err(|e| ModelError::Inference { model, message: e.to_string() })?;
+            Ok(data.to_vec())
+        })
+        .collect()
 }

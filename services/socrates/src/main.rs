@@ -129,8 +129,8 @@ enum Command {
     /// Run the perception service alone.
     Perception {
         /// `offline` (ONNX models, real photos), `vlm` (an OpenAI-compatible multimodal chat
-        /// endpoint, with the offline models for detection and gaze) or `sim` (simulator ground
-        /// truth with noise, for benchmarks).
+        /// endpoint), `clip` (ONNX CLIP-style towers) — both with the offline models for
+        /// detection and gaze — or `sim` (simulator ground truth with noise, for benchmarks).
         #[arg(long, default_value = "offline")]
         backend: String,
         #[arg(long)]
@@ -144,6 +144,9 @@ enum Command {
         /// VLM request timeout, seconds.
         #[arg(long, default_value_t = 20)]
         vlm_timeout_s: u64,
+        /// CLIP model folder for `--backend clip` (see docs/perception.md).
+        #[arg(long, env = "SOCRATES_CLIP_MODELS")]
+        clip_models: Option<PathBuf>,
     },
     /// Map tools.
     Map {
@@ -302,7 +305,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::BenchPerception { photos, iterations, python, models, threads } => {
             perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads)
         }
-        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s } => {
+        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
                 "sim" => Arc::new(socrates_perception::SimOracle::default()),
@@ -326,7 +329,15 @@ async fn dispatch(cli: Cli) -> Result<()> {
                             .map_err(|e| anyhow::anyhow!(e.message))?,
                     )
                 }
-                other => bail!("unknown perception backend {other:?} (offline, vlm, sim)"),
+                "clip" => {
+                    let dir = clip_models.context("--backend clip needs --clip-models (or SOCRATES_CLIP_MODELS)")?;
+                    let offline = perceive::load_backend(models.as_deref()).ok().map(Arc::new);
+                    if offline.is_none() {
+                        tracing::warn!("no offline models: detection and gaze requests will fail");
+                    }
+                    Arc::new(socrates_perception::clip::ClipBackend::load(&dir, offline, 2)?)
+                }
+                other => bail!("unknown perception backend {other:?} (offline, vlm, clip, sim)"),
             };
             let session = cli.common.open_session().await?;
             socrates_perception::service::run(session, keys, backend, socrates_runtime::shutdown_signal()).await?;
