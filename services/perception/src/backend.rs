@@ -94,6 +94,47 @@ fn decode_with_hint(
     Ok((img, hint))
 }
 
+/// What a chat or CLIP model is asked about: the given person box (checked against the image),
+/// else the largest person the offline detector finds, else the whole image.
+pub(crate) fn person_crop(
+    input: &PerceptionInput,
+    person: Option<&BoundingBox>,
+    offline: Option<&OfflineBackend>,
+) -> Result<(image::RgbImage, Option<BoundingBox>), PerceptionError> {
+    let (img, hint) = decode_with_hint(input, person)?;
+    let bbox = match (hint, offline) {
+        (Some(b), _) => Some(b),
+        (None, Some(o)) => o.main_person(&img, None).map_err(backend_error)?.map(|p| p.detection.bbox),
+        (None, None) => None,
+    };
+    Ok(match bbox {
+        Some(b) => {
+            // Decoding refused empty images, so width and height are at least 1.
+            let x = (b.x1.max(0.0) as u32).min(img.width() - 1);
+            let y = (b.y1.max(0.0) as u32).min(img.height() - 1);
+            let w = ((b.x2 - b.x1).max(1.0) as u32).clamp(1, img.width() - x);
+            let h = ((b.y2 - b.y1).max(1.0) as u32).clamp(1, img.height() - y);
+            (image::imageops::crop_imm(&img, x, y, w, h).to_image(), Some(b))
+        }
+        None => (img, None),
+    })
+}
+
+/// The offline models a model-only backend borrows for detection and gaze, or an error that
+/// says they are missing.
+pub(crate) fn borrowed_offline<'a>(
+    offline: Option<&'a OfflineBackend>,
+    backend: &str,
+    task: &str,
+) -> Result<&'a OfflineBackend, PerceptionError> {
+    offline.ok_or_else(|| {
+        perr(
+            PerceptionErrorKind::Backend,
+            format!("the {backend} backend {task} with the offline models, which are not loaded"),
+        )
+    })
+}
+
 impl PerceptionBackend for OfflineBackend {
     fn name(&self) -> &'static str {
         "offline"

@@ -130,30 +130,6 @@ impl ClipBackend {
             .map_err(backend_err)?;
         Ok(normalise(&out[0]))
     }
-
-    fn crop(
-        &self,
-        input: &PerceptionInput,
-        person: Option<&BoundingBox>,
-    ) -> Result<(RgbImage, Option<BoundingBox>), PerceptionError> {
-        let img = crate::image_io::decode(&input.image)?;
-        let b = match person {
-            Some(b) => Some(crate::image_io::clip_box(b, img.width(), img.height())?),
-            None => match &self.offline {
-                Some(o) => o.main_person(&img, None).map_err(backend_err)?.map(|p| p.detection.bbox),
-                None => None,
-            },
-        };
-        Ok(match b {
-            Some(b) => {
-                let (x, y) = (b.x1 as u32, b.y1 as u32);
-                let w = ((b.x2 - b.x1) as u32).clamp(1, img.width() - x);
-                let h = ((b.y2 - b.y1) as u32).clamp(1, img.height() - y);
-                (image::imageops::crop_imm(&img, x, y, w, h).to_image(), Some(b))
-            }
-            None => (img, None),
-        })
-    }
 }
 
 /// The description with one colour word replaced by each other colour, for contrast prompts.
@@ -181,13 +157,7 @@ impl PerceptionBackend for ClipBackend {
     }
 
     fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
-        match &self.offline {
-            Some(o) => o.detect(input),
-            None => Err(perr(
-                PerceptionErrorKind::Backend,
-                "the CLIP backend detects people with the offline models, which are not loaded",
-            )),
-        }
+        crate::backend::borrowed_offline(self.offline.as_deref(), "CLIP", "detects people")?.detect(input)
     }
 
     fn appearance(
@@ -200,7 +170,7 @@ impl PerceptionBackend for ClipBackend {
         if text.is_empty() || text.len() > socrates_proto::MAX_TEXT_BYTES {
             return Err(perr(PerceptionErrorKind::BadText, "appearance text must be 1-2048 bytes"));
         }
-        let (crop, bbox) = self.crop(input, person)?;
+        let (crop, bbox) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let (img_emb, patches) = self.embed_image(&crop)?;
         let prompt = format!("a photo of a person {text}");
         let t = self.embed_text(&prompt)?;
@@ -255,7 +225,7 @@ impl PerceptionBackend for ClipBackend {
         area: Option<&str>,
     ) -> Result<String, PerceptionError> {
         // Choose the best colour word for the upper body by zero-shot comparison.
-        let (crop, _) = self.crop(input, person)?;
+        let (crop, _) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let (img_emb, _) = self.embed_image(&crop)?;
         let mut best = ("", f32::MIN);
         for c in ["white", "black", "gray", "red", "pink", "orange", "brown", "yellow", "green", "blue", "purple"] {
@@ -268,12 +238,6 @@ impl PerceptionBackend for ClipBackend {
     }
 
     fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
-        match &self.offline {
-            Some(o) => o.gaze(input, person),
-            None => Err(perr(
-                PerceptionErrorKind::Backend,
-                "the CLIP backend reads gaze with the offline models, which are not loaded",
-            )),
-        }
+        crate::backend::borrowed_offline(self.offline.as_deref(), "CLIP", "reads gaze")?.gaze(input, person)
     }
 }

@@ -93,33 +93,6 @@ impl VlmBackend {
         }
         parse_chat(&text)
     }
-
-    fn crop(
-        &self,
-        input: &PerceptionInput,
-        person: Option<&BoundingBox>,
-    ) -> Result<(RgbImage, Option<BoundingBox>), PerceptionError> {
-        let img = crate::image_io::decode(&input.image)?;
-        let person = match person {
-            Some(b) => Some(crate::image_io::clip_box(b, img.width(), img.height())?),
-            None => match &self.offline {
-                Some(o) => o
-                    .main_person(&img, None)
-                    .map_err(|e| perr(PerceptionErrorKind::Backend, e.to_string()))?
-                    .map(|p| p.detection.bbox),
-                None => None,
-            },
-        };
-        let crop = match person {
-            Some(b) => {
-                let (x, y) = (b.x1.max(0.0) as u32, b.y1.max(0.0) as u32);
-                let (w, h) = ((b.x2 - b.x1).max(1.0) as u32, (b.y2 - b.y1).max(1.0) as u32);
-                image::imageops::crop_imm(&img, x, y, w.min(img.width() - x), h.min(img.height() - y)).to_image()
-            }
-            None => img,
-        };
-        Ok((crop, person))
-    }
 }
 
 fn truncate(s: &str) -> String {
@@ -160,13 +133,7 @@ impl PerceptionBackend for VlmBackend {
     }
 
     fn detect(&self, input: &PerceptionInput) -> Result<Vec<PersonDetection>, PerceptionError> {
-        match &self.offline {
-            Some(o) => o.detect(input),
-            None => Err(perr(
-                PerceptionErrorKind::Backend,
-                "the VLM backend detects people with the offline models, which are not loaded",
-            )),
-        }
+        crate::backend::borrowed_offline(self.offline.as_deref(), "VLM", "detects people")?.detect(input)
     }
 
     fn appearance(
@@ -179,7 +146,7 @@ impl PerceptionBackend for VlmBackend {
         if text.is_empty() || text.len() > socrates_proto::MAX_TEXT_BYTES {
             return Err(perr(PerceptionErrorKind::BadText, "appearance text must be 1-2048 bytes"));
         }
-        let (crop, bbox) = self.crop(input, person)?;
+        let (crop, bbox) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let prompt = format!("Is a person {text}? Answer yes or no.");
         let (answer, logprob) = self.chat(&prompt, &crop, 3)?;
         let yes = yes_no(&answer).ok_or_else(|| {
@@ -209,7 +176,7 @@ impl PerceptionBackend for VlmBackend {
         person: Option<&BoundingBox>,
         area: Option<&str>,
     ) -> Result<String, PerceptionError> {
-        let (crop, _) = self.crop(input, person)?;
+        let (crop, _) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let (text, _) = self.chat(
             "Describe this person in one short sentence: clothing colours, hair, posture, and whether they look at the camera.",
             &crop,
@@ -223,13 +190,7 @@ impl PerceptionBackend for VlmBackend {
     }
 
     fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError> {
-        match &self.offline {
-            Some(o) => o.gaze(input, person),
-            None => Err(perr(
-                PerceptionErrorKind::Backend,
-                "the VLM backend reads gaze with the offline models, which are not loaded",
-            )),
-        }
+        crate::backend::borrowed_offline(self.offline.as_deref(), "VLM", "reads gaze")?.gaze(input, person)
     }
 }
 
