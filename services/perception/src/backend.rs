@@ -120,6 +120,15 @@ pub(crate) fn person_crop(
     })
 }
 
+/// The appearance text a model-only backend sends on (VLM, CLIP): trimmed, 1-2048 bytes.
+pub(crate) fn checked_text(appearance: &str) -> Result<&str, PerceptionError> {
+    let text = appearance.trim();
+    if text.is_empty() || text.len() > socrates_proto::MAX_TEXT_BYTES {
+        return Err(perr(PerceptionErrorKind::BadText, "appearance text must be 1-2048 bytes"));
+    }
+    Ok(text)
+}
+
 /// The offline models a model-only backend borrows for detection and gaze, or an error that
 /// says they are missing.
 pub(crate) fn borrowed_offline<'a>(

@@ -166,10 +166,7 @@ impl PerceptionBackend for ClipBackend {
         person: Option<&BoundingBox>,
         appearance: &str,
     ) -> Result<AppearanceAnswer, PerceptionError> {
-        let text = appearance.trim();
-        if text.is_empty() || text.len() > socrates_proto::MAX_TEXT_BYTES {
-            return Err(perr(PerceptionErrorKind::BadText, "appearance text must be 1-2048 bytes"));
-        }
+        let text = crate::backend::checked_text(appearance)?;
         let (crop, bbox) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let (img_emb, patches) = self.embed_image(&crop)?;
         let prompt = format!("a photo of a person {text}");

@@ -142,10 +142,7 @@ impl PerceptionBackend for VlmBackend {
         person: Option<&BoundingBox>,
         appearance: &str,
     ) -> Result<AppearanceAnswer, PerceptionError> {
-        let text = appearance.trim();
-        if text.is_empty() || text.len() > socrates_proto::MAX_TEXT_BYTES {
-            return Err(perr(PerceptionErrorKind::BadText, "appearance text must be 1-2048 bytes"));
-        }
+        let text = crate::backend::checked_text(appearance)?;
         let (crop, bbox) = crate::backend::person_crop(input, person, self.offline.as_deref())?;
         let prompt = format!("Is a person {text}? Answer yes or no.");
         let (answer, logprob) = self.chat(&prompt, &crop, 3)?;
