@@ -173,6 +173,10 @@ impl Default for Budget {
 pub struct Scenario {
     #[serde(default)]
     pub description: String,
+    /// The place word of the search prompt ("The lab is composed of..."); the map's folder
+    /// name when absent.
+    #[serde(default)]
+    pub place: Option<String>,
     #[serde(default)]
     default_start: Option<[f64; 3]>,
     #[serde(default)]
@@ -358,6 +362,11 @@ impl AnnotatedMap {
     /// The label of the area containing `(x, y)`, if any.
     pub fn area_at(&self, x: f64, y: f64) -> Option<&Area> {
         self.areas.iter().find(|a| a.contains(x, y))
+    }
+
+    /// The place word for prompts: the scenario's `place`, else the folder name.
+    pub fn place(&self) -> String {
+        self.scenario.place.clone().filter(|p| !p.trim().is_empty()).unwrap_or_else(|| self.name.clone())
     }
 
     /// Every area label, in file order.

@@ -341,6 +341,44 @@ impl Navigator {
         }
     }
 
+    /// Turns in place to `heading` (map frame, radians), within 3°.
+    pub async fn turn_to(
+        &mut self,
+        heading: f64,
+        timeout: Duration,
+        shutdown: &CancellationToken,
+    ) -> Result<Pose2D, NavError> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        let mut tick = tokio::time::interval(CMD_PERIOD);
+        loop {
+            tokio::select! {
+                _ = shutdown.cancelled() => {
+                    self.stop().await;
+                    return Err(NavError::Cancelled);
+                }
+                _ = tick.tick() => {}
+            }
+            let state = self.robot_state(Duration::from_secs(2)).await?;
+            if state.estopped {
+                return Err(NavError::EStopped);
+            }
+            let err = wrap(heading - state.pose.theta);
+            if err.abs() < 3f64.to_radians() {
+                self.stop().await;
+                return Ok(state.pose);
+            }
+            if tokio::time::Instant::now() > deadline {
+                self.stop().await;
+                return Err(NavError::Timeout(timeout));
+            }
+            // Proportional, capped below the safety gate's 1.5 rad/s; at least 0.15 rad/s so
+            // the last degrees do not take forever.
+            let omega = (1.5 * err).clamp(-1.2, 1.2);
+            let omega = if omega.abs() < 0.15 { 0.15 * err.signum() } else { omega };
+            self.cmd.put(&VelocityCommand { twist: Twist2D { vx: 0.0, vy: 0.0, omega }, ttl_ms: CMD_TTL_MS }).await?;
+        }
+    }
+
     /// Sends one zero command (the deadman would stop the robot anyway; this is faster).
     pub async fn stop(&self) {
         if let Err(e) = self.cmd.put(&VelocityCommand { twist: Twist2D::ZERO, ttl_ms: CMD_TTL_MS }).await {

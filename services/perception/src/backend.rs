@@ -290,8 +290,13 @@ impl SimOracle {
     }
 
     fn frame_key(input: &PerceptionInput) -> u64 {
-        // Frames differ in content: hash a sample of the pixels as the frame's identity.
-        input.image.data.iter().step_by(997).fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
+        // Frames differ in content: hash a sample of the pixels and where each person stands in
+        // view (truth-only frames carry a placeholder image) as the frame's identity.
+        let pixels =
+            input.image.data.iter().step_by(997).fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(u64::from(b)));
+        input.sim_truth.iter().flatten().fold(pixels, |h, p| {
+            (h ^ p.distance_m.to_bits()).wrapping_mul(0x100000001b3) ^ p.bearing_rad.to_bits().rotate_left(17)
+        })
     }
 
     /// Detection probability of a person in view.

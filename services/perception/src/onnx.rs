@@ -92,14 +92,26 @@ impl Model {
         inputs: [(&str, ndarray::ArrayD<i64>); 2],
         outputs: &[&str],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
+        self.run_i64(Vec::from(inputs), outputs)
+    }
+
+    /// Runs the model on named i64 inputs (text models: ids, masks, segment ids) and returns the
+    /// named f32 outputs, flattened.
+    pub fn run_i64(
+        &self,
+        inputs: Vec<(&str, ndarray::ArrayD<i64>)>,
+        outputs: &[&str],
+    ) -> Result<Vec<Vec<f32>>, ModelError> {
         let fail = |e: ort::Error| ModelError::Inference { model: self.name, message: e.to_string() };
-        let [(n0, a0), (n1, a1)] = inputs;
-        let (t0, t1) =
-            (ort::value::Tensor::from_array(a0).map_err(fail)?, ort::value::Tensor::from_array(a1).map_err(fail)?);
+        let tensors = inputs
+            .into_iter()
+            .map(|(name, a)| Ok((name, ort::session::SessionInputValue::from(ort::value::Tensor::from_array(a)?))))
+            .collect::<Result<Vec<_>, ort::Error>>()
+            .map_err(fail)?;
         let mut session =
             self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
         let started = std::time::Instant::now();
-        let result = session.run(ort::inputs![n0 => t0, n1 => t1]).map_err(fail)?;
+        let result = session.run(tensors).map_err(fail)?;
         self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
         extract(self.name, &result, outputs)
     }

@@ -15,6 +15,7 @@ use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
 
 mod perceive;
+mod search_cli;
 mod tour;
 
 #[derive(Debug, Parser)]
@@ -43,22 +44,120 @@ struct SimArgs {
     camera_hz: f64,
 }
 
+/// Who to look for.
+#[derive(Debug, Clone, clap::Args)]
+struct WhoArgs {
+    /// A person of the map's scenario (their appearance and clue; the sim operator then
+    /// confirms exactly them). The scenario's first person when nothing is given.
+    #[arg(long)]
+    person: Option<String>,
+    /// Appearance t1, e.g. "wearing a white shirt with black hair".
+    #[arg(long)]
+    appearance: Option<String>,
+    /// Location clue t2, e.g. "dad and cooking for dinner".
+    #[arg(long)]
+    clue: Option<String>,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the whole system in this process (in-process Zenoh, no router) on the simulator.
-    /// Drives a tour of the map's areas (or the given --goto points) and writes a trajectory plot.
+    /// Run the whole system in this process on the simulator (in-process Zenoh, no router):
+    /// robot, perception, search and an operator; search for a person, print the mission's
+    /// events and outcome, and write a trajectory plot.
     Run {
+        #[command(flatten)]
+        sim: SimArgs,
+        #[command(flatten)]
+        who: WhoArgs,
+        /// Search method: cow, cow-indirect, knowledge-prior, socrates.
+        #[arg(long, default_value = "socrates")]
+        method: String,
+        /// Perception backend: `sim` (simulator ground truth with noise) or `offline` (the ONNX
+        /// models; use with --sprites so people are photos).
+        #[arg(long, default_value = "sim")]
+        perception: String,
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Who answers "is this the person?": `sim` (ground truth), `cli` (you, on this
+        /// terminal) or `none` (another process: a console or `socrates operator`).
+        #[arg(long, default_value = "sim")]
+        operator: String,
+        /// Output folder for the trajectory plot.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Give up after this many seconds.
+        #[arg(long, default_value_t = 900)]
+        timeout_s: u64,
+    },
+    /// Drive a tour of the map's areas (or the given --goto points) in one process, and plot it.
+    Tour {
         #[command(flatten)]
         sim: SimArgs,
         /// Visit these points `x,y` in order instead of touring the areas (repeatable).
         #[arg(long = "goto", value_parser = parse_point)]
         goto: Vec<(f64, f64)>,
-        /// Output folder for the trajectory plot.
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Give up on a leg after this many seconds.
         #[arg(long, default_value_t = 120)]
         leg_timeout_s: u64,
+    },
+    /// Run the search service alone (missions on the maps under --maps).
+    Search {
+        /// Folder of map folders; a mission's map names one.
+        #[arg(long, env = "SOCRATES_MAPS", default_value = "maps")]
+        maps: PathBuf,
+        /// Seconds to wait for the operator's answer before skipping a candidate.
+        #[arg(long, default_value_t = 60)]
+        operator_timeout_s: u64,
+    },
+    /// Answer "is this the person?" questions: from the simulator's ground truth (`--sim MAP`)
+    /// or at this terminal (`--cli`).
+    Operator {
+        /// Answer from the scenario of this map (benchmarks and demos only).
+        #[arg(long, conflicts_with = "cli")]
+        sim: Option<String>,
+        /// With --sim: the scenario person being looked for.
+        #[arg(long, requires = "sim")]
+        target: Option<String>,
+        /// Ask the person at this terminal.
+        #[arg(long)]
+        cli: bool,
+    },
+    /// Start a mission on a running system and follow it to the end.
+    Mission {
+        /// The map the robot is on.
+        #[arg(long, default_value = "maps/house")]
+        map: String,
+        #[command(flatten)]
+        who: WhoArgs,
+        #[arg(long, default_value = "socrates")]
+        method: String,
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        #[arg(long, default_value_t = 900)]
+        timeout_s: u64,
+    },
+    /// The paper's simulation benchmark: each scenario person from each start pose, per
+    /// method, fast-forward with the sim-oracle perception and the sim operator.
+    Eval {
+        /// Map folders, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "maps/house,maps/office")]
+        maps: Vec<String>,
+        /// Methods, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "cow,cow-indirect,knowledge-prior,socrates")]
+        methods: Vec<String>,
+        #[arg(long, default_value = "out/eval")]
+        out: PathBuf,
+        /// Seed of the perception noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Skip the trajectory plots.
+        #[arg(long)]
+        no_plots: bool,
     },
     /// Run the robot service alone (simulator backend).
     Robot {
@@ -260,8 +359,57 @@ async fn main() -> std::process::ExitCode {
 async fn dispatch(cli: Cli) -> Result<()> {
     let keys = Keys::new(&cli.common.robot).context("--robot")?;
     match cli.command {
-        Command::Run { sim, goto, out, leg_timeout_s } => {
-            run_all(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await
+        Command::Run { sim, who, method, perception, models, operator, out, timeout_s } => {
+            let opts =
+                RunOptions { method, perception, models, operator, out, timeout: Duration::from_secs(timeout_s) };
+            run_mission(&cli.common, keys, &sim, who, opts).await
+        }
+        Command::Tour { sim, goto, out, leg_timeout_s } => {
+            run_tour(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await
+        }
+        Command::Search { maps, operator_timeout_s } => {
+            let session = cli.common.open_session().await?;
+            let mut cfg = socrates_search::service::SearchServiceConfig::new(maps);
+            cfg.operator_timeout = Duration::from_secs(operator_timeout_s);
+            let priors = socrates_search::service::PriorEngine::from_env();
+            socrates_search::service::run(session, keys, cfg, priors, socrates_runtime::shutdown_signal()).await?;
+            Ok(())
+        }
+        Command::Operator { sim, target, cli: terminal } => {
+            let answerer: Arc<dyn socrates_search::operator::Answerer> = match (sim, terminal) {
+                (Some(map), false) => {
+                    let map = AnnotatedMap::load(resolve_map(&map)?)?;
+                    println!("operator: sim (answers from the {} scenario's ground truth)", map.name);
+                    Arc::new(socrates_search::operator::SimOperator::new(&map, target))
+                }
+                (None, true) => Arc::new(socrates_search::operator::TerminalOperator),
+                _ => bail!("give --sim MAP or --cli"),
+            };
+            let session = cli.common.open_session().await?;
+            socrates_search::operator::serve(session, keys, answerer, socrates_runtime::shutdown_signal()).await?;
+            Ok(())
+        }
+        Command::Mission { map, who, method, out, timeout_s } => {
+            let map = AnnotatedMap::load(resolve_map(&map)?)?;
+            let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
+            let method = search_cli::method(&method)?;
+            let session = cli.common.open_session().await?;
+            let node = Node::new(session, keys.clone(), Service::Cli);
+            search_cli::wait_for_services(&node, &[Service::Search]).await?;
+            let shutdown = socrates_runtime::shutdown_signal();
+            let request = search_cli::new_request(&target, &map, method);
+            let followed =
+                search_cli::start_and_follow(&node, &keys, request, Duration::from_secs(timeout_s), &shutdown).await?;
+            let plot = out.join("mission.png");
+            search_cli::plot(&map, &followed, &plot)?;
+            search_cli::conclude(&followed, &plot)
+        }
+        Command::Eval { maps, methods, out, seed, threads, no_plots } => {
+            let maps: Vec<PathBuf> = maps.iter().map(|m| resolve_map(m)).collect::<Result<_>>()?;
+            let methods: Vec<_> = methods.iter().map(|m| search_cli::method(m)).collect::<Result<_>>()?;
+            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+            search_cli::eval(&maps, &methods, &out, seed, threads, !no_plots).await?;
+            Ok(())
         }
         Command::Robot { sim } => {
             let backend = SimRobot::new(&sim_config(&sim)?)?;
@@ -416,8 +564,89 @@ async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) ->
     bail!("the robot did not confirm within 2 s")
 }
 
-/// `socrates run`: everything in one process on one Zenoh session.
-async fn run_all(
+/// Options of `socrates run`.
+#[derive(Debug)]
+struct RunOptions {
+    method: String,
+    perception: String,
+    models: Option<PathBuf>,
+    operator: String,
+    out: PathBuf,
+    timeout: Duration,
+}
+
+/// The embedded default: nothing outside this machine can join unless asked to.
+fn local_common(common: &CommonArgs) -> CommonArgs {
+    let mut common = common.clone();
+    if common.listen.is_empty() && common.config.is_none() {
+        common.listen = vec!["tcp/127.0.0.1:0".into()];
+    }
+    common
+}
+
+/// `socrates run`: every service in one process on one Zenoh session, and one mission.
+async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArgs, opts: RunOptions) -> Result<()> {
+    let cfg = sim_config(sim)?;
+    let map = AnnotatedMap::load(&cfg.map_dir)?;
+    let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
+    let method = search_cli::method(&opts.method)?;
+    let perception: Arc<dyn socrates_perception::PerceptionBackend> = match opts.perception.as_str() {
+        "sim" => Arc::new(socrates_perception::SimOracle::default()),
+        "offline" | "onnx" => Arc::new(perceive::load_backend(opts.models.as_deref())?),
+        other => bail!("unknown perception {other:?} (sim, offline)"),
+    };
+    let answerer = search_cli::answerer(&opts.operator, &map, target.person.clone())?;
+    let backend = SimRobot::new(&cfg)?;
+    let maps_dir = cfg.map_dir.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    println!(
+        "map {} | looking for \"{}\" ({}) | method {} | perception {} | {}",
+        map.name,
+        target.appearance,
+        target.clue,
+        opts.method,
+        perception.name(),
+        if std::env::var_os("SOCRATES_LLM_URL").is_some() {
+            "LLM prior"
+        } else {
+            "embedding prior (no LLM configured)"
+        }
+    );
+    let session = local_common(common).open_session().await?;
+    let shutdown = socrates_runtime::shutdown_signal();
+    let services = CancellationToken::new();
+    let mut tasks = Vec::new();
+    let robot =
+        tokio::spawn(socrates_robot::run(session.clone(), keys.clone(), backend, robot_config(sim), services.clone()));
+    tasks.push(tokio::spawn(socrates_perception::service::run(
+        session.clone(),
+        keys.clone(),
+        perception,
+        services.clone(),
+    )));
+    tasks.push(search_cli::spawn_search(&session, &keys, maps_dir, &services));
+    if let Some(a) = answerer {
+        tasks.push(search_cli::spawn_operator(&session, &keys, a, &services));
+    }
+    let node = Node::new(session.clone(), keys.clone(), Service::Cli);
+    let result = async {
+        search_cli::wait_for_services(&node, &[Service::Robot, Service::Perception, Service::Search]).await?;
+        let request = search_cli::new_request(&target, &map, method);
+        search_cli::start_and_follow(&node, &keys, request, opts.timeout, &shutdown).await
+    }
+    .await;
+    services.cancel();
+    for t in tasks {
+        let _ = t.await;
+    }
+    let _ = robot.await;
+    let followed = result?;
+    let plot = opts.out.join("trajectory.png");
+    search_cli::plot(&map, &followed, &plot)?;
+    search_cli::conclude(&followed, &plot)
+}
+
+/// `socrates tour`: the robot alone, driving a tour of the areas.
+async fn run_tour(
     common: &CommonArgs,
     keys: Keys,
     sim: &SimArgs,
@@ -429,12 +658,7 @@ async fn run_all(
     let backend = SimRobot::new(&cfg)?;
     let map = Arc::new(AnnotatedMap::load(&cfg.map_dir)?);
     let start = backend.pose();
-    let mut common = common.clone();
-    if common.listen.is_empty() && common.config.is_none() {
-        // Embedded default: nothing outside this machine can join unless asked to.
-        common.listen = vec!["tcp/127.0.0.1:0".into()];
-    }
-    let session = common.open_session().await?;
+    let session = local_common(common).open_session().await?;
     let shutdown = socrates_runtime::shutdown_signal();
     let robot_shutdown = CancellationToken::new();
     let robot = tokio::spawn(socrates_robot::run(

@@ -77,6 +77,100 @@ struct Projected<'a> {
     facing: f64,
 }
 
+/// What the camera sees geometrically: wall depth per column and the people in front of it,
+/// farthest first.
+struct Scene<'a> {
+    wall_z: Vec<f64>,
+    projected: Vec<Projected<'a>>,
+    /// Nearest person depth per column, for occlusion between people.
+    person_z: Vec<f64>,
+}
+
+fn project(world: &SimWorld, pose: Pose2D) -> Scene<'_> {
+    let cfg = &world.camera;
+    let w = cfg.width.max(1) as usize;
+    let k = cfg.intrinsics();
+    let cam_h = cfg.mount_height_m;
+    let range = cfg.range_m;
+    // Walls: one ray per column.
+    let mut wall_z = vec![f64::INFINITY; w];
+    for (u, z) in wall_z.iter_mut().enumerate() {
+        let a = ((k.cx - (u as f64 + 0.5)) / k.fx).atan();
+        let d = world.map.grid.ray_cast(pose.x, pose.y, pose.theta + a, range);
+        *z = if d >= range { f64::INFINITY } else { (d * a.cos()).max(0.05) };
+    }
+    let (c, s) = (pose.theta.cos(), pose.theta.sin());
+    let mut projected: Vec<Projected> = world
+        .people
+        .iter()
+        .filter_map(|p| {
+            let (dx, dy) = (p.pose.x - pose.x, p.pose.y - pose.y);
+            let z = dx * c + dy * s;
+            let lateral = -dx * s + dy * c;
+            if z < 0.3 || dx.hypot(dy) > range {
+                return None;
+            }
+            let u_centre = k.cx - k.fx * lateral / z;
+            let v_floor = k.cy + k.fy * cam_h / z;
+            let v_top = k.cy - k.fy * (p.height() - cam_h) / z;
+            let half_width = match &p.sprite {
+                Some(sp) => (v_floor - v_top) * f64::from(sp.image.width()) / f64::from(sp.image.height().max(1)) / 2.0,
+                None => k.fx * 0.25 / z,
+            };
+            let hat_px = if p.attributes.hat.is_some() && p.sprite.is_none() { 0.08 * (v_floor - v_top) } else { 0.0 };
+            let facing = wrap(p.pose.theta - (-dy).atan2(-dx));
+            Some(Projected { person: p, z, lateral, u_centre, half_width, v_top, v_floor, hat_px, facing })
+        })
+        .collect();
+    projected.sort_by(|a, b| b.z.partial_cmp(&a.z).unwrap_or(std::cmp::Ordering::Equal));
+    let mut person_z = vec![f64::INFINITY; w];
+    for p in &projected {
+        for u in column_range(p, w) {
+            person_z[u] = person_z[u].min(p.z);
+        }
+    }
+    Scene { wall_z, projected, person_z }
+}
+
+/// The ground truth of one projected person, if any of it is visible.
+fn truth_of(p: &Projected, scene: &Scene, w: usize, h: usize) -> Option<SimPersonInView> {
+    let cols = column_range(p, w);
+    let total = ((p.u_centre + p.half_width).ceil() - (p.u_centre - p.half_width).floor()).max(1.0);
+    let visible = cols.filter(|&u| p.z < scene.wall_z[u] && p.z <= scene.person_z[u]).count();
+    let frac = (visible as f64 / total).min(1.0) as f32;
+    let x1 = (p.u_centre - p.half_width).max(0.0) as f32;
+    let x2 = (p.u_centre + p.half_width).min(w as f64) as f32;
+    let y1 = (p.v_top - p.hat_px).max(0.0) as f32;
+    let y2 = p.v_floor.min(h as f64) as f32;
+    (frac > 0.0 && x2 > x1 && y2 > y1).then(|| SimPersonInView {
+        person_id: p.person.id.clone(),
+        bbox: BoundingBox { x1, y1, x2, y2 },
+        distance_m: p.z.hypot(p.lateral),
+        bearing_rad: p.lateral.atan2(p.z),
+        visible_fraction: frac,
+        facing_rad: p.facing,
+        attributes: p.person.attributes.clone(),
+    })
+}
+
+/// The ground truth the camera would report from `pose`, without drawing a pixel: for
+/// fast-forward benchmarks. The frame's image is a 1x1 placeholder; boxes, intrinsics and
+/// `sim_truth` are those of a full frame.
+pub fn observe(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
+    let cfg = &world.camera;
+    let (w, h) = (cfg.width.max(1) as usize, cfg.height.max(1) as usize);
+    let scene = project(world, pose);
+    let truth = scene.projected.iter().filter_map(|p| truth_of(p, &scene, w, h)).collect();
+    CameraFrame {
+        image: Image { encoding: ImageEncoding::Rgb8, width: 1, height: 1, data: vec![0; 3] },
+        depth: None,
+        intrinsics: cfg.intrinsics(),
+        pose,
+        stamp_ns,
+        sim_truth: Some(truth),
+    }
+}
+
 /// Renders one frame from camera pose `pose`.
 pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let cfg = &world.camera;
@@ -86,14 +180,9 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let range = cfg.range_m;
     let mut rgb = vec![0u8; w * h * 3];
     let mut depth = vec![0u16; w * h];
+    let scene = project(world, pose);
+    let wall_z = &scene.wall_z;
 
-    // Walls: one ray per column.
-    let mut wall_z = vec![f64::INFINITY; w];
-    for (u, z) in wall_z.iter_mut().enumerate() {
-        let a = ((k.cx - (u as f64 + 0.5)) / k.fx).atan();
-        let d = world.map.grid.ray_cast(pose.x, pose.y, pose.theta + a, range);
-        *z = if d >= range { f64::INFINITY } else { (d * a.cos()).max(0.05) };
-    }
     for (u, &z) in wall_z.iter().enumerate() {
         let (top, bottom) = if z.is_finite() {
             (k.cy - k.fy * (WALL_HEIGHT_M - cam_h) / z, k.cy + k.fy * cam_h / z)
@@ -122,51 +211,11 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
         }
     }
 
-    // People, projected.
-    let (c, s) = (pose.theta.cos(), pose.theta.sin());
-    let mut projected: Vec<Projected> = world
-        .people
-        .iter()
-        .filter_map(|p| {
-            let (dx, dy) = (p.pose.x - pose.x, p.pose.y - pose.y);
-            let z = dx * c + dy * s;
-            let lateral = -dx * s + dy * c;
-            if z < 0.3 || dx.hypot(dy) > range {
-                return None;
-            }
-            let u_centre = k.cx - k.fx * lateral / z;
-            let v_floor = k.cy + k.fy * cam_h / z;
-            let v_top = k.cy - k.fy * (p.height() - cam_h) / z;
-            let half_width = match &p.sprite {
-                Some(sp) => (v_floor - v_top) * f64::from(sp.image.width()) / f64::from(sp.image.height().max(1)) / 2.0,
-                None => k.fx * 0.25 / z,
-            };
-            let hat_px = if p.attributes.hat.is_some() && p.sprite.is_none() { 0.08 * (v_floor - v_top) } else { 0.0 };
-            let facing = wrap(p.pose.theta - (-dy).atan2(-dx));
-            Some(Projected { person: p, z, lateral, u_centre, half_width, v_top, v_floor, hat_px, facing })
-        })
-        .collect();
-    projected.sort_by(|a, b| b.z.partial_cmp(&a.z).unwrap_or(std::cmp::Ordering::Equal));
-
-    // Nearest person depth per column, for occlusion between people.
-    let mut person_z = vec![f64::INFINITY; w];
-    for p in &projected {
-        for u in column_range(p, w) {
-            person_z[u] = person_z[u].min(p.z);
-        }
-    }
-
     let mut truth = Vec::new();
-    for p in &projected {
-        let cols = column_range(p, w);
-        let total = ((p.u_centre + p.half_width).ceil() - (p.u_centre - p.half_width).floor()).max(1.0);
-        let mut visible = 0usize;
-        for u in cols.clone() {
+    for p in &scene.projected {
+        for u in column_range(p, w) {
             if p.z >= wall_z[u] {
                 continue;
-            }
-            if p.z <= person_z[u] {
-                visible += 1;
             }
             let sx = (u as f64 + 0.5 - p.u_centre) / p.half_width;
             let v0 = (p.v_top - p.hat_px).max(0.0) as usize;
@@ -184,24 +233,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
                 }
             }
         }
-        let frac = (visible as f64 / total).min(1.0) as f32;
-        if frac > 0.0 {
-            let x1 = (p.u_centre - p.half_width).max(0.0) as f32;
-            let x2 = (p.u_centre + p.half_width).min(w as f64) as f32;
-            let y1 = (p.v_top - p.hat_px).max(0.0) as f32;
-            let y2 = p.v_floor.min(h as f64) as f32;
-            if x2 > x1 && y2 > y1 {
-                truth.push(SimPersonInView {
-                    person_id: p.person.id.clone(),
-                    bbox: BoundingBox { x1, y1, x2, y2 },
-                    distance_m: p.z.hypot(p.lateral),
-                    bearing_rad: p.lateral.atan2(p.z),
-                    visible_fraction: frac,
-                    facing_rad: p.facing,
-                    attributes: p.person.attributes.clone(),
-                });
-            }
-        }
+        truth.extend(truth_of(p, &scene, w, h));
     }
 
     let image = encode_image(cfg, rgb);

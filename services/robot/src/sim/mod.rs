@@ -113,6 +113,12 @@ impl SimWorld {
         })
     }
 
+    /// The camera's ground truth from `pose` without rendering pixels (fast-forward benchmarks;
+    /// see [`camera::observe`]).
+    pub fn observe(&self, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
+        camera::observe(self, pose, stamp_ns)
+    }
+
     /// True when a robot disc at `(x, y)` touches no wall and no person.
     pub fn robot_fits(&self, x: f64, y: f64) -> bool {
         self.map.grid.disc_is_free(x, y, ROBOT_RADIUS_M)

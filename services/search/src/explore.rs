@@ -1,0 +1,177 @@
+//! Coverage and frontier-based exploration inside an area (Yamauchi 1998, on a known map).
+//!
+//! The map is known, so "unknown" here means *not yet looked at*: every camera look marks the
+//! free cells its rays cross (within the coverage range and field of view) as seen. The
+//! frontier goal is the nearest reachable unseen cell of the area (by path length on the grid),
+//! in a connected unseen region big enough to hide a person, and more than t_g from every
+//! waypoint already visited (the paper's go(p) rule).
+
+use socrates_map::{AnnotatedMap, Area, GridPlanner};
+
+/// Unseen regions smaller than this (m²) cannot hide a person worth a detour.
+pub const MIN_REGION_M2: f64 = 0.5;
+
+/// Which cells of the map have been looked at.
+#[derive(Debug, Clone)]
+pub struct Coverage {
+    seen: Vec<bool>,
+    width: usize,
+}
+
+impl Coverage {
+    pub fn new(map: &AnnotatedMap) -> Self {
+        Self { seen: vec![false; map.grid.width() * map.grid.height()], width: map.grid.width() }
+    }
+
+    /// Marks what a camera at `(x, y)` facing `heading` sees: rays every half degree across
+    /// `hfov` up to `range` or the first wall.
+    pub fn look(&mut self, map: &AnnotatedMap, (x, y): (f64, f64), heading: f64, hfov: f64, range: f64) {
+        let res = map.grid.resolution();
+        let rays = ((hfov.to_degrees() * 2.0).ceil() as usize).max(1);
+        for i in 0..=rays {
+            let a = heading - hfov / 2.0 + hfov * i as f64 / rays as f64;
+            let d = map.grid.ray_cast(x, y, a, range);
+            let steps = (d / (res * 0.5)).ceil() as usize;
+            for s in 0..=steps {
+                let t = (s as f64 * res * 0.5).min(d);
+                if let Some((cx, cy)) = map.grid.cell_of(x + t * a.cos(), y + t * a.sin()) {
+                    self.seen[cy * self.width + cx] = true;
+                }
+            }
+        }
+    }
+
+    pub fn is_seen(&self, cell: usize) -> bool {
+        self.seen.get(cell).copied().unwrap_or(true)
+    }
+
+    /// Share of the area's reachable cells seen so far, in [0, 1].
+    pub fn fraction_seen(&self, map: &AnnotatedMap, area: &Area, reachable: &[f64]) -> f64 {
+        let cells = area_cells(map, area, reachable);
+        if cells.is_empty() {
+            return 1.0;
+        }
+        cells.iter().filter(|&&c| self.is_seen(c)).count() as f64 / cells.len() as f64
+    }
+}
+
+/// Reachable cells (finite distance in `reachable`) inside `area`.
+pub fn area_cells(map: &AnnotatedMap, area: &Area, reachable: &[f64]) -> Vec<usize> {
+    let w = map.grid.width();
+    (0..reachable.len())
+        .filter(|&i| reachable[i].is_finite())
+        .filter(|&i| {
+            let (x, y) = map.grid.centre_of(i % w, i / w);
+            area.contains(x, y)
+        })
+        .collect()
+}
+
+/// The closest reachable point of `area` from where `dist` was computed, with its path length.
+pub fn closest_point(map: &AnnotatedMap, area: &Area, dist: &[f64]) -> Option<((f64, f64), f64)> {
+    let w = map.grid.width();
+    area_cells(map, area, dist)
+        .into_iter()
+        .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        .map(|i| (map.grid.centre_of(i % w, i / w), dist[i]))
+}
+
+/// The next frontier goal in `area`, or `None` when the area is exhausted.
+pub fn frontier_goal(
+    map: &AnnotatedMap,
+    area: &Area,
+    coverage: &Coverage,
+    dist: &[f64],
+    history: &[(f64, f64)],
+    t_g: f64,
+) -> Option<(f64, f64)> {
+    let w = map.grid.width();
+    let h = map.grid.height();
+    let unseen: Vec<usize> = area_cells(map, area, dist).into_iter().filter(|&c| !coverage.is_seen(c)).collect();
+    if unseen.is_empty() {
+        return None;
+    }
+    // Connected unseen regions (8-neighbours) and their sizes.
+    let mut region = vec![usize::MAX; w * h];
+    let mut mask = vec![false; w * h];
+    unseen.iter().for_each(|&c| mask[c] = true);
+    let mut sizes = Vec::new();
+    for &start in &unseen {
+        if region[start] != usize::MAX {
+            continue;
+        }
+        let id = sizes.len();
+        let mut stack = vec![start];
+        region[start] = id;
+        let mut n = 0usize;
+        while let Some(c) = stack.pop() {
+            n += 1;
+            let (cx, cy) = ((c % w) as i64, (c / w) as i64);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (nx, ny) = (cx + dx, cy + dy);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        continue;
+                    }
+                    let nc = ny as usize * w + nx as usize;
+                    if mask[nc] && region[nc] == usize::MAX {
+                        region[nc] = id;
+                        stack.push(nc);
+                    }
+                }
+            }
+        }
+        sizes.push(n);
+    }
+    let res = map.grid.resolution();
+    let min_cells = (MIN_REGION_M2 / (res * res)).ceil() as usize;
+    unseen
+        .into_iter()
+        .filter(|&c| sizes[region[c]] >= min_cells)
+        .map(|c| (c, map.grid.centre_of(c % w, c / w)))
+        .filter(|(_, p)| visit(*p, history, t_g))
+        .min_by(|a, b| dist[a.0].total_cmp(&dist[b.0]))
+        .map(|(_, p)| p)
+}
+
+/// The paper's go(p): 1 when the nearest past waypoint is farther than `t_g`.
+pub fn visit(p: (f64, f64), history: &[(f64, f64)], t_g: f64) -> bool {
+    history.iter().map(|h| (h.0 - p.0).hypot(h.1 - p.1)).fold(f64::INFINITY, f64::min) > t_g
+}
+
+/// A viewpoint about `distance` from the person at `person`, on the robot's side: the ideal
+/// point on the line from the person towards the robot if it is reachable and sees the
+/// person, else the nearest such cell within 1.5 m of it. `None` when there is none.
+pub fn viewpoint(
+    map: &AnnotatedMap,
+    planner: &GridPlanner,
+    dist: &[f64],
+    robot: (f64, f64),
+    person: (f64, f64),
+    distance: f64,
+) -> Option<(f64, f64)> {
+    let (dx, dy) = (robot.0 - person.0, robot.1 - person.1);
+    let d = dx.hypot(dy).max(1e-6);
+    let ideal = (person.0 + dx / d * distance, person.1 + dy / d * distance);
+    let good = |p: (f64, f64)| {
+        planner.fits(p.0, p.1)
+            && map.grid.line_of_sight(p, person)
+            && map.grid.cell_of(p.0, p.1).is_some_and(|(cx, cy)| dist[cy * map.grid.width() + cx].is_finite())
+    };
+    if good(ideal) {
+        return Some(ideal);
+    }
+    let res = map.grid.resolution();
+    let r = (1.5 / res).ceil() as i64;
+    let mut best: Option<((f64, f64), f64)> = None;
+    for j in -r..=r {
+        for i in -r..=r {
+            let p = (ideal.0 + i as f64 * res, ideal.1 + j as f64 * res);
+            let off = (p.0 - ideal.0).hypot(p.1 - ideal.1);
+            if off <= 1.5 && best.is_none_or(|(_, b)| off < b) && good(p) {
+                best = Some((p, off));
+            }
+        }
+    }
+    best.map(|(p, _)| p)
+}

@@ -1,0 +1,595 @@
+//! One search mission (paper section III-E), written against [`Platform`] so the same code
+//! drives the robot over Zenoh and the fast-forward benchmark.
+//!
+//! Global search: for every unvisited area, p_a is its closest reachable point (path length on
+//! the grid, not a straight line) and c_l = ||p_r − p_a|| + w_e (1 − p(a | t2)); the robot
+//! drives to the cheapest. Local search: look around (four headings); every person seen is a
+//! candidate: indirect methods move to a viewpoint about 5 m away, centre the person, and check
+//! the appearance there; direct methods check the appearance of the whole frame where they
+//! stand. A score ≥ t_c goes to the operator: yes ends the search, no counts a false detection
+//! and the person is remembered. With nobody (new) in view the robot goes to the next frontier
+//! of the area; an exhausted area sends it back to the global search. The mission fails when
+//! the path exceeds its budget, when false detections exceed theirs, or when every area is
+//! exhausted.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use socrates_map::{AnnotatedMap, Budget, GridPlanner};
+use socrates_nav::PLAN_RADIUS_M;
+use socrates_proto::{
+    now_ns, AreaPrior, BoundingBox, CameraFrame, MissionEvent, MissionPhase, MissionRequest, MissionStatus,
+    OperatorQuestion, Pose2D, SearchMethod, Severity,
+};
+
+use crate::explore::{self, Coverage};
+use crate::platform::{locate, Platform, PlatformError};
+use crate::prior::Prior;
+
+/// Search parameters (the paper's appendix where it gives them).
+#[derive(Debug, Clone)]
+pub struct SearchConfig {
+    pub method: SearchMethod,
+    /// Weight of the prior in the area cost, metres.
+    pub w_e: f64,
+    /// Appearance threshold t_c.
+    pub t_c: f32,
+    /// Waypoint-visited threshold t_g, metres.
+    pub t_g: f64,
+    /// Indirect search verifies a person from about this far, metres.
+    pub view_distance_m: f64,
+    /// No need to move when the person is already between `min_view_distance_m` and
+    /// `view_distance_m + view_tolerance_m` away.
+    pub view_tolerance_m: f64,
+    pub min_view_distance_m: f64,
+    /// Cells within this range of a look count as searched, metres.
+    pub coverage_range_m: f64,
+    /// Camera headings per look-around.
+    pub look_headings: usize,
+    /// The camera's horizontal field of view, radians.
+    pub hfov_rad: f64,
+    /// Two sightings closer than this are the same person, metres.
+    pub same_person_m: f64,
+    pub budget: Budget,
+    /// How long to wait for the operator's answer; no answer skips the candidate.
+    pub operator_timeout: Duration,
+}
+
+impl SearchConfig {
+    pub fn new(method: SearchMethod, budget: Budget) -> Self {
+        Self {
+            method,
+            w_e: 30.0,
+            t_c: 0.5,
+            t_g: 2.0,
+            view_distance_m: 5.0,
+            view_tolerance_m: 0.5,
+            min_view_distance_m: 1.5,
+            coverage_range_m: 5.0,
+            look_headings: 4,
+            hfov_rad: std::f64::consts::FRAC_PI_2,
+            same_person_m: 1.0,
+            budget,
+            operator_timeout: Duration::from_secs(60),
+        }
+    }
+}
+
+/// Whether a method uses the language prior / the general-person step.
+pub fn uses_prior(m: SearchMethod) -> bool {
+    matches!(m, SearchMethod::KnowledgePrior | SearchMethod::Socrates)
+}
+pub fn indirect(m: SearchMethod) -> bool {
+    matches!(m, SearchMethod::CowIndirect | SearchMethod::Socrates)
+}
+
+/// Why a mission ended without finding the person.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Failure {
+    #[error("path budget of {0:.0} m exceeded")]
+    PathBudget(f64),
+    #[error("more than {0} false detections")]
+    FalseDetections(u32),
+    #[error("every area searched without finding the person")]
+    Exhausted,
+    #[error("cancelled")]
+    Cancelled,
+    #[error("{0}")]
+    Platform(String),
+}
+
+/// The confirmed person.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Found {
+    /// Estimated position of the person (map frame).
+    pub person: (f64, f64),
+    /// Where the robot stood when the operator confirmed.
+    pub robot: Pose2D,
+    pub bbox: BoundingBox,
+    pub score: f32,
+}
+
+/// How a mission went.
+#[derive(Debug, Clone)]
+pub struct MissionOutcome {
+    pub result: Result<Found, Failure>,
+    pub path_length_m: f64,
+    pub false_detections: u32,
+    pub questions: u32,
+    pub waypoints: Vec<Pose2D>,
+    pub areas_visited: Vec<String>,
+    pub prior: Prior,
+}
+
+enum Step {
+    Found(Found),
+    Continue,
+}
+
+/// A candidate seen but not confirmed: its position and where the robot checked it from.
+#[derive(Debug, Clone, Copy)]
+struct Checked {
+    person: (f64, f64),
+    from: (f64, f64),
+}
+
+struct Search<'a, P: Platform> {
+    platform: &'a mut P,
+    map: &'a AnnotatedMap,
+    planner: GridPlanner<'a>,
+    request: &'a MissionRequest,
+    cfg: &'a SearchConfig,
+    prior: Prior,
+    status: MissionStatus,
+    start_odometer: f64,
+    coverage: Coverage,
+    history: Vec<(f64, f64)>,
+    rejected: Vec<(f64, f64)>,
+    checked: Vec<Checked>,
+    questions: u32,
+    areas_visited: Vec<String>,
+}
+
+/// Runs one mission to its end.
+pub async fn run<P: Platform>(
+    platform: &mut P,
+    map: Arc<AnnotatedMap>,
+    request: &MissionRequest,
+    prior: Prior,
+    cfg: &SearchConfig,
+) -> MissionOutcome {
+    let map_ref: &AnnotatedMap = &map;
+    let prior = if uses_prior(cfg.method) { prior } else { Prior::uniform(map_ref.areas.len()) };
+    let status = MissionStatus {
+        mission_id: request.mission_id.clone(),
+        phase: MissionPhase::Planning,
+        prior_source: Some(prior.source),
+        prior: map_ref
+            .labels()
+            .iter()
+            .zip(&prior.p)
+            .map(|(l, p)| AreaPrior { label: (*l).to_owned(), probability: *p })
+            .collect(),
+        path_length_m: 0.0,
+        false_detections: 0,
+        waypoints: Vec::new(),
+        plan: Vec::new(),
+        stamp_ns: now_ns(),
+    };
+    let mut s = Search {
+        planner: GridPlanner::new(&map_ref.grid, PLAN_RADIUS_M),
+        platform,
+        map: map_ref,
+        request,
+        cfg,
+        prior,
+        status,
+        start_odometer: 0.0,
+        coverage: Coverage::new(map_ref),
+        history: Vec::new(),
+        rejected: Vec::new(),
+        checked: Vec::new(),
+        questions: 0,
+        areas_visited: Vec::new(),
+    };
+    let result = s.search().await;
+    let phase = match &result {
+        Ok(_) => MissionPhase::Succeeded,
+        Err(Failure::Cancelled) => MissionPhase::Cancelled,
+        Err(f) => MissionPhase::Failed { reason: f.to_string() },
+    };
+    let (severity, kind, message) = match &result {
+        Ok(f) => (Severity::Info, "found", format!("person confirmed at ({:.1}, {:.1})", f.person.0, f.person.1)),
+        Err(Failure::Cancelled) => (Severity::Info, "cancelled", "mission cancelled".to_owned()),
+        Err(f) => (Severity::Warning, "failed", f.to_string()),
+    };
+    s.event(severity, kind, message).await;
+    s.status.phase = phase;
+    s.publish_status().await;
+    MissionOutcome {
+        result,
+        path_length_m: s.status.path_length_m,
+        false_detections: s.status.false_detections,
+        questions: s.questions,
+        waypoints: s.status.waypoints.clone(),
+        areas_visited: s.areas_visited.clone(),
+        prior: s.prior.clone(),
+    }
+}
+
+fn platform_failure(e: PlatformError) -> Failure {
+    match e {
+        PlatformError::Cancelled => Failure::Cancelled,
+        other => Failure::Platform(other.to_string()),
+    }
+}
+
+impl<P: Platform> Search<'_, P> {
+    async fn event(&mut self, severity: Severity, kind: &str, message: String) {
+        let pose = self.platform.state().await.ok().map(|s| s.pose);
+        self.platform
+            .event(MissionEvent {
+                mission_id: self.request.mission_id.clone(),
+                severity,
+                kind: kind.to_owned(),
+                message,
+                pose,
+                stamp_ns: now_ns(),
+            })
+            .await;
+    }
+
+    async fn publish_status(&mut self) {
+        self.status.stamp_ns = now_ns();
+        let s = self.status.clone();
+        self.platform.status(&s).await;
+    }
+
+    async fn set_phase(&mut self, phase: MissionPhase) {
+        self.status.phase = phase;
+        self.publish_status().await;
+    }
+
+    async fn pose(&mut self) -> Result<Pose2D, Failure> {
+        let st = self.platform.state().await.map_err(platform_failure)?;
+        self.status.path_length_m = (st.odometer_m - self.start_odometer).max(0.0);
+        Ok(st.pose)
+    }
+
+    /// Fails when a budget is spent.
+    async fn check_budget(&mut self) -> Result<(), Failure> {
+        self.pose().await?;
+        if self.status.path_length_m > self.cfg.budget.path_length_m {
+            return Err(Failure::PathBudget(self.cfg.budget.path_length_m));
+        }
+        if self.status.false_detections > self.cfg.budget.max_false_detections {
+            return Err(Failure::FalseDetections(self.cfg.budget.max_false_detections));
+        }
+        Ok(())
+    }
+
+    async fn drive(&mut self, goal: (f64, f64)) -> Result<bool, Failure> {
+        let here = self.pose().await?;
+        self.status.plan = self
+            .planner
+            .plan((here.x, here.y), goal)
+            .map(|p| p.into_iter().map(|(x, y)| Pose2D::new(x, y, 0.0)).collect())
+            .unwrap_or_default();
+        self.publish_status().await;
+        let r = self.platform.go_to(goal).await;
+        self.status.plan.clear();
+        match r {
+            Ok(_) => {
+                self.pose().await?;
+                Ok(true)
+            }
+            Err(PlatformError::Unreachable(why)) => {
+                self.event(Severity::Warning, "unreachable", format!("({:.1}, {:.1}): {why}", goal.0, goal.1)).await;
+                self.pose().await?;
+                Ok(false)
+            }
+            Err(e) => Err(platform_failure(e)),
+        }
+    }
+
+    async fn search(&mut self) -> Result<Found, Failure> {
+        let st = self.platform.state().await.map_err(platform_failure)?;
+        self.start_odometer = st.odometer_m;
+        let source = self.prior.source;
+        let summary: Vec<String> =
+            self.map.labels().iter().zip(&self.prior.p).map(|(l, p)| format!("{l} {p:.2}")).collect();
+        self.event(Severity::Info, "prior", format!("{source:?} prior: {}", summary.join(", "))).await;
+        let mut unvisited: Vec<usize> = (0..self.map.areas.len()).collect();
+        while !unvisited.is_empty() {
+            self.check_budget().await?;
+            let here = self.pose().await?;
+            let dist = self
+                .planner
+                .distances_from((here.x, here.y))
+                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            // c_l = ||p_r − p_a|| + w_e (1 − p): path length to the area's closest reachable point.
+            let mut best: Option<(usize, (f64, f64), f64)> = None;
+            let mut unreachable = Vec::new();
+            for &i in &unvisited {
+                match explore::closest_point(self.map, &self.map.areas[i], &dist) {
+                    Some((p, d)) => {
+                        let cost = d + self.cfg.w_e * (1.0 - self.prior.p[i]);
+                        if best.is_none_or(|(_, _, c)| cost < c) {
+                            best = Some((i, p, cost));
+                        }
+                    }
+                    None => unreachable.push(i),
+                }
+            }
+            for i in unreachable {
+                let label = self.map.areas[i].label.clone();
+                self.event(Severity::Warning, "area_unreachable", format!("no reachable point in {label}")).await;
+                unvisited.retain(|&a| a != i);
+            }
+            let Some((i, goal, cost)) = best else { break };
+            let label = self.map.areas[i].label.clone();
+            self.event(Severity::Info, "area_selected", format!("{label} (cost {cost:.1})")).await;
+            self.set_phase(MissionPhase::GlobalSearch { area: label.clone() }).await;
+            if (goal.0 - here.x).hypot(goal.1 - here.y) > 0.3 {
+                self.drive(goal).await?;
+            }
+            self.set_phase(MissionPhase::LocalSearch { area: label.clone() }).await;
+            if let Step::Found(f) = self.local_search(i).await? {
+                return Ok(f);
+            }
+            self.areas_visited.push(label.clone());
+            self.event(Severity::Info, "area_exhausted", format!("{label} searched")).await;
+            unvisited.retain(|&a| a != i);
+        }
+        Err(Failure::Exhausted)
+    }
+
+    async fn local_search(&mut self, area: usize) -> Result<Step, Failure> {
+        loop {
+            self.check_budget().await?;
+            if let Step::Found(f) = self.look_around().await? {
+                return Ok(Step::Found(f));
+            }
+            let here = self.pose().await?;
+            self.history.push((here.x, here.y));
+            self.status.waypoints.push(here);
+            let dist = self
+                .planner
+                .distances_from((here.x, here.y))
+                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            let Some(goal) = explore::frontier_goal(
+                self.map,
+                &self.map.areas[area],
+                &self.coverage,
+                &dist,
+                &self.history,
+                self.cfg.t_g,
+            ) else {
+                return Ok(Step::Continue);
+            };
+            self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
+            if !self.drive(goal).await? {
+                // Never try it again.
+                self.history.push(goal);
+            }
+        }
+    }
+
+    /// Looks in `look_headings` directions, starting straight ahead.
+    async fn look_around(&mut self) -> Result<Step, Failure> {
+        let start = self.pose().await?.theta;
+        let n = self.cfg.look_headings.max(1);
+        for k in 0..n {
+            let heading = start + std::f64::consts::TAU * k as f64 / n as f64;
+            if k > 0 {
+                self.platform.turn_to(heading).await.map_err(platform_failure)?;
+            }
+            let frame = self.platform.capture().await.map_err(platform_failure)?;
+            self.coverage.look(
+                self.map,
+                (frame.pose.x, frame.pose.y),
+                frame.pose.theta,
+                self.cfg.hfov_rad,
+                self.cfg.coverage_range_m,
+            );
+            let step =
+                if indirect(self.cfg.method) { self.indirect(&frame).await? } else { self.direct(&frame).await? };
+            if let Step::Found(f) = step {
+                return Ok(Step::Found(f));
+            }
+            self.check_budget().await?;
+        }
+        Ok(Step::Continue)
+    }
+
+    fn is_rejected(&self, p: (f64, f64)) -> bool {
+        self.rejected.iter().any(|r| (r.0 - p.0).hypot(r.1 - p.1) < self.cfg.same_person_m)
+    }
+
+    /// Direct search: the appearance of the whole frame, from where the robot stands.
+    async fn direct(&mut self, frame: &CameraFrame) -> Result<Step, Failure> {
+        let answer = match self.platform.appearance(frame, None, &self.request.appearance).await {
+            Ok(a) => a,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            Err(e) => {
+                self.event(Severity::Warning, "perception", e.to_string()).await;
+                return Ok(Step::Continue);
+            }
+        };
+        let Some(bbox) = answer.bbox.filter(|_| answer.score >= self.cfg.t_c) else { return Ok(Step::Continue) };
+        let Some(person) = locate(frame, &bbox) else { return Ok(Step::Continue) };
+        if self.is_rejected(person) {
+            return Ok(Step::Continue);
+        }
+        self.ask(frame, bbox, answer.score, answer.evidence, person).await
+    }
+
+    /// Indirect search: every person in view, from a good viewpoint.
+    async fn indirect(&mut self, frame: &CameraFrame) -> Result<Step, Failure> {
+        let mut people = match self.platform.detect(frame).await {
+            Ok(d) => d,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            Err(e) => {
+                self.event(Severity::Warning, "perception", e.to_string()).await;
+                return Ok(Step::Continue);
+            }
+        };
+        // Nearest (tallest box) first.
+        people.sort_by(|a, b| b.bbox.height().total_cmp(&a.bbox.height()));
+        let here = (frame.pose.x, frame.pose.y);
+        let candidates: Vec<(f64, f64)> = people.iter().filter_map(|d| locate(frame, &d.bbox)).collect();
+        for person in candidates {
+            if self.is_rejected(person) {
+                continue;
+            }
+            let seen_before = self.checked.iter().any(|c| {
+                (c.person.0 - person.0).hypot(c.person.1 - person.1) < self.cfg.same_person_m
+                    && (c.from.0 - here.0).hypot(c.from.1 - here.1) < self.cfg.t_g
+            });
+            if seen_before {
+                continue;
+            }
+            self.event(Severity::Info, "person_seen", format!("a person at ({:.1}, {:.1})", person.0, person.1)).await;
+            if let Step::Found(f) = self.verify(person).await? {
+                return Ok(Step::Found(f));
+            }
+        }
+        Ok(Step::Continue)
+    }
+
+    /// Moves to a viewpoint about `view_distance_m` from the person, centres them, and checks
+    /// their appearance.
+    async fn verify(&mut self, person: (f64, f64)) -> Result<Step, Failure> {
+        self.set_phase(MissionPhase::Verifying).await;
+        let here = self.pose().await?;
+        let d = (person.0 - here.x).hypot(person.1 - here.y);
+        let cfg = self.cfg;
+        if d > cfg.view_distance_m + cfg.view_tolerance_m || d < cfg.min_view_distance_m {
+            let want = if d < cfg.min_view_distance_m { cfg.min_view_distance_m + 0.5 } else { cfg.view_distance_m };
+            let dist = self
+                .planner
+                .distances_from((here.x, here.y))
+                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            if let Some(vp) = explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), person, want) {
+                self.drive(vp).await?;
+                self.check_budget().await?;
+            }
+        }
+        let here = self.pose().await?;
+        let bearing = (person.1 - here.y).atan2(person.0 - here.x);
+        self.platform.turn_to(bearing).await.map_err(platform_failure)?;
+        let frame = self.platform.capture().await.map_err(platform_failure)?;
+        self.coverage.look(
+            self.map,
+            (frame.pose.x, frame.pose.y),
+            frame.pose.theta,
+            cfg.hfov_rad,
+            cfg.coverage_range_m,
+        );
+        let mark_checked = |s: &mut Self| s.checked.push(Checked { person, from: (here.x, here.y) });
+        let detections = match self.platform.detect(&frame).await {
+            Ok(d) => d,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            Err(e) => {
+                self.event(Severity::Warning, "perception", e.to_string()).await;
+                mark_checked(self);
+                return Ok(Step::Continue);
+            }
+        };
+        // The detection that is the same person.
+        let target = detections
+            .iter()
+            .filter_map(|det| locate(&frame, &det.bbox).map(|p| (det.bbox, (p.0 - person.0).hypot(p.1 - person.1))))
+            .filter(|(_, e)| *e < cfg.same_person_m * 1.5)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((bbox, _)) = target else {
+            self.event(Severity::Info, "lost", "the person is not in view from the viewpoint".into()).await;
+            mark_checked(self);
+            return Ok(Step::Continue);
+        };
+        let answer = match self.platform.appearance(&frame, Some(bbox), &self.request.appearance).await {
+            Ok(a) => a,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            Err(e) => {
+                self.event(Severity::Warning, "perception", e.to_string()).await;
+                mark_checked(self);
+                return Ok(Step::Continue);
+            }
+        };
+        let evidence: Vec<String> =
+            answer.evidence.iter().map(|e| format!("{}: {} {:.2}", e.region, e.measured, e.score)).collect();
+        self.event(Severity::Info, "appearance", format!("score {:.2} ({})", answer.score, evidence.join("; "))).await;
+        let person = locate(&frame, &bbox).unwrap_or(person);
+        if answer.score < cfg.t_c {
+            mark_checked(self);
+            return Ok(Step::Continue);
+        }
+        self.ask(&frame, bbox, answer.score, answer.evidence, person).await
+    }
+
+    /// "Is this the person?"
+    async fn ask(
+        &mut self,
+        frame: &CameraFrame,
+        bbox: BoundingBox,
+        score: f32,
+        evidence: Vec<socrates_proto::Evidence>,
+        person: (f64, f64),
+    ) -> Result<Step, Failure> {
+        self.set_phase(MissionPhase::AwaitingOperator).await;
+        self.questions += 1;
+        let question = OperatorQuestion {
+            question_id: format!("{}-q{}", self.request.mission_id, self.questions),
+            mission_id: self.request.mission_id.clone(),
+            appearance: self.request.appearance.clone(),
+            crop: crate::platform::crop(frame, &bbox),
+            score,
+            evidence,
+            candidate_pose: Some(Pose2D::new(person.0, person.1, 0.0)),
+        };
+        self.event(
+            Severity::Info,
+            "operator_question",
+            format!("is the person at ({:.1}, {:.1}) the one?", person.0, person.1),
+        )
+        .await;
+        let answer = match self.platform.ask(question, self.cfg.operator_timeout).await {
+            Ok(a) => a,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            Err(e) => {
+                self.event(Severity::Warning, "operator", e.to_string()).await;
+                None
+            }
+        };
+        let here = self.pose().await?;
+        match answer {
+            Some(a) if a.is_target => {
+                self.event(Severity::Info, "operator_answer", format!("{}: yes", a.operator)).await;
+                Ok(Step::Found(Found { person, robot: here, bbox, score }))
+            }
+            Some(a) => {
+                self.status.false_detections += 1;
+                self.rejected.push(person);
+                self.event(
+                    Severity::Info,
+                    "false_detection",
+                    format!("{}: no (false detection {})", a.operator, self.status.false_detections),
+                )
+                .await;
+                self.publish_status().await;
+                self.check_budget().await?;
+                Ok(Step::Continue)
+            }
+            None => {
+                self.event(
+                    Severity::Warning,
+                    "operator_timeout",
+                    format!("no answer within {:?}: candidate skipped", self.cfg.operator_timeout),
+                )
+                .await;
+                self.checked.push(Checked { person, from: (here.x, here.y) });
+                Ok(Step::Continue)
+            }
+        }
+    }
+}

@@ -1,0 +1,570 @@
+//! What the mission needs from the world: the robot (state, drive, turn), the camera, the
+//! perception service and the operator, plus somewhere to report status and events.
+//!
+//! Two implementations run the same mission code:
+//! - [`ZenohPlatform`]: the real thing over Zenoh (the robot service, the perception service,
+//!   whoever answers the operator query), in real time;
+//! - [`FastSim`]: fast-forward for the benchmark: the simulator's world and camera geometry
+//!   (ground truth only, no pixels), path-planned motion that takes no time, the sim-oracle
+//!   perception backend called in-process, and the simulated operator.
+
+use std::time::Duration;
+
+use socrates_map::{GridPlanner, OccupancyGrid};
+use socrates_nav::{NavError, Navigator};
+use socrates_perception::{PerceptionBackend, SimOracle};
+use socrates_proto::keys::Service;
+use socrates_proto::{
+    AppearanceAnswer, BoundingBox, CameraFrame, Image, ImageEncoding, Keys, MissionEvent, MissionStatus,
+    OperatorAnswer, OperatorQuestion, PerceptionInput, PerceptionReply, PerceptionRequest, PersonDetection, Pose2D,
+    RobotState, Twist2D,
+};
+use socrates_robot::sim::{SimWorld, PERSON_RADIUS_M};
+use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError};
+use tokio::sync::watch;
+
+use crate::operator::SimOperator;
+
+/// Why the platform could not do what the mission asked.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlatformError {
+    /// The goal cannot be reached; the mission picks another.
+    #[error("unreachable: {0}")]
+    Unreachable(String),
+    #[error("cancelled")]
+    Cancelled,
+    /// Perception failed for this request; the mission carries on without it.
+    #[error("perception: {0}")]
+    Perception(String),
+    /// The robot cannot go on (E-stopped, no state).
+    #[error("robot: {0}")]
+    Robot(String),
+}
+
+/// The world as a mission sees it. Calls are sequential; an implementation may block inside a
+/// call (pause) but must return [`PlatformError::Cancelled`] promptly when cancelled.
+#[allow(async_fn_in_trait)]
+pub trait Platform {
+    async fn state(&mut self) -> Result<RobotState, PlatformError>;
+    /// Drives to `goal` along a planned path.
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, PlatformError>;
+    /// Turns in place to `heading` (radians, map frame).
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError>;
+    /// A camera frame taken after the robot stopped moving.
+    async fn capture(&mut self) -> Result<CameraFrame, PlatformError>;
+    async fn detect(&mut self, frame: &CameraFrame) -> Result<Vec<PersonDetection>, PlatformError>;
+    async fn appearance(
+        &mut self,
+        frame: &CameraFrame,
+        person: Option<BoundingBox>,
+        text: &str,
+    ) -> Result<AppearanceAnswer, PlatformError>;
+    /// "Is this the person?"; `None` when nobody answered within `timeout`.
+    async fn ask(
+        &mut self,
+        question: OperatorQuestion,
+        timeout: Duration,
+    ) -> Result<Option<OperatorAnswer>, PlatformError>;
+    async fn status(&mut self, status: &MissionStatus);
+    async fn event(&mut self, event: MissionEvent);
+}
+
+/// Camera height assumed when a frame has no depth (the simulator's camera: 1.0 m).
+pub const CAMERA_HEIGHT_M: f64 = 1.0;
+
+/// Where the person in `bbox` stands (map frame): depth from the depth image (median over the
+/// box's centre), else from where the box meets the floor (pinhole, camera at
+/// [`CAMERA_HEIGHT_M`]), else from the box height (a 1.7 m person); bearing from the box centre.
+pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
+    let k = &frame.intrinsics;
+    let (u, v_bottom) = (f64::from(bbox.x1 + bbox.x2) / 2.0, f64::from(bbox.y2));
+    let from_depth = frame.depth.as_ref().and_then(|d| {
+        let (w, h) = (d.width as usize, d.height as usize);
+        let (bw, bh) = (bbox.width().max(1.0), bbox.height().max(1.0));
+        let x0 = ((bbox.x1 + 0.3 * bw).max(0.0) as usize).min(w);
+        let x1 = ((bbox.x2 - 0.3 * bw).max(0.0) as usize).min(w);
+        let y0 = ((bbox.y1 + 0.3 * bh).max(0.0) as usize).min(h);
+        let y1 = ((bbox.y2 - 0.3 * bh).max(0.0) as usize).min(h);
+        let mut z: Vec<u16> = (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter_map(|(x, y)| d.millimetres.get(y * w + x).copied())
+            .filter(|&mm| mm > 0)
+            .collect();
+        if z.is_empty() {
+            return None;
+        }
+        let mid = z.len() / 2;
+        let (_, m, _) = z.select_nth_unstable(mid);
+        Some(f64::from(*m) / 1000.0)
+    });
+    let image_bottom = 2.0 * k.cy;
+    let z = from_depth
+        .or_else(|| {
+            (v_bottom < image_bottom - 2.0 && v_bottom > k.cy + 1.0).then(|| k.fy * CAMERA_HEIGHT_M / (v_bottom - k.cy))
+        })
+        .or_else(|| (bbox.height() > 1.0).then(|| k.fy * 1.7 / f64::from(bbox.height())))?;
+    if !z.is_finite() || z <= 0.0 {
+        return None;
+    }
+    // A little beyond the visible surface: the person's centre.
+    let z = z + PERSON_RADIUS_M * 0.5;
+    let lateral = z * (k.cx - u) / k.fx;
+    let p = frame.pose;
+    let (c, s) = (p.theta.cos(), p.theta.sin());
+    Some((p.x + z * c - lateral * s, p.y + z * s + lateral * c))
+}
+
+/// The candidate cut out of the frame, as JPEG (the whole frame when it cannot be cropped).
+pub fn crop(frame: &CameraFrame, bbox: &BoundingBox) -> Image {
+    let Ok(img) = socrates_perception::image_io::decode(&frame.image) else { return frame.image.clone() };
+    let Ok(b) = socrates_perception::image_io::clip_box(bbox, img.width(), img.height()) else {
+        return frame.image.clone();
+    };
+    let (x, y) = ((b.x1.max(0.0) as u32).min(img.width() - 1), (b.y1.max(0.0) as u32).min(img.height() - 1));
+    let w = (b.width().max(1.0) as u32).clamp(1, img.width() - x);
+    let h = (b.height().max(1.0) as u32).clamp(1, img.height() - y);
+    let cut = image::imageops::crop_imm(&img, x, y, w, h).to_image();
+    let mut out = Vec::new();
+    let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85);
+    match image::ImageEncoder::write_image(enc, cut.as_raw(), w, h, image::ExtendedColorType::Rgb8) {
+        Ok(()) => Image { encoding: ImageEncoding::Jpeg, width: w, height: h, data: out },
+        Err(_) => frame.image.clone(),
+    }
+}
+
+// ---------------------------------------------------------------- fast-forward simulation
+
+/// The planning grid of a simulated world: the map plus its people as obstacles (what the
+/// navigator sees through the laser).
+pub fn grid_with_people(world: &SimWorld) -> OccupancyGrid {
+    let mut points = Vec::new();
+    for p in &world.people {
+        for k in 0..24 {
+            let a = std::f64::consts::TAU * f64::from(k) / 24.0;
+            for r in [0.05, PERSON_RADIUS_M * 0.5, PERSON_RADIUS_M] {
+                points.push((p.pose.x + r * a.cos(), p.pose.y + r * a.sin()));
+            }
+        }
+    }
+    world.map.grid.with_obstacles(points)
+}
+
+/// Fast-forward platform for benchmarks (see the module docs). Motion follows planned paths
+/// instantly; the odometer adds their length.
+#[derive(Debug)]
+pub struct FastSim<'w> {
+    world: &'w SimWorld,
+    planner: &'w GridPlanner<'w>,
+    oracle: SimOracle,
+    operator: SimOperator,
+    pose: Pose2D,
+    odometer: f64,
+    stamp_ns: u64,
+    pub trajectory: Vec<(f64, f64)>,
+    pub events: Vec<MissionEvent>,
+}
+
+impl<'w> FastSim<'w> {
+    /// `planner` plans on [`grid_with_people`] of `world`.
+    pub fn new(
+        world: &'w SimWorld,
+        planner: &'w GridPlanner<'w>,
+        start: Pose2D,
+        oracle: SimOracle,
+        operator: SimOperator,
+    ) -> Self {
+        Self {
+            world,
+            planner,
+            oracle,
+            operator,
+            pose: start,
+            odometer: 0.0,
+            stamp_ns: 1,
+            trajectory: vec![(start.x, start.y)],
+            events: Vec::new(),
+        }
+    }
+
+    fn input(frame: &CameraFrame) -> PerceptionInput {
+        PerceptionInput { image: frame.image.clone(), sim_truth: frame.sim_truth.clone() }
+    }
+}
+
+impl Platform for FastSim<'_> {
+    async fn state(&mut self) -> Result<RobotState, PlatformError> {
+        Ok(RobotState {
+            pose: self.pose,
+            velocity: Twist2D::ZERO,
+            estopped: false,
+            command_fresh: false,
+            bumped: false,
+            odometer_m: self.odometer,
+            backend: "fast-sim".into(),
+            stamp_ns: self.stamp_ns,
+        })
+    }
+
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, PlatformError> {
+        let goal = if self.planner.fits(goal.0, goal.1) {
+            goal
+        } else {
+            self.planner
+                .nearest_free(goal.0, goal.1)
+                .filter(|g| (g.0 - goal.0).hypot(g.1 - goal.1) < 0.5)
+                .ok_or_else(|| PlatformError::Unreachable(format!("({:.1}, {:.1}) is blocked", goal.0, goal.1)))?
+        };
+        let path = self
+            .planner
+            .plan((self.pose.x, self.pose.y), goal)
+            .map_err(|e| PlatformError::Unreachable(e.to_string()))?;
+        self.odometer += socrates_map::path_length(&path);
+        if let [.., a, b] = path.as_slice() {
+            self.pose.theta = (b.1 - a.1).atan2(b.0 - a.0);
+        }
+        self.trajectory.extend(path.iter().skip(1));
+        self.pose.x = goal.0;
+        self.pose.y = goal.1;
+        self.stamp_ns += 1;
+        Ok(self.pose)
+    }
+
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError> {
+        self.pose.theta = heading.sin().atan2(heading.cos());
+        self.stamp_ns += 1;
+        Ok(self.pose)
+    }
+
+    async fn capture(&mut self) -> Result<CameraFrame, PlatformError> {
+        self.stamp_ns += 1;
+        Ok(self.world.observe(self.pose, self.stamp_ns))
+    }
+
+    async fn detect(&mut self, frame: &CameraFrame) -> Result<Vec<PersonDetection>, PlatformError> {
+        self.oracle.detect(&Self::input(frame)).map_err(|e| PlatformError::Perception(e.message))
+    }
+
+    async fn appearance(
+        &mut self,
+        frame: &CameraFrame,
+        person: Option<BoundingBox>,
+        text: &str,
+    ) -> Result<AppearanceAnswer, PlatformError> {
+        self.oracle
+            .appearance(&Self::input(frame), person.as_ref(), text)
+            .map_err(|e| PlatformError::Perception(e.message))
+    }
+
+    async fn ask(&mut self, q: OperatorQuestion, _timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
+        Ok(Some(self.operator.answer(&q)))
+    }
+
+    async fn status(&mut self, _status: &MissionStatus) {}
+
+    async fn event(&mut self, event: MissionEvent) {
+        self.events.push(event);
+    }
+}
+
+// ---------------------------------------------------------------- Zenoh
+
+/// Pause state of a running mission, set by the search service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Control {
+    #[default]
+    Run,
+    Pause,
+}
+
+/// Time limits of [`ZenohPlatform`].
+#[derive(Debug, Clone, Copy)]
+pub struct ZenohTimeouts {
+    pub perception: Duration,
+    /// Per navigation leg.
+    pub leg: Duration,
+    pub turn: Duration,
+    pub frame: Duration,
+}
+
+impl Default for ZenohTimeouts {
+    fn default() -> Self {
+        Self {
+            perception: Duration::from_secs(10),
+            leg: Duration::from_secs(120),
+            turn: Duration::from_secs(15),
+            frame: Duration::from_secs(5),
+        }
+    }
+}
+
+/// The mission's world over Zenoh.
+#[derive(Debug)]
+pub struct ZenohPlatform {
+    node: Node,
+    keys: Keys,
+    nav: Navigator,
+    camera: Latest<CameraFrame>,
+    status_pub: Publisher<MissionStatus>,
+    event_pub: Publisher<MissionEvent>,
+    control: watch::Receiver<Control>,
+    cancel: CancellationToken,
+    timeouts: ZenohTimeouts,
+    last_status: Option<MissionStatus>,
+    mission_id: String,
+    /// Every robot position seen while driving (for plots).
+    pub trajectory: Vec<(f64, f64)>,
+}
+
+impl ZenohPlatform {
+    pub async fn new(
+        node: &Node,
+        keys: &Keys,
+        map: std::sync::Arc<socrates_map::AnnotatedMap>,
+        mission_id: String,
+        control: watch::Receiver<Control>,
+        cancel: CancellationToken,
+        timeouts: ZenohTimeouts,
+    ) -> Result<Self, PlatformError> {
+        let robot = |e: &dyn std::fmt::Display| PlatformError::Robot(e.to_string());
+        let nav = Navigator::new(node, keys, map).await.map_err(|e| robot(&e))?;
+        let camera = node.latest::<CameraFrame>(keys.camera()).await.map_err(|e| robot(&e))?;
+        let status_pub = node
+            .publisher::<MissionStatus>(keys.mission_status(), socrates_runtime::Qos::Reliable)
+            .await
+            .map_err(|e| robot(&e))?;
+        let event_pub = node
+            .publisher::<MissionEvent>(keys.mission_events(), socrates_runtime::Qos::Reliable)
+            .await
+            .map_err(|e| robot(&e))?;
+        Ok(Self {
+            node: node.clone(),
+            keys: keys.clone(),
+            nav,
+            camera,
+            status_pub,
+            event_pub,
+            control,
+            cancel,
+            timeouts,
+            last_status: None,
+            mission_id,
+            trajectory: Vec::new(),
+        })
+    }
+
+    /// Blocks while the mission is paused (the robot stands still: the navigator sends nothing
+    /// and the deadman stops it); errors when cancelled.
+    async fn gate(&mut self) -> Result<(), PlatformError> {
+        if self.cancel.is_cancelled() {
+            return Err(PlatformError::Cancelled);
+        }
+        if *self.control.borrow() == Control::Run {
+            return Ok(());
+        }
+        self.nav.stop().await;
+        if let Some(mut s) = self.last_status.clone() {
+            s.phase = socrates_proto::MissionPhase::Paused;
+            s.stamp_ns = socrates_proto::now_ns();
+            let _ = self.status_pub.put(&s).await;
+        }
+        loop {
+            tokio::select! {
+                _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                changed = self.control.changed() => {
+                    if changed.is_err() || *self.control.borrow() == Control::Run {
+                        break;
+                    }
+                }
+            }
+        }
+        if let Some(s) = self.last_status.clone() {
+            let _ = self.status_pub.put(&s).await;
+        }
+        Ok(())
+    }
+
+    fn nav_error(e: NavError) -> PlatformError {
+        match e {
+            NavError::Cancelled => PlatformError::Cancelled,
+            NavError::Unreachable(p) => PlatformError::Unreachable(p.to_string()),
+            NavError::Timeout(t) => PlatformError::Unreachable(format!("not reached within {t:?}")),
+            other => PlatformError::Robot(other.to_string()),
+        }
+    }
+
+    /// One perception query; when the service is down, waits for its liveliness token and
+    /// asks again (the mission carries on once it is back).
+    async fn perceive(&mut self, req: PerceptionRequest) -> Result<PerceptionReply, PlatformError> {
+        let mut warned = false;
+        loop {
+            self.gate().await?;
+            match self
+                .node
+                .query::<PerceptionRequest, PerceptionReply>(self.keys.svc_perception(), &req, self.timeouts.perception)
+                .await
+            {
+                Ok(r) => return Ok(r.msg),
+                Err(QueryError::NoReply) => {
+                    if !warned {
+                        warned = true;
+                        self.warn("perception_down", "perception is not answering: waiting for it".into()).await;
+                    }
+                    tokio::select! {
+                        _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                        r = self.node.wait_for(Service::Perception, Duration::from_secs(3600)) => {
+                            if let Err(e) = r { return Err(PlatformError::Perception(e.to_string())); }
+                        }
+                    }
+                    // A fresh token may precede the queryable by a moment (zenoh#2767).
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
+                Err(e) => return Err(PlatformError::Perception(e.to_string())),
+            }
+        }
+    }
+
+    async fn warn(&mut self, kind: &str, message: String) {
+        let pose = self.nav.robot_state(Duration::from_millis(100)).await.ok().map(|s| s.pose);
+        let e = MissionEvent {
+            mission_id: self.mission_id.clone(),
+            severity: socrates_proto::Severity::Warning,
+            kind: kind.into(),
+            message,
+            pose,
+            stamp_ns: socrates_proto::now_ns(),
+        };
+        self.event(e).await;
+    }
+
+    fn input(frame: &CameraFrame) -> PerceptionInput {
+        PerceptionInput { image: frame.image.clone(), sim_truth: frame.sim_truth.clone() }
+    }
+}
+
+impl Platform for ZenohPlatform {
+    async fn state(&mut self) -> Result<RobotState, PlatformError> {
+        let s = self.nav.robot_state(Duration::from_secs(5)).await.map_err(Self::nav_error)?;
+        if s.estopped {
+            return Err(PlatformError::Robot("the robot is E-stopped".into()));
+        }
+        Ok(s)
+    }
+
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, PlatformError> {
+        loop {
+            self.gate().await?;
+            let pause = self.control.clone();
+            let leg = self.cancel.child_token();
+            let stop_on_pause = {
+                let leg = leg.clone();
+                let mut pause = pause;
+                async move {
+                    while *pause.borrow() == Control::Run {
+                        if pause.changed().await.is_err() {
+                            std::future::pending::<()>().await;
+                        }
+                    }
+                    leg.cancel();
+                }
+            };
+            let traj = &mut self.trajectory;
+            let drive = self.nav.go_to(goal, self.timeouts.leg, &leg, |s| traj.push((s.pose.x, s.pose.y)));
+            let r = tokio::select! {
+                r = drive => r,
+                () = stop_on_pause => Err(NavError::Cancelled),
+            };
+            match r {
+                Ok(o) => return Ok(o.final_pose),
+                // Paused mid-leg: wait, then drive on.
+                Err(NavError::Cancelled) if !self.cancel.is_cancelled() => continue,
+                Err(e) => return Err(Self::nav_error(e)),
+            }
+        }
+    }
+
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError> {
+        self.gate().await?;
+        self.nav.turn_to(heading, self.timeouts.turn, &self.cancel).await.map_err(Self::nav_error)
+    }
+
+    async fn capture(&mut self) -> Result<CameraFrame, PlatformError> {
+        self.gate().await?;
+        let settled = socrates_proto::now_ns();
+        let deadline = tokio::time::Instant::now() + self.timeouts.frame;
+        loop {
+            if let Some(f) = self.camera.get() {
+                if f.msg.stamp_ns >= settled {
+                    return Ok(f.msg.clone());
+                }
+            }
+            tokio::select! {
+                _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                _ = tokio::time::sleep_until(deadline) => {
+                    return Err(PlatformError::Robot(format!("no camera frame within {:?}", self.timeouts.frame)));
+                }
+                _ = self.camera.next() => {}
+            }
+        }
+    }
+
+    async fn detect(&mut self, frame: &CameraFrame) -> Result<Vec<PersonDetection>, PlatformError> {
+        match self.perceive(PerceptionRequest::Detect { inputs: vec![Self::input(frame)] }).await? {
+            PerceptionReply::Detect(mut v) if v.len() == 1 => {
+                v.remove(0).map_err(|e| PlatformError::Perception(format!("{:?}: {}", e.kind, e.message)))
+            }
+            PerceptionReply::Refused(e) => Err(PlatformError::Perception(format!("{:?}: {}", e.kind, e.message))),
+            other => Err(PlatformError::Perception(format!("unexpected reply {other:?}"))),
+        }
+    }
+
+    async fn appearance(
+        &mut self,
+        frame: &CameraFrame,
+        person: Option<BoundingBox>,
+        text: &str,
+    ) -> Result<AppearanceAnswer, PlatformError> {
+        let req =
+            PerceptionRequest::Appearance { inputs: vec![Self::input(frame)], person, appearance: text.to_owned() };
+        match self.perceive(req).await? {
+            PerceptionReply::Appearance(mut v) if v.len() == 1 => {
+                v.remove(0).map_err(|e| PlatformError::Perception(format!("{:?}: {}", e.kind, e.message)))
+            }
+            PerceptionReply::Refused(e) => Err(PlatformError::Perception(format!("{:?}: {}", e.kind, e.message))),
+            other => Err(PlatformError::Perception(format!("unexpected reply {other:?}"))),
+        }
+    }
+
+    async fn ask(&mut self, q: OperatorQuestion, timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
+        self.gate().await?;
+        let query = self.node.query::<OperatorQuestion, OperatorAnswer>(self.keys.svc_operator(), &q, timeout);
+        tokio::select! {
+            _ = self.cancel.cancelled() => Err(PlatformError::Cancelled),
+            r = query => match r {
+                Ok(a) if a.msg.question_id == q.question_id => Ok(Some(a.msg)),
+                Ok(a) => {
+                    tracing::warn!(got = %a.msg.question_id, want = %q.question_id, "answer to another question ignored");
+                    Ok(None)
+                }
+                Err(QueryError::NoReply) => Ok(None),
+                Err(e) => {
+                    tracing::warn!("operator query failed: {e}");
+                    Ok(None)
+                }
+            }
+        }
+    }
+
+    async fn status(&mut self, status: &MissionStatus) {
+        self.last_status = Some(status.clone());
+        if let Err(e) = self.status_pub.put(status).await {
+            tracing::warn!("publishing mission status: {e}");
+        }
+    }
+
+    async fn event(&mut self, event: MissionEvent) {
+        tracing::info!(kind = %event.kind, "{}", event.message);
+        if let Err(e) = self.event_pub.put(&event).await {
+            tracing::warn!("publishing mission event: {e}");
+        }
+    }
+}

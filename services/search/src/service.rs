@@ -1,0 +1,331 @@
+//! The `search` service: a mission queryable (start, cancel, pause, resume), one mission at a
+//! time, each run as [`crate::mission::run`] on a [`ZenohPlatform`], with status and events
+//! published for the console.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use socrates_map::{AnnotatedMap, Budget};
+use socrates_proto::keys::Service;
+use socrates_proto::{
+    now_ns, HealthState, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
+    Severity,
+};
+use socrates_runtime::{CancellationToken, HealthReporter, Node, Qos, RuntimeError};
+use tokio::sync::watch;
+
+use crate::embed::SentenceEmbedder;
+use crate::llm::{ChatClient, LlmConfig, Provenance};
+use crate::mission::{self, SearchConfig};
+use crate::platform::{Control, ZenohPlatform, ZenohTimeouts};
+use crate::prior::{self, Prior};
+
+/// Computes priors: the LLM's when one is configured (falling back to the embedding prior when
+/// it fails or talks off topic), else the embedding prior, else uniform (no model at all).
+#[derive(Debug, Clone, Default)]
+pub struct PriorEngine {
+    pub embedder: Option<Arc<SentenceEmbedder>>,
+    pub llm: Option<ChatClient>,
+}
+
+/// A prior and what happened on the way to it.
+#[derive(Debug, Clone)]
+pub struct PriorReport {
+    pub prior: Prior,
+    /// Warnings for the mission log (fallbacks).
+    pub warnings: Vec<String>,
+    pub notes: Vec<String>,
+}
+
+impl PriorEngine {
+    /// The embedder from `SOCRATES_EMBEDDINGS` and the LLM from `SOCRATES_LLM_URL`; what is
+    /// missing is logged, not fatal.
+    pub fn from_env() -> Self {
+        let embedder = match SentenceEmbedder::from_env() {
+            Ok(e) => Some(Arc::new(e)),
+            Err(e) => {
+                tracing::warn!("no sentence embeddings, priors will be uniform: {e}");
+                None
+            }
+        };
+        let llm = LlmConfig::from_env().and_then(|c| match ChatClient::new(c) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                tracing::warn!("LLM client: {e}");
+                None
+            }
+        });
+        Self { embedder, llm }
+    }
+
+    /// The prior over `map`'s areas for `clue`.
+    pub async fn prior(&self, map: &AnnotatedMap, clue: &str) -> PriorReport {
+        let labels: Vec<String> = map.labels().iter().map(|l| (*l).to_owned()).collect();
+        let mut warnings = Vec::new();
+        let mut notes = Vec::new();
+        let Some(emb) = self.embedder.clone() else {
+            warnings.push("no sentence-embedding model: uniform prior".into());
+            return PriorReport { prior: Prior::uniform(labels.len()), warnings, notes };
+        };
+        if let Some(llm) = &self.llm {
+            let prompt = prior::prompt(&map.place(), &map.labels(), clue);
+            match llm.answers(&prompt).await {
+                Ok((answers, provenance)) => {
+                    notes.push(format!(
+                        "{} LLM answers from {} ({})",
+                        answers.len(),
+                        llm.config().model,
+                        if provenance == Provenance::Cache { "cache" } else { "server" }
+                    ));
+                    let (emb, labels) = (emb.clone(), labels.clone());
+                    let r = tokio::task::spawn_blocking(move || {
+                        let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+                        prior::from_answers(&emb, &refs, &answers)
+                    })
+                    .await;
+                    match r {
+                        Ok(Ok(p)) => return PriorReport { prior: p, warnings, notes },
+                        Ok(Err(e)) => warnings.push(format!("LLM prior unusable ({e}): embedding prior instead")),
+                        Err(e) => warnings.push(format!("LLM prior failed ({e}): embedding prior instead")),
+                    }
+                }
+                Err(e) => warnings.push(format!("LLM failed ({e}): embedding prior instead")),
+            }
+        }
+        let clue = clue.to_owned();
+        let r = tokio::task::spawn_blocking(move || {
+            let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+            prior::from_clue(&emb, &refs, &clue).map_err(|e| e.to_string())
+        })
+        .await
+        .map_err(|e| e.to_string())
+        .and_then(|r| r);
+        match r {
+            Ok(p) => PriorReport { prior: p, warnings, notes },
+            Err(e) => {
+                warnings.push(format!("embedding prior failed ({e}): uniform prior"));
+                PriorReport { prior: Prior::uniform(map.areas.len()), warnings, notes }
+            }
+        }
+    }
+}
+
+/// Settings of the search service.
+#[derive(Debug, Clone)]
+pub struct SearchServiceConfig {
+    /// Folder of map folders; a mission's `map` names one of them.
+    pub maps_dir: PathBuf,
+    pub timeouts: ZenohTimeouts,
+    pub operator_timeout: Duration,
+    /// Overrides the map's scenario budget.
+    pub budget: Option<Budget>,
+}
+
+impl SearchServiceConfig {
+    pub fn new(maps_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            maps_dir: maps_dir.into(),
+            timeouts: ZenohTimeouts::default(),
+            operator_timeout: Duration::from_secs(60),
+            budget: None,
+        }
+    }
+}
+
+/// Why a start was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("mission {0} is running: cancel it first")]
+    Busy(String),
+    #[error("bad map name {0:?}: give a folder name under the maps directory")]
+    BadMapName(String),
+    #[error("map {name}: {message}")]
+    Map { name: String, message: String },
+}
+
+struct Running {
+    mission_id: String,
+    cancel: CancellationToken,
+    control: watch::Sender<Control>,
+    done: tokio::task::JoinHandle<()>,
+}
+
+/// Runs the search service until `shutdown`.
+pub async fn run(
+    session: zenoh::Session,
+    keys: Keys,
+    config: SearchServiceConfig,
+    priors: PriorEngine,
+    shutdown: CancellationToken,
+) -> Result<(), RuntimeError> {
+    let node = Node::new(session, keys.clone(), Service::Search);
+    let mut queries = node.queryable::<MissionCommand, MissionReply>(keys.svc_mission(), 16).await?;
+    let health = node.spawn_health(Duration::from_secs(1), shutdown.clone()).await?;
+    let _alive = node.declare_alive().await?;
+    health.set(
+        HealthState::Ready,
+        if priors.llm.is_some() { "LLM prior configured" } else { "embedding prior (no LLM configured)" },
+    );
+    let mut running: Option<Running> = None;
+    loop {
+        let q = tokio::select! {
+            _ = shutdown.cancelled() => break,
+            q = queries.recv() => match q { Some(q) => q, None => break },
+        };
+        if running.as_ref().is_some_and(|r| r.done.is_finished()) {
+            running = None;
+        }
+        let span = tracing::info_span!("mission_command");
+        q.follow(&span);
+        let reply = {
+            let _g = span.enter();
+            match q.msg.clone() {
+                MissionCommand::Start(req) => match start(&node, &keys, &config, &priors, &running, req, &health) {
+                    Ok(r) => {
+                        let id = r.mission_id.clone();
+                        running = Some(r);
+                        MissionReply::Accepted { mission_id: id }
+                    }
+                    Err(e) => MissionReply::Rejected { reason: e.to_string() },
+                },
+                MissionCommand::Cancel { mission_id } => match &running {
+                    Some(r) if r.mission_id == mission_id => {
+                        r.cancel.cancel();
+                        MissionReply::Accepted { mission_id }
+                    }
+                    _ => MissionReply::Rejected { reason: format!("no running mission {mission_id}") },
+                },
+                MissionCommand::Pause { mission_id } | MissionCommand::Resume { mission_id }
+                    if running.as_ref().is_none_or(|r| r.mission_id != mission_id) =>
+                {
+                    MissionReply::Rejected { reason: format!("no running mission {mission_id}") }
+                }
+                MissionCommand::Pause { mission_id } => {
+                    running.as_ref().map(|r| r.control.send_replace(Control::Pause));
+                    MissionReply::Accepted { mission_id }
+                }
+                MissionCommand::Resume { mission_id } => {
+                    running.as_ref().map(|r| r.control.send_replace(Control::Run));
+                    MissionReply::Accepted { mission_id }
+                }
+            }
+        };
+        if let Err(e) = q.reply(&reply).await {
+            tracing::warn!("replying to a mission command: {e}");
+        }
+    }
+    if let Some(r) = running {
+        r.cancel.cancel();
+        let _ = r.done.await;
+    }
+    Ok(())
+}
+
+fn start(
+    node: &Node,
+    keys: &Keys,
+    config: &SearchServiceConfig,
+    priors: &PriorEngine,
+    running: &Option<Running>,
+    req: MissionRequest,
+    health: &HealthReporter,
+) -> Result<Running, StartError> {
+    if let Some(r) = running {
+        return Err(StartError::Busy(r.mission_id.clone()));
+    }
+    let name = req.map.trim();
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        return Err(StartError::BadMapName(req.map.clone()));
+    }
+    let map = AnnotatedMap::load(config.maps_dir.join(name))
+        .map_err(|e| StartError::Map { name: name.to_owned(), message: e.to_string() })?;
+    let map = Arc::new(map);
+    let cancel = CancellationToken::new();
+    let (control, control_rx) = watch::channel(Control::Run);
+    let mut cfg = SearchConfig::new(req.search, config.budget.unwrap_or(map.scenario.budget));
+    cfg.operator_timeout = config.operator_timeout;
+    let (node, keys, priors, timeouts, token) =
+        (node.clone(), keys.clone(), priors.clone(), config.timeouts, cancel.clone());
+    let health = health.clone();
+    let mission_id = req.mission_id.clone();
+    let done = tokio::spawn(async move {
+        let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
+        let _ = &span;
+        health.set(HealthState::Ready, format!("mission {} running", req.mission_id));
+        let outcome = run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, token, timeouts).await;
+        match outcome {
+            Ok(o) => {
+                tracing::info!(result = ?o.result.as_ref().map(|_| ()), path = o.path_length_m, fd = o.false_detections, "mission ended");
+            }
+            Err(e) => tracing::warn!("mission could not run: {e}"),
+        }
+        health.set(HealthState::Ready, "idle");
+    });
+    Ok(Running { mission_id, cancel, control, done })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn run_one(
+    node: &Node,
+    keys: &Keys,
+    map: Arc<AnnotatedMap>,
+    req: &MissionRequest,
+    priors: &PriorEngine,
+    cfg: &SearchConfig,
+    control: watch::Receiver<Control>,
+    cancel: CancellationToken,
+    timeouts: ZenohTimeouts,
+) -> Result<mission::MissionOutcome, String> {
+    let status_pub =
+        node.publisher::<MissionStatus>(keys.mission_status(), Qos::Reliable).await.map_err(|e| e.to_string())?;
+    let event_pub =
+        node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.map_err(|e| e.to_string())?;
+    let planning = MissionStatus {
+        mission_id: req.mission_id.clone(),
+        phase: MissionPhase::Planning,
+        prior_source: None,
+        prior: Vec::new(),
+        path_length_m: 0.0,
+        false_detections: 0,
+        waypoints: Vec::new(),
+        plan: Vec::new(),
+        stamp_ns: now_ns(),
+    };
+    let _ = status_pub.put(&planning).await;
+    let event = |severity, kind: &str, message: String| MissionEvent {
+        mission_id: req.mission_id.clone(),
+        severity,
+        kind: kind.into(),
+        message,
+        pose: None,
+        stamp_ns: now_ns(),
+    };
+    let report = if mission::uses_prior(req.search) {
+        priors.prior(&map, &req.clue).await
+    } else {
+        PriorReport {
+            prior: Prior::uniform(map.areas.len()),
+            warnings: Vec::new(),
+            notes: vec!["this method ignores the clue".into()],
+        }
+    };
+    for n in &report.notes {
+        let _ = event_pub.put(&event(Severity::Info, "prior_source", n.clone())).await;
+    }
+    for w in &report.warnings {
+        tracing::warn!("{w}");
+        let _ = event_pub.put(&event(Severity::Warning, "prior_fallback", w.clone())).await;
+    }
+    let mut platform =
+        match ZenohPlatform::new(node, keys, map.clone(), req.mission_id.clone(), control, cancel, timeouts).await {
+            Ok(p) => p,
+            Err(e) => {
+                let mut s = planning.clone();
+                s.phase = MissionPhase::Failed { reason: e.to_string() };
+                let _ = status_pub.put(&s).await;
+                return Err(e.to_string());
+            }
+        };
+    Ok(mission::run(&mut platform, map, req, report.prior, cfg).await)
+}
