@@ -329,6 +329,10 @@ impl SimOracle {
         let q = self.noise.confusion * (0.5 + p.distance_m / self.noise.max_range_m);
         let k = key(self.noise.seed, &p.person_id, attribute, frame);
         if draw(k) < q {
+            // A confused pattern is the other pattern, not a colour.
+            if attribute == "pattern" {
+                return if value == "striped" { "plain" } else { "striped" }.to_owned();
+            }
             let alts = confusable(value);
             alts[(draw(k ^ 0xABCD) * alts.len() as f64) as usize % alts.len()].to_owned()
         } else {

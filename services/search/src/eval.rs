@@ -71,6 +71,9 @@ pub struct Episode {
     pub prior_source: String,
     #[serde(skip)]
     pub trajectory: Vec<(f64, f64)>,
+    /// The mission log: one line per event.
+    #[serde(skip)]
+    pub log: Vec<String>,
 }
 
 impl Episode {
@@ -198,6 +201,14 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
         questions: outcome.questions,
         prior_source: format!("{:?}", outcome.prior.source),
         trajectory: platform.trajectory.clone(),
+        log: platform
+            .events
+            .iter()
+            .map(|e| {
+                let at = e.pose.map(|p| format!(" @({:.1},{:.1},{:+.0}°)", p.x, p.y, p.theta.to_degrees())).unwrap_or_default();
+                format!("{:<18}{at} {}", e.kind, e.message)
+            })
+            .collect(),
     }
 }
 

@@ -562,7 +562,7 @@ impl Platform for ZenohPlatform {
     }
 
     async fn event(&mut self, event: MissionEvent) {
-        tracing::info!(kind = %event.kind, "{}", event.message);
+        tracing::debug!(kind = %event.kind, "{}", event.message);
         if let Err(e) = self.event_pub.put(&event).await {
             tracing::warn!("publishing mission event: {e}");
         }

@@ -5,10 +5,12 @@
 //!   and p(a_i | t2) is the mean over answers. Embeddings are MiniLM sentence vectors (the paper
 //!   used word2vec); n-grams up to three words, stop words dropped, so a multi-word label like
 //!   "living room with TV" can match "living room".
-//! - **Embedding prior** (the embedded default, no LLM): the clue itself is the one "answer":
-//!   s_i = max over the clue's n-grams and the whole clue of cos(label_i, ·), clamped at 0, then
-//!   divided by the best area's s (so the likeliest area has p = 1 and the others keep their
-//!   ratio; raw cosines of a short clue sit in a narrow band that w_e = 30 would barely separate).
+//! - **Embedding prior** (the embedded default, no LLM): the clue itself is the one "answer",
+//!   scored contrastively: s_i = max over the clue's n-grams g (and the whole clue) of
+//!   cos(label_i, g) − mean_j cos(label_j, g), at least 0, then divided by the best area's s (the
+//!   likeliest area has p = 1). Raw cosines of a short clue sit in a narrow band that w_e = 30
+//!   would barely separate, and a word like "employee" is near every office area; the
+//!   contrast keeps only what tells the areas apart.
 //! - **Uniform**: every area 1 (CoW and CoW + indirect ignore language).
 
 use socrates_proto::PriorSource;
@@ -122,11 +124,23 @@ pub fn from_answers(emb: &SentenceEmbedder, labels: &[&str], answers: &[String])
     Ok(Prior { source: PriorSource::Llm, p: sum.into_iter().map(|t| t / m).collect() })
 }
 
-/// The embedded default: clue-to-label similarity, relative to the best area.
+/// The embedded default: contrastive clue-to-label similarity, relative to the best area.
 pub fn from_clue(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<Prior, EmbedError> {
     let mut candidates = grams(clue);
     candidates.push(clue.trim().to_lowercase());
-    let s = best_similarity(emb, labels, &candidates)?;
+    let lv = emb.embed(labels)?;
+    let refs: Vec<&str> = candidates.iter().map(String::as_str).collect();
+    let cv = emb.embed(&refs)?;
+    // How much more a gram resembles this label than the average label: "employee" is near
+    // every office area and says little; "rest" points at the break room.
+    let s: Vec<f64> = lv
+        .iter()
+        .map(|l| {
+            cv.iter()
+                .map(|c| cosine(l, c) - lv.iter().map(|o| cosine(o, c)).sum::<f64>() / lv.len() as f64)
+                .fold(0.0, f64::max)
+        })
+        .collect();
     let best = s.iter().copied().fold(0.0, f64::max);
     let p = if best > 0.0 { s.iter().map(|v| v / best).collect() } else { vec![1.0; labels.len()] };
     Ok(Prior { source: PriorSource::Embedding, p })

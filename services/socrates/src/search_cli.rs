@@ -304,6 +304,12 @@ pub async fn eval(
     let table = eval::table(&results);
     std::fs::write(out.join("results.md"), &table)?;
     std::fs::write(out.join("episodes.csv"), eval::csv(&episodes))?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs)?;
+    for e in &episodes {
+        let name = format!("{}_{}_{}_{}.log", e.map, e.person, e.start, e.method);
+        std::fs::write(logs.join(name), e.log.join("\n") + "\n")?;
+    }
     if plots {
         let dir = out.join("trajectories");
         std::fs::create_dir_all(&dir)?;
