@@ -219,8 +219,16 @@ impl PerceptionBackend for OfflineBackend {
 /// `visible_fraction x distance term x off-centre term`, where the distance term is 1 up to
 /// `full_range_m` and falls linearly to `floor` at `max_range_m`, and the off-centre term falls
 /// linearly to `edge_factor` at the image edge. Each attribute is reported wrong with
-/// probability `confusion x (0.5 + distance / max_range_m)`; a wrong colour is a similar one
-/// ([`socrates_map::palette`] neighbours), as a real model errs.
+/// probability `confusion x (0.5 + distance / max_range_m) x (1 + off-centre)` (off-centre:
+/// |bearing| / half field of view, so a centred person is read best); a wrong colour is a
+/// similar one ([`socrates_map::palette`] neighbours), as a real model errs.
+///
+/// An appearance question without a person box is whole-frame grounding (the paper's direct
+/// search: a VLM and Grad-CAM on the raw frame). The paper's case for indirect search is that
+/// this is less reliable and viewpoint-dependent (section III-E; failure cases with several
+/// people in view), so here it grounds on a person drawn with probability proportional to box
+/// area (not always the one that matters) and its confusion is multiplied by
+/// `whole_frame_factor`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OracleNoise {
     pub full_range_m: f64,
@@ -228,13 +236,22 @@ pub struct OracleNoise {
     pub floor: f64,
     pub edge_factor: f64,
     pub confusion: f64,
+    pub whole_frame_factor: f64,
     /// Seed for the deterministic pseudo-random draws (with the person id and frame time).
     pub seed: u64,
 }
 
 impl Default for OracleNoise {
     fn default() -> Self {
-        Self { full_range_m: 4.0, max_range_m: 8.0, floor: 0.2, edge_factor: 0.6, confusion: 0.12, seed: 0 }
+        Self {
+            full_range_m: 4.0,
+            max_range_m: 8.0,
+            floor: 0.2,
+            edge_factor: 0.6,
+            confusion: 0.12,
+            whole_frame_factor: 2.0,
+            seed: 0,
+        }
     }
 }
 
@@ -325,8 +342,16 @@ impl SimOracle {
     }
 
     /// The attribute the oracle "perceives", possibly confused.
-    fn perceived(&self, p: &SimPersonInView, attribute: &str, value: &str, frame: u64) -> String {
-        let q = self.noise.confusion * (0.5 + p.distance_m / self.noise.max_range_m);
+    /// Probability that an attribute of `p` is misread (see [`OracleNoise`]).
+    pub fn confusion_probability(&self, p: &SimPersonInView, whole_frame: bool) -> f64 {
+        let n = &self.noise;
+        let off = (p.bearing_rad.abs() / SIM_HALF_FOV_RAD).min(1.0);
+        let whole = if whole_frame { n.whole_frame_factor } else { 1.0 };
+        (n.confusion * (0.5 + p.distance_m / n.max_range_m) * (1.0 + off) * whole).min(1.0)
+    }
+
+    fn perceived(&self, p: &SimPersonInView, attribute: &str, value: &str, frame: u64, whole_frame: bool) -> String {
+        let q = self.confusion_probability(p, whole_frame);
         let k = key(self.noise.seed, &p.person_id, attribute, frame);
         if draw(k) < q {
             // A confused pattern is the other pattern, not a colour.
@@ -355,6 +380,20 @@ impl SimOracle {
                 .max_by(|a, b| (a.bbox.width() * a.bbox.height()).total_cmp(&(b.bbox.width() * b.bbox.height()))),
         })
     }
+
+    /// Whole-frame grounding: a person drawn with probability proportional to box area.
+    fn grounded<'a>(&self, input: &'a PerceptionInput) -> Result<Option<&'a SimPersonInView>, PerceptionError> {
+        let seen = self.seen(input)?;
+        let total: f64 = seen.iter().map(|p| f64::from(p.bbox.width() * p.bbox.height())).sum();
+        let mut u = draw(key(self.noise.seed, "", "grounding", Self::frame_key(input))) * total;
+        for p in &seen {
+            u -= f64::from(p.bbox.width() * p.bbox.height());
+            if u <= 0.0 {
+                return Ok(Some(p));
+            }
+        }
+        Ok(seen.last().copied())
+    }
 }
 
 impl PerceptionBackend for SimOracle {
@@ -377,7 +416,9 @@ impl PerceptionBackend for SimOracle {
         appearance: &str,
     ) -> Result<AppearanceAnswer, PerceptionError> {
         let c = text::parse(appearance).map_err(text_error)?;
-        let Some(p) = self.person(input, person)? else {
+        let whole = person.is_none();
+        let found = if whole { self.grounded(input)? } else { self.person(input, person)? };
+        let Some(p) = found else {
             return Ok(AppearanceAnswer { matches: false, score: 0.0, bbox: None, evidence: Vec::new() });
         };
         let frame = Self::frame_key(input);
@@ -385,7 +426,7 @@ impl PerceptionBackend for SimOracle {
         let mut evidence = Vec::new();
         let mut check = |attribute: &str, wanted: Option<&str>, truth: &str| {
             if let Some(w) = wanted {
-                let seen = self.perceived(p, attribute, truth, frame);
+                let seen = self.perceived(p, attribute, truth, frame, whole);
                 let ok = socrates_map::palette::canonical(&seen).unwrap_or(&seen) == w || seen == w;
                 evidence.push(Evidence {
                     attribute: attribute.into(),
@@ -402,8 +443,8 @@ impl PerceptionBackend for SimOracle {
         check("pattern", c.pattern, &a.pattern);
         if let Some(want_hat) = c.hat {
             let has = a.hat.is_some();
-            let seen =
-                if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < self.noise.confusion { !has } else { has };
+            let q = self.confusion_probability(p, whole);
+            let seen = if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < q { !has } else { has };
             evidence.push(Evidence {
                 attribute: "hat".into(),
                 wanted: if want_hat { "yes" } else { "no" }.into(),

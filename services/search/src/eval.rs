@@ -205,7 +205,10 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
             .events
             .iter()
             .map(|e| {
-                let at = e.pose.map(|p| format!(" @({:.1},{:.1},{:+.0}°)", p.x, p.y, p.theta.to_degrees())).unwrap_or_default();
+                let at = e
+                    .pose
+                    .map(|p| format!(" @({:.1},{:.1},{:+.0}°)", p.x, p.y, p.theta.to_degrees()))
+                    .unwrap_or_default();
                 format!("{:<18}{at} {}", e.kind, e.message)
             })
             .collect(),

@@ -53,6 +53,11 @@ pub struct SearchConfig {
     pub budget: Budget,
     /// How long to wait for the operator's answer; no answer skips the candidate.
     pub operator_timeout: Duration,
+    /// While travelling, look ahead every this many metres (0: only at waypoints).
+    pub glance_every_m: f64,
+    /// Searches of the whole map before giving up (a second pass re-checks people the first
+    /// one saw only once, from new viewpoints).
+    pub passes: usize,
 }
 
 impl SearchConfig {
@@ -66,11 +71,14 @@ impl SearchConfig {
             view_tolerance_m: 0.5,
             min_view_distance_m: 1.5,
             coverage_range_m: 5.0,
-            look_headings: 4,
+            // 60° apart with a 90° camera: 30° overlap, so nobody stands only at an image edge.
+            look_headings: 6,
             hfov_rad: std::f64::consts::FRAC_PI_2,
             same_person_m: 1.0,
             budget,
             operator_timeout: Duration::from_secs(60),
+            glance_every_m: 2.0,
+            passes: 2,
         }
     }
 }
@@ -126,6 +134,40 @@ enum Step {
     Continue,
 }
 
+enum Travel {
+    Arrived,
+    /// Stopped early (a glance led to a verification, or the goal is unreachable).
+    Diverted,
+    Found(Found),
+}
+
+/// Points every `step` metres along `path`, ending at its end.
+fn hops(path: &[(f64, f64)], step: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut since = 0.0;
+    for w in path.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = (b.0 - a.0).hypot(b.1 - a.1);
+        let mut t = step - since;
+        while t < len {
+            out.push((a.0 + (b.0 - a.0) * t / len, a.1 + (b.1 - a.1) * t / len));
+            t += step;
+        }
+        since = (since + len) % step;
+    }
+    match path.last() {
+        Some(&end) => {
+            // Drop a hop that would land within half a step of the end.
+            if out.last().is_some_and(|h: &(f64, f64)| (h.0 - end.0).hypot(h.1 - end.1) < step / 2.0) {
+                out.pop();
+            }
+            out.push(end);
+        }
+        None => {}
+    }
+    out
+}
+
 /// A candidate seen but not confirmed: its position and where the robot checked it from.
 #[derive(Debug, Clone, Copy)]
 struct Checked {
@@ -148,6 +190,8 @@ struct Search<'a, P: Platform> {
     checked: Vec<Checked>,
     questions: u32,
     areas_visited: Vec<String>,
+    /// The area being searched (for the phase after a verification).
+    area: String,
 }
 
 /// Runs one mission to its end.
@@ -191,6 +235,7 @@ pub async fn run<P: Platform>(
         checked: Vec::new(),
         questions: 0,
         areas_visited: Vec::new(),
+        area: String::new(),
     };
     let result = s.search().await;
     let phase = match &result {
@@ -299,6 +344,27 @@ impl<P: Platform> Search<'_, P> {
         let summary: Vec<String> =
             self.map.labels().iter().zip(&self.prior.p).map(|(l, p)| format!("{l} {p:.2}")).collect();
         self.event(Severity::Info, "prior", format!("{source:?} prior: {}", summary.join(", "))).await;
+        for pass in 0..self.cfg.passes.max(1) {
+            if pass > 0 {
+                self.event(
+                    Severity::Info,
+                    "second_pass",
+                    "every area searched: searching again from new viewpoints".into(),
+                )
+                .await;
+                self.coverage = Coverage::new(self.map);
+                self.history.clear();
+                self.checked.clear();
+            }
+            if let Some(f) = self.search_areas().await? {
+                return Ok(f);
+            }
+        }
+        Err(Failure::Exhausted)
+    }
+
+    /// One pass over every area, cheapest first.
+    async fn search_areas(&mut self) -> Result<Option<Found>, Failure> {
         let mut unvisited: Vec<usize> = (0..self.map.areas.len()).collect();
         while !unvisited.is_empty() {
             self.check_budget().await?;
@@ -328,20 +394,64 @@ impl<P: Platform> Search<'_, P> {
             }
             let Some((i, goal, cost)) = best else { break };
             let label = self.map.areas[i].label.clone();
+            self.area = label.clone();
             self.event(Severity::Info, "area_selected", format!("{label} (cost {cost:.1})")).await;
             self.set_phase(MissionPhase::GlobalSearch { area: label.clone() }).await;
             if (goal.0 - here.x).hypot(goal.1 - here.y) > 0.3 {
-                self.drive(goal).await?;
+                if let Travel::Found(f) = self.travel(goal).await? {
+                    return Ok(Some(f));
+                }
             }
             self.set_phase(MissionPhase::LocalSearch { area: label.clone() }).await;
             if let Step::Found(f) = self.local_search(i).await? {
-                return Ok(f);
+                return Ok(Some(f));
             }
-            self.areas_visited.push(label.clone());
+            if !self.areas_visited.contains(&label) {
+                self.areas_visited.push(label.clone());
+            }
             self.event(Severity::Info, "area_exhausted", format!("{label} searched")).await;
             unvisited.retain(|&a| a != i);
         }
-        Err(Failure::Exhausted)
+        Ok(None)
+    }
+
+    /// Drives to `goal`, looking ahead every `glance_every_m`; stops early when a glance found
+    /// the person or led the robot elsewhere to verify someone.
+    async fn travel(&mut self, goal: (f64, f64)) -> Result<Travel, Failure> {
+        let here = self.pose().await?;
+        let step = self.cfg.glance_every_m;
+        let hops = match self.planner.plan((here.x, here.y), goal) {
+            Ok(path) if step > 0.0 => hops(&path, step),
+            _ => vec![goal],
+        };
+        for (k, hop) in hops.iter().enumerate() {
+            if !self.drive(*hop).await? {
+                return Ok(Travel::Diverted);
+            }
+            self.check_budget().await?;
+            if k + 1 == hops.len() {
+                break;
+            }
+            let before = self.pose().await?;
+            let frame = self.platform.capture().await.map_err(platform_failure)?;
+            self.coverage.look(
+                self.map,
+                (frame.pose.x, frame.pose.y),
+                frame.pose.theta,
+                self.cfg.hfov_rad,
+                self.cfg.coverage_range_m,
+            );
+            let step =
+                if indirect(self.cfg.method) { self.indirect(&frame).await? } else { self.direct(&frame).await? };
+            if let Step::Found(f) = step {
+                return Ok(Travel::Found(f));
+            }
+            let after = self.pose().await?;
+            if (after.x - before.x).hypot(after.y - before.y) > 0.3 {
+                return Ok(Travel::Diverted);
+            }
+        }
+        Ok(Travel::Arrived)
     }
 
     async fn local_search(&mut self, area: usize) -> Result<Step, Failure> {
@@ -368,9 +478,11 @@ impl<P: Platform> Search<'_, P> {
                 return Ok(Step::Continue);
             };
             self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
-            if !self.drive(goal).await? {
+            match self.travel(goal).await? {
+                Travel::Found(f) => return Ok(Step::Found(f)),
+                Travel::Arrived => {}
                 // Never try it again.
-                self.history.push(goal);
+                Travel::Diverted => self.history.push(goal),
             }
         }
     }
@@ -453,6 +565,7 @@ impl<P: Platform> Search<'_, P> {
             if let Step::Found(f) = self.verify(person).await? {
                 return Ok(Step::Found(f));
             }
+            self.set_phase(MissionPhase::LocalSearch { area: self.area.clone() }).await;
         }
         Ok(Step::Continue)
     }
