@@ -1,0 +1,177 @@
+//! The search mission on the fast-forward simulator: it finds people, fails on its budgets
+//! with the reason, and the metrics follow their definitions. Deterministic (seeded noise).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+
+use socrates_map::{Budget, GridPlanner};
+use socrates_nav::PLAN_RADIUS_M;
+use socrates_perception::{OracleNoise, SimOracle};
+use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
+use socrates_search::eval::{self, EvalMap, Episode};
+use socrates_search::mission::{self, Failure, SearchConfig};
+use socrates_search::operator::SimOperator;
+use socrates_search::platform::{grid_with_people, locate, FastSim};
+use socrates_search::prior::Prior;
+
+fn house() -> EvalMap {
+    EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/house")).unwrap()
+}
+
+fn request(m: &EvalMap, person: &str, method: SearchMethod) -> MissionRequest {
+    let p = m.map.scenario.person(person).unwrap();
+    MissionRequest {
+        mission_id: format!("t-{person}"),
+        appearance: p.appearance.clone(),
+        clue: p.clue.clone(),
+        map: "house".into(),
+        search: method,
+        approach: ApproachMethod::Baseline,
+    }
+}
+
+/// A prior that puts the kitchen first (what the embedding prior says for the dad).
+fn kitchen_prior(m: &EvalMap) -> Prior {
+    let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 1.0 } else { 0.1 }).collect();
+    Prior { source: socrates_proto::PriorSource::Embedding, p }
+}
+
+fn block_on<F: std::future::Future>(f: F) -> F::Output {
+    tokio::runtime::Builder::new_current_thread().build().unwrap().block_on(f)
+}
+
+#[test]
+fn socrates_finds_the_dad_in_the_kitchen_and_reports_how() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let start = m.map.scenario.person("dad").unwrap().starts()[1];
+    let operator = SimOperator::new(&m.map, Some("dad".into()));
+    let mut fast = FastSim::new(&m.world, &planner, start, SimOracle::default(), operator);
+    let cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
+    let req = request(&m, "dad", SearchMethod::Socrates);
+    let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+    let found = out.result.expect("the dad is found");
+    let dad = m.map.scenario.person("dad").unwrap().pose();
+    assert!((found.person.0 - dad.x).hypot(found.person.1 - dad.y) < 1.0, "{found:?}");
+    // Verified from about the viewpoint distance, not from across the house.
+    assert!((found.robot.x - dad.x).hypot(found.robot.y - dad.y) <= cfg.view_distance_m + 1.0);
+    assert!(out.path_length_m > 1.0 && out.path_length_m < 30.0, "{}", out.path_length_m);
+    assert_eq!(out.false_detections, 0);
+    let kinds: Vec<&str> = fast.events.iter().map(|e| e.kind.as_str()).collect();
+    assert_eq!(kinds.first(), Some(&"prior"));
+    assert!(kinds.contains(&"area_selected") && kinds.contains(&"operator_question"), "{kinds:?}");
+    assert_eq!(kinds.last(), Some(&"found"));
+    assert!(fast.events.iter().any(|e| e.kind == "area_selected" && e.message.starts_with("kitchen")));
+}
+
+#[test]
+fn an_operator_who_always_says_no_ends_the_mission_on_false_detections() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let start = m.map.default_start();
+    // Nobody is "nobody": every candidate is refused.
+    let operator = SimOperator::new(&m.map, Some("nobody".into()));
+    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+    let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let budget = Budget { path_length_m: 500.0, max_false_detections: 1 };
+    let cfg = SearchConfig::new(SearchMethod::Socrates, budget);
+    // "white shirt" matches the dad and the uncle: two refusals exceed one.
+    let mut req = request(&m, "dad", SearchMethod::Socrates);
+    req.appearance = "wearing a white shirt".into();
+    let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+    assert_eq!(out.result.unwrap_err(), Failure::FalseDetections(1));
+    assert_eq!(out.false_detections, 2);
+}
+
+#[test]
+fn a_short_path_budget_ends_the_mission_with_that_reason() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let start = m.map.scenario.person("grandma").unwrap().starts()[0];
+    let operator = SimOperator::new(&m.map, Some("grandma".into()));
+    let mut fast = FastSim::new(&m.world, &planner, start, SimOracle::default(), operator);
+    let cfg = SearchConfig::new(SearchMethod::Cow, Budget { path_length_m: 3.0, max_false_detections: 3 });
+    let req = request(&m, "grandma", SearchMethod::Cow);
+    let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
+    assert_eq!(out.result.unwrap_err(), Failure::PathBudget(3.0));
+    // It stops at the first check after the budget is spent, not long after.
+    assert!(out.path_length_m > 3.0 && out.path_length_m < 3.0 + 2.0 * cfg.glance_every_m + 1.0, "{}", out.path_length_m);
+}
+
+#[test]
+fn a_person_is_located_from_the_box_with_and_without_depth() {
+    let m = house();
+    let dad = m.map.scenario.person("dad").unwrap().pose();
+    let cam = Pose2D::new(4.5, 2.5, -2.8);
+    // Truth-only frame: no depth, the box meets the floor.
+    let frame = m.world.observe(cam, 1);
+    let seen = frame.sim_truth.as_ref().unwrap().iter().find(|p| p.person_id == "dad").unwrap();
+    let p = locate(&frame, &seen.bbox).unwrap();
+    assert!((p.0 - dad.x).hypot(p.1 - dad.y) < 0.5, "{p:?} vs {dad:?}");
+    // A rendered frame: from the depth image.
+    let rendered = socrates_robot::Sensors::camera(&m.world, cam, 1).unwrap();
+    let seen = rendered.sim_truth.as_ref().unwrap().iter().find(|p| p.person_id == "dad").unwrap();
+    let q = locate(&rendered, &seen.bbox).unwrap();
+    assert!((q.0 - dad.x).hypot(q.1 - dad.y) < 0.5, "{q:?} vs {dad:?}");
+}
+
+fn episode(success: bool, path: f64, shortest: f64, fd: u32) -> Episode {
+    Episode {
+        map: "m".into(),
+        person: "p".into(),
+        start: 0,
+        method: "socrates".into(),
+        success,
+        failure: None,
+        path_m: path,
+        shortest_m: shortest,
+        false_detections: fd,
+        questions: fd + 1,
+        prior_source: "Embedding".into(),
+        trajectory: Vec::new(),
+        log: Vec::new(),
+    }
+}
+
+#[test]
+fn metrics_follow_their_definitions() {
+    let e = [episode(true, 20.0, 10.0, 0), episode(true, 5.0, 10.0, 1), episode(false, 60.0, 10.0, 4)];
+    let r = eval::aggregate(&e.iter().collect::<Vec<_>>());
+    assert!((r.sr - 2.0 / 3.0).abs() < 1e-9);
+    // SPL: 0.5 and (path shorter than shortest counts as 1) 1.0 and 0.
+    assert!((r.spl - 0.5).abs() < 1e-9, "{}", r.spl);
+    // SPF: 0.5 / 1 and 1.0 / 2.
+    assert!((r.spf - (0.5 + 0.5) / 3.0).abs() < 1e-9, "{}", r.spf);
+    assert!((r.fd - 5.0 / 3.0).abs() < 1e-9);
+    assert_eq!(r.episodes, 3);
+}
+
+#[test]
+fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
+    let mut m = house();
+    for p in m.map.scenario.people.clone() {
+        // Each person's own area first: what a good prior says.
+        let area = m.map.area_at(p.pose().x, p.pose().y).unwrap().label.clone();
+        let prior = m.map.labels().iter().map(|l| if *l == area { 1.0 } else { 0.2 }).collect();
+        m.priors.insert(p.id.clone(), Prior { source: socrates_proto::PriorSource::Embedding, p: prior });
+    }
+    let grid = eval::planning_grid(&m);
+    let planner = eval::planner(&grid);
+    let methods = [SearchMethod::Cow, SearchMethod::Socrates];
+    let specs = m.specs(0, &methods);
+    assert_eq!(specs.len(), 4 * 2 * 2);
+    let episodes: Vec<Episode> = specs.iter().map(|s| eval::run_episode(&m, s, OracleNoise::default(), &planner)).collect();
+    let r = eval::summarise(&["house".into()], &methods, &episodes, OracleNoise::default());
+    let (cow, soc) = (&r.overall["cow"], &r.overall["socrates"]);
+    assert!(soc.spl > cow.spl, "socrates {soc:?} cow {cow:?}");
+    assert!(soc.sr >= 0.75, "{soc:?}");
+    assert!(episodes.iter().all(|e| e.shortest_m.is_finite() && e.shortest_m > 0.0));
+    let table = eval::table(&r);
+    assert!(table.contains("| socrates |") && table.contains("0.709"), "{table}");
+    let csv = eval::csv(&episodes);
+    assert_eq!(csv.lines().count(), 1 + episodes.len());
+}
