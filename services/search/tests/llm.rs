@@ -71,8 +71,12 @@ async fn server(mode: Mode) -> Server {
                 let k = count.fetch_add(1, Ordering::SeqCst);
                 let choice = |text: &str| json!({"index": 0, "message": {"role": "assistant", "content": text}});
                 let (status, reply) = match mode {
-                    Mode::Kitchen => (200, json!({"choices": vec![choice("X is probably in the kitchen, cooking."); n]}).to_string()),
-                    Mode::OneChoice => (200, json!({"choices": [choice(&format!("In the kitchen ({k})."))]}).to_string()),
+                    Mode::Kitchen => {
+                        (200, json!({"choices": vec![choice("X is probably in the kitchen, cooking."); n]}).to_string())
+                    }
+                    Mode::OneChoice => {
+                        (200, json!({"choices": [choice(&format!("In the kitchen ({k})."))]}).to_string())
+                    }
                     Mode::FailOnce if k == 0 => (503, "overloaded".to_owned()),
                     Mode::FailOnce => (200, json!({"choices": vec![choice("The kitchen."); n]}).to_string()),
                     Mode::Garbage => (200, "<html>not json</html>".to_owned()),
@@ -110,7 +114,8 @@ async fn twenty_answers_in_one_request_then_from_the_cache() {
     let s = server(Mode::Kitchen).await;
     let dir = tempfile::tempdir().unwrap();
     let client = ChatClient::new(config(&s.url, Some(dir.path()))).unwrap();
-    let prompt = "The house is composed of kitchen, and bedroom. X is a dad but not always. Where can I find X in the house?";
+    let prompt =
+        "The house is composed of kitchen, and bedroom. X is a dad but not always. Where can I find X in the house?";
     let (answers, from) = client.answers(prompt).await.unwrap();
     assert_eq!((answers.len(), from), (20, Provenance::Server));
     assert_eq!(s.requests.load(Ordering::SeqCst), 1);

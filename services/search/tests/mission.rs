@@ -9,7 +9,7 @@ use socrates_map::{Budget, GridPlanner};
 use socrates_nav::PLAN_RADIUS_M;
 use socrates_perception::{OracleNoise, SimOracle};
 use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
-use socrates_search::eval::{self, EvalMap, Episode};
+use socrates_search::eval::{self, Episode, EvalMap};
 use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
 use socrates_search::platform::{grid_with_people, locate, FastSim};
@@ -99,7 +99,11 @@ fn a_short_path_budget_ends_the_mission_with_that_reason() {
     let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
     assert_eq!(out.result.unwrap_err(), Failure::PathBudget(3.0));
     // It stops at the first check after the budget is spent, not long after.
-    assert!(out.path_length_m > 3.0 && out.path_length_m < 3.0 + 2.0 * cfg.glance_every_m + 1.0, "{}", out.path_length_m);
+    assert!(
+        out.path_length_m > 3.0 && out.path_length_m < 3.0 + 2.0 * cfg.glance_every_m + 1.0,
+        "{}",
+        out.path_length_m
+    );
 }
 
 #[test]
@@ -164,7 +168,8 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
     let methods = [SearchMethod::Cow, SearchMethod::Socrates];
     let specs = m.specs(0, &methods);
     assert_eq!(specs.len(), 4 * 2 * 2);
-    let episodes: Vec<Episode> = specs.iter().map(|s| eval::run_episode(&m, s, OracleNoise::default(), &planner)).collect();
+    let episodes: Vec<Episode> =
+        specs.iter().map(|s| eval::run_episode(&m, s, OracleNoise::default(), &planner)).collect();
     let r = eval::summarise(&["house".into()], &methods, &episodes, OracleNoise::default());
     let (cow, soc) = (&r.overall["cow"], &r.overall["socrates"]);
     assert!(soc.spl > cow.spl, "socrates {soc:?} cow {cow:?}");

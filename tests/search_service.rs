@@ -1,0 +1,249 @@
+//! The search service over real Zenoh, in real time: robot (simulator), perception (sim
+//! oracle), search and a sim operator as separate services on two sessions. A mission finds
+//! its person; bad starts are refused with reasons; a mission survives a perception service
+//! that is down (waits for its liveliness, then resumes) and an operator who never answers
+//! (the candidate is skipped), and can be paused, resumed and cancelled.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+use socrates_map::AnnotatedMap;
+use socrates_perception::SimOracle;
+use socrates_proto::{
+    ApproachMethod, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
+    Pose2D, SearchMethod, Service,
+};
+use socrates_robot::sim::{SimConfig, SimRobot};
+use socrates_robot::RobotConfig;
+use socrates_runtime::{CancellationToken, Node, QueryError, Subscriber};
+use socrates_search::operator::SimOperator;
+use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_tests::{session_pair, within};
+
+fn maps() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps")
+}
+
+/// The robot in the kitchen, 2.8 m from the mom, facing away from her.
+fn robot_near_mom() -> SimRobot {
+    let mut cfg = SimConfig::new(maps().join("house"));
+    cfg.start = Some(Pose2D::new(3.5, 2.5, -1.5));
+    SimRobot::new(&cfg).unwrap()
+}
+
+fn mom_request(id: &str) -> MissionRequest {
+    MissionRequest {
+        mission_id: id.into(),
+        appearance: "wearing a blue shirt with white hair".into(),
+        clue: "mom and cooking for dinner".into(),
+        map: "house".into(),
+        search: SearchMethod::Socrates,
+        approach: ApproachMethod::Baseline,
+    }
+}
+
+async fn command(node: &Node, keys: &Keys, c: MissionCommand) -> MissionReply {
+    within(Duration::from_secs(15), "mission reply", async {
+        loop {
+            match node.query::<MissionCommand, MissionReply>(keys.svc_mission(), &c, Duration::from_secs(10)).await {
+                // Right after discovery a query may find no queryable yet (zenoh#2767).
+                Err(QueryError::NoReply) => tokio::time::sleep(Duration::from_millis(50)).await,
+                other => break other.unwrap().msg,
+            }
+        }
+    })
+    .await
+}
+
+async fn wait_event(events: &mut Subscriber<MissionEvent>, kind: &str, limit: Duration) -> MissionEvent {
+    within(limit, kind, async {
+        loop {
+            let e = events.recv().await.unwrap();
+            if e.msg.kind == kind {
+                break e.msg.clone();
+            }
+        }
+    })
+    .await
+}
+
+async fn wait_phase(
+    status: &mut Subscriber<MissionStatus>,
+    what: &str,
+    limit: Duration,
+    f: impl Fn(&MissionPhase) -> bool,
+) -> MissionStatus {
+    within(limit, what, async {
+        loop {
+            let s = status.recv().await.unwrap();
+            if f(&s.msg.phase) {
+                break s.msg.clone();
+            }
+        }
+    })
+    .await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("test").unwrap();
+    let stop = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        a.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let perception = tokio::spawn(socrates_perception::service::run(
+        a.clone(),
+        keys.clone(),
+        Arc::new(SimOracle::default()),
+        stop.clone(),
+    ));
+    // No embedding model: the mission must still run, on a uniform prior.
+    let search = tokio::spawn(socrates_search::service::run(
+        a.clone(),
+        keys.clone(),
+        SearchServiceConfig::new(maps()),
+        PriorEngine::default(),
+        stop.clone(),
+    ));
+    let house = AnnotatedMap::load(maps().join("house")).unwrap();
+    let operator = tokio::spawn(socrates_search::operator::serve(
+        b.clone(),
+        keys.clone(),
+        Arc::new(SimOperator::new(&house, Some("mom".into()))),
+        stop.clone(),
+    ));
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
+        .await
+        .unwrap();
+    let mut events = node.subscriber::<MissionEvent>(keys.mission_events(), 512).await.unwrap();
+    let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 512).await.unwrap();
+
+    let mut unknown = mom_request("bad-1");
+    unknown.map = "atlantis".into();
+    match command(&node, &keys, MissionCommand::Start(unknown)).await {
+        MissionReply::Rejected { reason } => assert!(reason.contains("atlantis"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    let mut escape = mom_request("bad-2");
+    escape.map = "../maps/house".into();
+    assert!(matches!(command(&node, &keys, MissionCommand::Start(escape)).await, MissionReply::Rejected { .. }));
+    // Empty text never reaches the service: the query fails to encode.
+    let mut empty = mom_request("bad-3");
+    empty.appearance = " ".into();
+    let r = node
+        .query::<MissionCommand, MissionReply>(
+            keys.svc_mission(),
+            &MissionCommand::Start(empty),
+            Duration::from_secs(5),
+        )
+        .await;
+    assert!(matches!(r, Err(QueryError::Encode(_))), "{r:?}");
+
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Start(mom_request("m1"))).await,
+        MissionReply::Accepted { .. }
+    ));
+    match command(&node, &keys, MissionCommand::Start(mom_request("m2"))).await {
+        MissionReply::Rejected { reason } => assert!(reason.contains("m1 is running"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    let fallback = wait_event(&mut events, "prior_fallback", Duration::from_secs(10)).await;
+    assert!(fallback.message.contains("uniform"), "{}", fallback.message);
+    let done = wait_phase(&mut status, "mission end", Duration::from_secs(120), |p| {
+        matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
+    })
+    .await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
+    assert!(done.path_length_m < 20.0, "{}", done.path_length_m);
+    assert_eq!(done.false_detections, 0);
+    // Finished missions free the service.
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Cancel { mission_id: "m1".into() }).await,
+        MissionReply::Rejected { .. }
+    ));
+
+    stop.cancel();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+    for t in [perception, search, operator] {
+        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_and_cancel() {
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("test").unwrap();
+    let stop = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        a.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let mut cfg = SearchServiceConfig::new(maps());
+    cfg.operator_timeout = Duration::from_secs(1);
+    let search =
+        tokio::spawn(socrates_search::service::run(a.clone(), keys.clone(), cfg, PriorEngine::default(), stop.clone()));
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
+        .await
+        .unwrap();
+    let mut events = node.subscriber::<MissionEvent>(keys.mission_events(), 512).await.unwrap();
+    let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 512).await.unwrap();
+
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Start(mom_request("w1"))).await,
+        MissionReply::Accepted { .. }
+    ));
+    // No perception service yet: the mission says so and waits.
+    wait_event(&mut events, "perception_down", Duration::from_secs(20)).await;
+    let perception_stop = CancellationToken::new();
+    let perception = tokio::spawn(socrates_perception::service::run(
+        b.clone(),
+        keys.clone(),
+        Arc::new(SimOracle::default()),
+        perception_stop.clone(),
+    ));
+    // It resumes, finds the mom, and nobody answers the question: the candidate is skipped.
+    wait_event(&mut events, "operator_question", Duration::from_secs(60)).await;
+    let skipped = wait_event(&mut events, "operator_timeout", Duration::from_secs(10)).await;
+    assert!(skipped.message.contains("skipped"), "{}", skipped.message);
+
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Pause { mission_id: "w1".into() }).await,
+        MissionReply::Accepted { .. }
+    ));
+    wait_phase(&mut status, "paused", Duration::from_secs(30), |p| *p == MissionPhase::Paused).await;
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Resume { mission_id: "w1".into() }).await,
+        MissionReply::Accepted { .. }
+    ));
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Pause { mission_id: "nope".into() }).await,
+        MissionReply::Rejected { .. }
+    ));
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Cancel { mission_id: "w1".into() }).await,
+        MissionReply::Accepted { .. }
+    ));
+    wait_phase(&mut status, "cancelled", Duration::from_secs(10), |p| *p == MissionPhase::Cancelled).await;
+
+    stop.cancel();
+    perception_stop.cancel();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+    for t in [search, perception] {
+        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
+    }
+}
