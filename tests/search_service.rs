@@ -247,3 +247,69 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
         within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
     }
 }
+
+/// Issue 3's end-to-end check: the real ONNX models in the loop. People are drawn as photo
+/// sprites, the offline backend (YOLOX-Nano, face models, measured colours) answers, the prior
+/// comes from MiniLM, and the mission finds the student in the robot workspace. Needs
+/// `SOCRATES_MODELS`, `SOCRATES_DATA`, `SOCRATES_EMBEDDINGS` and `ORT_DYLIB_PATH` (`.ci/run`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
+    socrates_tests::init_tracing();
+    let env =
+        |v: &str| PathBuf::from(std::env::var_os(v).unwrap_or_else(|| panic!("{v} is not set: run through .ci/run")));
+    let offline = socrates_perception::OfflineBackend::load(&env("SOCRATES_MODELS"), 2).unwrap();
+    let mut cfg = SimConfig::new(maps().join("lab"));
+    cfg.start = Some(Pose2D::new(16.5, 9.0, 3.1));
+    cfg.sprites = Some(env("SOCRATES_DATA").join("sprites"));
+    let robot_backend = SimRobot::new(&cfg).unwrap();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("test").unwrap();
+    let stop = CancellationToken::new();
+    let robot =
+        tokio::spawn(socrates_robot::run(a.clone(), keys.clone(), robot_backend, RobotConfig::default(), stop.clone()));
+    let perception =
+        tokio::spawn(socrates_perception::service::run(b.clone(), keys.clone(), Arc::new(offline), stop.clone()));
+    let priors = PriorEngine::from_env();
+    assert!(priors.embedder.is_some(), "SOCRATES_EMBEDDINGS must point at MiniLM");
+    let search = tokio::spawn(socrates_search::service::run(
+        a.clone(),
+        keys.clone(),
+        SearchServiceConfig::new(maps()),
+        priors,
+        stop.clone(),
+    ));
+    let lab = AnnotatedMap::load(maps().join("lab")).unwrap();
+    let operator = tokio::spawn(socrates_search::operator::serve(
+        b.clone(),
+        keys.clone(),
+        Arc::new(SimOperator::new(&lab, Some("s1".into()))),
+        stop.clone(),
+    ));
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    for s in [Service::Search, Service::Perception, Service::Robot] {
+        within(Duration::from_secs(20), "liveliness", node.wait_for(s, Duration::from_secs(20))).await.unwrap();
+    }
+    let mut events = node.subscriber::<MissionEvent>(keys.mission_events(), 1024).await.unwrap();
+    let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 1024).await.unwrap();
+    let request = MissionRequest {
+        mission_id: "real".into(),
+        appearance: "wearing a white shirt with black hair".into(),
+        clue: "student that works with robots".into(),
+        map: "lab".into(),
+        search: SearchMethod::Socrates,
+        approach: ApproachMethod::Baseline,
+    };
+    assert!(matches!(command(&node, &keys, MissionCommand::Start(request)).await, MissionReply::Accepted { .. }));
+    let prior = wait_event(&mut events, "area_selected", Duration::from_secs(20)).await;
+    assert!(prior.message.starts_with("workspace with robots"), "{}", prior.message);
+    let done = wait_phase(&mut status, "mission end", Duration::from_secs(240), |p| {
+        matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
+    })
+    .await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
+    stop.cancel();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+    for t in [perception, search, operator] {
+        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
+    }
+}
