@@ -136,8 +136,9 @@ enum Step {
 
 enum Travel {
     Arrived,
-    /// Stopped early (a glance led to a verification, or the goal is unreachable).
+    /// Stopped early: a glance led to a verification elsewhere.
     Diverted,
+    Unreachable,
     Found(Found),
 }
 
@@ -426,7 +427,7 @@ impl<P: Platform> Search<'_, P> {
         };
         for (k, hop) in hops.iter().enumerate() {
             if !self.drive(*hop).await? {
-                return Ok(Travel::Diverted);
+                return Ok(Travel::Unreachable);
             }
             self.check_budget().await?;
             if k + 1 == hops.len() {
@@ -480,9 +481,9 @@ impl<P: Platform> Search<'_, P> {
             self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
             match self.travel(goal).await? {
                 Travel::Found(f) => return Ok(Step::Found(f)),
-                Travel::Arrived => {}
+                Travel::Arrived | Travel::Diverted => {}
                 // Never try it again.
-                Travel::Diverted => self.history.push(goal),
+                Travel::Unreachable => self.history.push(goal),
             }
         }
     }
