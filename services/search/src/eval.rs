@@ -355,6 +355,7 @@ pub fn method_colour(name: &str) -> [u8; 3] {
 }
 
 /// One plot per (map, person, start) with every method's trajectory, like the paper's Fig. 4.
+/// Colours: cow red, cow-indirect orange, knowledge-prior blue, socrates green.
 pub fn trajectory_plots(maps: &[&EvalMap], episodes: &[Episode]) -> Vec<(String, image::RgbImage)> {
     let mut groups: std::collections::BTreeMap<(String, String, usize), Vec<&Episode>> = Default::default();
     for e in episodes {
@@ -367,14 +368,20 @@ pub fn trajectory_plots(maps: &[&EvalMap], episodes: &[Episode]) -> Vec<(String,
             .priors
             .get(&person)
             .map(|p| m.map.labels().iter().zip(&p.p).map(|(l, v)| ((*l).to_owned(), *v)).collect::<Vec<_>>());
+        let short = |m: &str| match m {
+            "cow" => "cow",
+            "cow-indirect" => "c-ind",
+            "knowledge-prior" => "kp",
+            _ => "soc",
+        };
         let legend: Vec<String> = eps
             .iter()
-            .map(|e| format!("{} {} {:.0}m", e.method, if e.success { "ok" } else { "fail" }, e.path_m))
+            .map(|e| format!("{} {:.0}m {}", short(&e.method), e.path_m, if e.success { "ok" } else { "X" }))
             .collect();
         let overlay = socrates_map::render::Overlay {
             paths: eps.iter().map(|e| (e.trajectory.clone(), method_colour(&e.method))).collect(),
             markers: Vec::new(),
-            title: Some(format!("{map}: {person} from start {start}; {}", legend.join(", "))),
+            title: Some(format!("{person}/{start}: {}", legend.join(" | "))),
             area_weights: weights.unwrap_or_default(),
         };
         out.push((format!("{map}_{person}_{start}.png"), socrates_map::render::render(&m.map, &overlay, 40.0)));

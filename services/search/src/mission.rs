@@ -142,7 +142,7 @@ enum Travel {
     Found(Found),
 }
 
-/// Points every `step` metres along `path`, ending at its end.
+/// Points every `step` metres along `path`, ending at its end (`hops_*` tests below).
 fn hops(path: &[(f64, f64)], step: f64) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut since = 0.0;
@@ -156,15 +156,12 @@ fn hops(path: &[(f64, f64)], step: f64) -> Vec<(f64, f64)> {
         }
         since = (since + len) % step;
     }
-    match path.last() {
-        Some(&end) => {
-            // Drop a hop that would land within half a step of the end.
-            if out.last().is_some_and(|h: &(f64, f64)| (h.0 - end.0).hypot(h.1 - end.1) < step / 2.0) {
-                out.pop();
-            }
-            out.push(end);
+    if let Some(&end) = path.last() {
+        // Drop a hop that would land within half a step of the end.
+        if out.last().is_some_and(|h: &(f64, f64)| (h.0 - end.0).hypot(h.1 - end.1) < step / 2.0) {
+            out.pop();
         }
-        None => {}
+        out.push(end);
     }
     out
 }
@@ -705,5 +702,20 @@ impl<P: Platform> Search<'_, P> {
                 Ok(Step::Continue)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hops;
+
+    #[test]
+    fn hops_are_evenly_spaced_along_the_path_and_end_at_its_end() {
+        let h = hops(&[(0.0, 0.0), (5.0, 0.0), (5.0, 3.0)], 2.0);
+        assert_eq!(h, vec![(2.0, 0.0), (4.0, 0.0), (5.0, 1.0), (5.0, 3.0)]);
+        // Nothing within half a step of the end.
+        assert_eq!(hops(&[(0.0, 0.0), (4.5, 0.0)], 2.0), vec![(2.0, 0.0), (4.5, 0.0)]);
+        assert_eq!(hops(&[(0.0, 0.0), (1.0, 0.0)], 2.0), vec![(1.0, 0.0)]);
+        assert!(hops(&[], 2.0).is_empty());
     }
 }

@@ -1,5 +1,6 @@
-//! The `socrates` binary as a user runs it: the README's main job, map rendering, and clear
-//! errors for bad input.
+//! The `socrates` binary as a user runs it: the README's main job (a full mission), the
+//! benchmark, tours, map rendering, and clear errors for bad input. The main job needs
+//! `SOCRATES_EMBEDDINGS` and `ORT_DYLIB_PATH` (set by `.ci/run`) for its prior.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -16,10 +17,64 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
+/// The README's main job, exactly: a full search for the house's first scenario person.
 #[test]
-fn run_tours_the_house_and_writes_a_trajectory_plot() {
+fn run_finds_the_person_and_writes_a_trajectory_plot() {
     let out = tempfile::tempdir().unwrap();
     let o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("looking for \"wearing a white shirt with black hair\""), "{stdout}");
+    // The embedding prior (MiniLM from the set-up) sends the robot to the kitchen first.
+    assert!(stdout.contains("Embedding prior: kitchen 1.00"), "{stdout}");
+    assert!(stdout.contains("area_selected      kitchen"), "{stdout}");
+    assert!(stdout.contains("operator_answer    sim: yes"), "{stdout}");
+    assert!(stdout.contains("found the person:"), "{stdout}");
+    let plot = image::open(out.path().join("trajectory.png")).unwrap();
+    assert!(plot.width() > 600);
+}
+
+#[test]
+fn run_refuses_unknown_people_methods_and_empty_descriptions() {
+    let o = socrates().args(["run", "--map", "maps/house", "--person", "santa"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no person \"santa\"") && err.contains("dad, mom"), "{err}");
+    let o = socrates().args(["run", "--map", "maps/house", "--method", "psychic"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+    let o = socrates().args(["run", "--map", "maps/house", "--appearance", " ", "--clue", "dad"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("give both --appearance and --clue"));
+}
+
+#[test]
+fn eval_writes_the_table_the_json_the_episodes_and_the_logs() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["eval", "--maps", "maps/house", "--methods", "cow,socrates", "--no-plots", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("| socrates |") && stdout.contains("16 episodes"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("results.json")).unwrap()).unwrap();
+    for m in ["cow", "socrates"] {
+        for k in ["sr", "spl", "spf", "fd", "episodes"] {
+            assert!(json["overall"][m][k].is_number(), "{m}.{k} in {json}");
+        }
+        assert_eq!(json["overall"][m]["episodes"], 8);
+    }
+    let csv = std::fs::read_to_string(out.path().join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 17);
+    assert_eq!(std::fs::read_dir(out.path().join("logs")).unwrap().count(), 16);
+    let o = socrates().args(["eval", "--maps", "maps/house", "--methods", "magic"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+}
+
+#[test]
+fn tour_visits_every_area_and_writes_a_trajectory_plot() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates().args(["tour", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("done: 3 of 3 goals reached"), "{stdout}");
@@ -33,10 +88,10 @@ fn run_tours_the_house_and_writes_a_trajectory_plot() {
 }
 
 #[test]
-fn goto_in_run_reaches_a_point_and_refuses_a_wall() {
+fn goto_in_tour_reaches_a_point_and_refuses_a_wall() {
     let out = tempfile::tempdir().unwrap();
     let o = socrates()
-        .args(["run", "--map", "maps/house", "--camera-hz", "0", "--goto", "10,6.75", "--out"])
+        .args(["tour", "--map", "maps/house", "--camera-hz", "0", "--goto", "10,6.75", "--out"])
         .arg(out.path())
         .output()
         .unwrap();
@@ -44,7 +99,7 @@ fn goto_in_run_reaches_a_point_and_refuses_a_wall() {
     // A goal inside furniture (the TV stand) is refused with the reason, and the exit status
     // says so. (Goals within half a metre of free space are moved there instead.)
     let o = socrates()
-        .args(["run", "--map", "maps/house", "--camera-hz", "0", "--goto", "15.25,4.25", "--out"])
+        .args(["tour", "--map", "maps/house", "--camera-hz", "0", "--goto", "15.25,4.25", "--out"])
         .arg(out.path())
         .output()
         .unwrap();
@@ -74,7 +129,7 @@ fn bad_arguments_fail_with_a_clear_message() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("finite"), "{}", String::from_utf8_lossy(&o.stderr));
 
-    let o = socrates().args(["run", "--start", "0.2,3,0", "--goto", "1,1"]).output().unwrap();
+    let o = socrates().args(["tour", "--start", "0.2,3,0", "--goto", "1,1"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not free for the robot"));
 
