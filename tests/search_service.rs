@@ -45,6 +45,62 @@ fn mom_request(id: &str) -> MissionRequest {
     }
 }
 
+type Task = tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>;
+
+/// The robot service on `session` with the default rates.
+fn spawn_robot(
+    session: &zenoh::Session,
+    keys: &Keys,
+    backend: SimRobot,
+    stop: &CancellationToken,
+) -> tokio::task::JoinHandle<Result<(), socrates_robot::RobotError>> {
+    tokio::spawn(socrates_robot::run(session.clone(), keys.clone(), backend, RobotConfig::default(), stop.clone()))
+}
+
+fn spawn_perception(
+    session: &zenoh::Session,
+    keys: &Keys,
+    backend: Arc<dyn socrates_perception::PerceptionBackend>,
+    stop: &CancellationToken,
+) -> Task {
+    tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), backend, stop.clone()))
+}
+
+fn spawn_search(
+    session: &zenoh::Session,
+    keys: &Keys,
+    cfg: SearchServiceConfig,
+    priors: PriorEngine,
+    stop: &CancellationToken,
+) -> Task {
+    tokio::spawn(socrates_search::service::run(session.clone(), keys.clone(), cfg, priors, stop.clone()))
+}
+
+fn spawn_sim_operator(
+    session: &zenoh::Session,
+    keys: &Keys,
+    map: &str,
+    target: &str,
+    stop: &CancellationToken,
+) -> Task {
+    let map = AnnotatedMap::load(maps().join(map)).unwrap();
+    let operator = Arc::new(SimOperator::new(&map, Some(target.into())));
+    tokio::spawn(socrates_search::operator::serve(session.clone(), keys.clone(), operator, stop.clone()))
+}
+
+/// Stops everything and checks every service returned cleanly.
+async fn shut_down(
+    stop: &CancellationToken,
+    robot: tokio::task::JoinHandle<Result<(), socrates_robot::RobotError>>,
+    tasks: Vec<Task>,
+) {
+    stop.cancel();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+    for t in tasks {
+        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
+    }
+}
+
 async fn command(node: &Node, keys: &Keys, c: MissionCommand) -> MissionReply {
     within(Duration::from_secs(15), "mission reply", async {
         loop {
@@ -93,34 +149,11 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
     let (a, b) = session_pair().await;
     let keys = Keys::new("test").unwrap();
     let stop = CancellationToken::new();
-    let robot = tokio::spawn(socrates_robot::run(
-        a.clone(),
-        keys.clone(),
-        robot_near_mom(),
-        RobotConfig::default(),
-        stop.clone(),
-    ));
-    let perception = tokio::spawn(socrates_perception::service::run(
-        a.clone(),
-        keys.clone(),
-        Arc::new(SimOracle::default()),
-        stop.clone(),
-    ));
+    let robot = spawn_robot(&a, &keys, robot_near_mom(), &stop);
+    let perception = spawn_perception(&a, &keys, Arc::new(SimOracle::default()), &stop);
     // No embedding model: the mission must still run, on a uniform prior.
-    let search = tokio::spawn(socrates_search::service::run(
-        a.clone(),
-        keys.clone(),
-        SearchServiceConfig::new(maps()),
-        PriorEngine::default(),
-        stop.clone(),
-    ));
-    let house = AnnotatedMap::load(maps().join("house")).unwrap();
-    let operator = tokio::spawn(socrates_search::operator::serve(
-        b.clone(),
-        keys.clone(),
-        Arc::new(SimOperator::new(&house, Some("mom".into()))),
-        stop.clone(),
-    ));
+    let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), PriorEngine::default(), &stop);
+    let operator = spawn_sim_operator(&b, &keys, "house", "mom", &stop);
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);
     within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
         .await
@@ -172,11 +205,7 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
         MissionReply::Rejected { .. }
     ));
 
-    stop.cancel();
-    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
-    for t in [perception, search, operator] {
-        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
-    }
+    shut_down(&stop, robot, vec![perception, search, operator]).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -185,17 +214,10 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
     let (a, b) = session_pair().await;
     let keys = Keys::new("test").unwrap();
     let stop = CancellationToken::new();
-    let robot = tokio::spawn(socrates_robot::run(
-        a.clone(),
-        keys.clone(),
-        robot_near_mom(),
-        RobotConfig::default(),
-        stop.clone(),
-    ));
+    let robot = spawn_robot(&a, &keys, robot_near_mom(), &stop);
     let mut cfg = SearchServiceConfig::new(maps());
     cfg.operator_timeout = Duration::from_secs(1);
-    let search =
-        tokio::spawn(socrates_search::service::run(a.clone(), keys.clone(), cfg, PriorEngine::default(), stop.clone()));
+    let search = spawn_search(&a, &keys, cfg, PriorEngine::default(), &stop);
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);
     within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
         .await
@@ -210,12 +232,7 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
     // No perception service yet: the mission says so and waits.
     wait_event(&mut events, "perception_down", Duration::from_secs(20)).await;
     let perception_stop = CancellationToken::new();
-    let perception = tokio::spawn(socrates_perception::service::run(
-        b.clone(),
-        keys.clone(),
-        Arc::new(SimOracle::default()),
-        perception_stop.clone(),
-    ));
+    let perception = spawn_perception(&b, &keys, Arc::new(SimOracle::default()), &perception_stop);
     // It resumes, finds the mom, and nobody answers the question: the candidate is skipped.
     wait_event(&mut events, "operator_question", Duration::from_secs(60)).await;
     let skipped = wait_event(&mut events, "operator_timeout", Duration::from_secs(10)).await;
@@ -240,12 +257,8 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
     ));
     wait_phase(&mut status, "cancelled", Duration::from_secs(10), |p| *p == MissionPhase::Cancelled).await;
 
-    stop.cancel();
     perception_stop.cancel();
-    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
-    for t in [search, perception] {
-        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
-    }
+    shut_down(&stop, robot, vec![search, perception]).await;
 }
 
 /// Issue 3's end-to-end check: the real ONNX models in the loop. People are drawn as photo
@@ -265,26 +278,12 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
     let (a, b) = session_pair().await;
     let keys = Keys::new("test").unwrap();
     let stop = CancellationToken::new();
-    let robot =
-        tokio::spawn(socrates_robot::run(a.clone(), keys.clone(), robot_backend, RobotConfig::default(), stop.clone()));
-    let perception =
-        tokio::spawn(socrates_perception::service::run(b.clone(), keys.clone(), Arc::new(offline), stop.clone()));
+    let robot = spawn_robot(&a, &keys, robot_backend, &stop);
+    let perception = spawn_perception(&b, &keys, Arc::new(offline), &stop);
     let priors = PriorEngine::from_env();
     assert!(priors.embedder.is_some(), "SOCRATES_EMBEDDINGS must point at MiniLM");
-    let search = tokio::spawn(socrates_search::service::run(
-        a.clone(),
-        keys.clone(),
-        SearchServiceConfig::new(maps()),
-        priors,
-        stop.clone(),
-    ));
-    let lab = AnnotatedMap::load(maps().join("lab")).unwrap();
-    let operator = tokio::spawn(socrates_search::operator::serve(
-        b.clone(),
-        keys.clone(),
-        Arc::new(SimOperator::new(&lab, Some("s1".into()))),
-        stop.clone(),
-    ));
+    let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), priors, &stop);
+    let operator = spawn_sim_operator(&b, &keys, "lab", "s1", &stop);
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);
     for s in [Service::Search, Service::Perception, Service::Robot] {
         within(Duration::from_secs(20), "liveliness", node.wait_for(s, Duration::from_secs(20))).await.unwrap();
@@ -307,9 +306,5 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
     })
     .await;
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
-    stop.cancel();
-    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
-    for t in [perception, search, operator] {
-        within(Duration::from_secs(5), "shutdown", t).await.unwrap().unwrap();
-    }
+    shut_down(&stop, robot, vec![perception, search, operator]).await;
 }

@@ -294,18 +294,8 @@ impl Navigator {
         let mut tick = tokio::time::interval(CMD_PERIOD);
         let mut last_check = tokio::time::Instant::now();
         loop {
-            tokio::select! {
-                _ = shutdown.cancelled() => {
-                    self.stop().await;
-                    return Err(NavError::Cancelled);
-                }
-                _ = tick.tick() => {}
-            }
-            let state = self.robot_state(Duration::from_secs(2)).await?;
+            let state = self.next_tick(&mut tick, shutdown).await?;
             on_step(&state);
-            if state.estopped {
-                return Err(NavError::EStopped);
-            }
             let step = follower.step(state.pose);
             if step.done {
                 self.stop().await;
@@ -341,6 +331,27 @@ impl Navigator {
         }
     }
 
+    /// Waits for the next control tick and returns the robot's state then; stops the robot and
+    /// errors when cancelled, and errors when the robot is E-stopped.
+    async fn next_tick(
+        &mut self,
+        tick: &mut tokio::time::Interval,
+        shutdown: &CancellationToken,
+    ) -> Result<RobotState, NavError> {
+        tokio::select! {
+            _ = shutdown.cancelled() => {
+                self.stop().await;
+                return Err(NavError::Cancelled);
+            }
+            _ = tick.tick() => {}
+        }
+        let state = self.robot_state(Duration::from_secs(2)).await?;
+        if state.estopped {
+            return Err(NavError::EStopped);
+        }
+        Ok(state)
+    }
+
     /// Turns in place to `heading` (map frame, radians), within 3°.
     pub async fn turn_to(
         &mut self,
@@ -351,17 +362,7 @@ impl Navigator {
         let deadline = tokio::time::Instant::now() + timeout;
         let mut tick = tokio::time::interval(CMD_PERIOD);
         loop {
-            tokio::select! {
-                _ = shutdown.cancelled() => {
-                    self.stop().await;
-                    return Err(NavError::Cancelled);
-                }
-                _ = tick.tick() => {}
-            }
-            let state = self.robot_state(Duration::from_secs(2)).await?;
-            if state.estopped {
-                return Err(NavError::EStopped);
-            }
+            let state = self.next_tick(&mut tick, shutdown).await?;
             let err = wrap(heading - state.pose.theta);
             if err.abs() < 3f64.to_radians() {
                 self.stop().await;

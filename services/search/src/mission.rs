@@ -431,17 +431,7 @@ impl<P: Platform> Search<'_, P> {
                 break;
             }
             let before = self.pose().await?;
-            let frame = self.platform.capture().await.map_err(platform_failure)?;
-            self.coverage.look(
-                self.map,
-                (frame.pose.x, frame.pose.y),
-                frame.pose.theta,
-                self.cfg.hfov_rad,
-                self.cfg.coverage_range_m,
-            );
-            let step =
-                if indirect(self.cfg.method) { self.indirect(&frame).await? } else { self.direct(&frame).await? };
-            if let Step::Found(f) = step {
+            if let Step::Found(f) = self.glance().await? {
                 return Ok(Travel::Found(f));
             }
             let after = self.pose().await?;
@@ -494,22 +484,29 @@ impl<P: Platform> Search<'_, P> {
             if k > 0 {
                 self.platform.turn_to(heading).await.map_err(platform_failure)?;
             }
-            let frame = self.platform.capture().await.map_err(platform_failure)?;
-            self.coverage.look(
-                self.map,
-                (frame.pose.x, frame.pose.y),
-                frame.pose.theta,
-                self.cfg.hfov_rad,
-                self.cfg.coverage_range_m,
-            );
-            let step =
-                if indirect(self.cfg.method) { self.indirect(&frame).await? } else { self.direct(&frame).await? };
-            if let Step::Found(f) = step {
+            if let Step::Found(f) = self.glance().await? {
                 return Ok(Step::Found(f));
             }
             self.check_budget().await?;
         }
         Ok(Step::Continue)
+    }
+
+    /// A frame from where the robot stands: what it covers is searched, whoever is in it is
+    /// checked (directly or indirectly, by method).
+    async fn glance(&mut self) -> Result<Step, Failure> {
+        let frame = self.platform.capture().await.map_err(platform_failure)?;
+        self.mark_seen(&frame);
+        if indirect(self.cfg.method) {
+            self.indirect(&frame).await
+        } else {
+            self.direct(&frame).await
+        }
+    }
+
+    fn mark_seen(&mut self, frame: &CameraFrame) {
+        let (pose, cfg) = (frame.pose, self.cfg);
+        self.coverage.look(self.map, (pose.x, pose.y), pose.theta, cfg.hfov_rad, cfg.coverage_range_m);
     }
 
     fn is_rejected(&self, p: (f64, f64)) -> bool {
@@ -590,13 +587,7 @@ impl<P: Platform> Search<'_, P> {
         let bearing = (person.1 - here.y).atan2(person.0 - here.x);
         self.platform.turn_to(bearing).await.map_err(platform_failure)?;
         let frame = self.platform.capture().await.map_err(platform_failure)?;
-        self.coverage.look(
-            self.map,
-            (frame.pose.x, frame.pose.y),
-            frame.pose.theta,
-            cfg.hfov_rad,
-            cfg.coverage_range_m,
-        );
+        self.mark_seen(&frame);
         let mark_checked = |s: &mut Self| s.checked.push(Checked { person, from: (here.x, here.y) });
         let detections = match self.platform.detect(&frame).await {
             Ok(d) => d,
