@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use socrates_perception::{OfflineBackend, PerceptionBackend, SimOracle};
+use socrates_perception::{OfflineBackend, OracleNoise, PerceptionBackend, SimOracle};
 use socrates_proto::{
     Image, ImageEncoding, Keys, PerceptionInput, PerceptionReply, PerceptionRequest, Pose2D, Service,
 };
@@ -122,15 +122,17 @@ async fn the_sim_oracle_answers_a_sim_frame_through_zenoh() {
     let service = tokio::spawn(socrates_perception::service::run(
         a.clone(),
         keys.clone(),
-        Arc::new(SimOracle::default()),
+        // The service's plumbing is under test, not the noise model: no misreads.
+        Arc::new(SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } }),
         shutdown.clone(),
     ));
     let node = Node::new(b, keys.clone(), Service::Search);
     within(T, "perception liveliness", node.wait_for(Service::Perception, T)).await.unwrap();
     let frame = sim_frame();
+    let dad = frame.sim_truth.as_ref().unwrap().iter().find(|p| p.person_id == "dad").unwrap().bbox;
     let req = PerceptionRequest::Appearance {
         inputs: vec![frame],
-        person: None,
+        person: Some(dad),
         appearance: "wearing a white shirt with black hair".into(),
     };
     let PerceptionReply::Appearance(v) = ask(&node, &keys, &req).await else { panic!() };

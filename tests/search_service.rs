@@ -45,6 +45,12 @@ fn mom_request(id: &str) -> MissionRequest {
     }
 }
 
+/// The sim oracle without misreads: these tests are about the services, not perception noise
+/// (a misread would send a real-time mission on a long tour of the house).
+fn exact_oracle() -> Arc<dyn socrates_perception::PerceptionBackend> {
+    Arc::new(SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } })
+}
+
 type Task = tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>;
 
 /// The robot service on `session` with the default rates.
@@ -150,7 +156,7 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
     let keys = Keys::new("test").unwrap();
     let stop = CancellationToken::new();
     let robot = spawn_robot(&a, &keys, robot_near_mom(), &stop);
-    let perception = spawn_perception(&a, &keys, Arc::new(SimOracle::default()), &stop);
+    let perception = spawn_perception(&a, &keys, exact_oracle(), &stop);
     // No embedding model: the mission must still run, on a uniform prior.
     let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), PriorEngine::default(), &stop);
     let operator = spawn_sim_operator(&b, &keys, "house", "mom", &stop);
@@ -199,10 +205,20 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
     assert!(done.path_length_m < 20.0, "{}", done.path_length_m);
     assert_eq!(done.false_detections, 0);
-    // Finished missions free the service.
+    // A finished mission frees the service for the next one (the task ends a moment after
+    // its final status).
+    within(Duration::from_secs(5), "the next start", async {
+        while !matches!(
+            command(&node, &keys, MissionCommand::Start(mom_request("m3"))).await,
+            MissionReply::Accepted { .. }
+        ) {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
     assert!(matches!(
-        command(&node, &keys, MissionCommand::Cancel { mission_id: "m1".into() }).await,
-        MissionReply::Rejected { .. }
+        command(&node, &keys, MissionCommand::Cancel { mission_id: "m3".into() }).await,
+        MissionReply::Accepted { .. }
     ));
 
     shut_down(&stop, robot, vec![perception, search, operator]).await;
@@ -232,7 +248,7 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
     // No perception service yet: the mission says so and waits.
     wait_event(&mut events, "perception_down", Duration::from_secs(20)).await;
     let perception_stop = CancellationToken::new();
-    let perception = spawn_perception(&b, &keys, Arc::new(SimOracle::default()), &perception_stop);
+    let perception = spawn_perception(&b, &keys, exact_oracle(), &perception_stop);
     // It resumes, finds the mom, and nobody answers the question: the candidate is skipped.
     wait_event(&mut events, "operator_question", Duration::from_secs(60)).await;
     let skipped = wait_event(&mut events, "operator_timeout", Duration::from_secs(10)).await;

@@ -398,11 +398,16 @@ impl ZenohPlatform {
         let mut warned = false;
         loop {
             self.gate().await?;
-            match self
-                .node
-                .query::<PerceptionRequest, PerceptionReply>(self.keys.svc_perception(), &req, self.timeouts.perception)
-                .await
-            {
+            let query = self.node.query::<PerceptionRequest, PerceptionReply>(
+                self.keys.svc_perception(),
+                &req,
+                self.timeouts.perception,
+            );
+            let reply = tokio::select! {
+                _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                r = query => r,
+            };
+            match reply {
                 Ok(r) => return Ok(r.msg),
                 Err(QueryError::NoReply) => {
                     if !warned {
@@ -443,7 +448,10 @@ impl ZenohPlatform {
 
 impl Platform for ZenohPlatform {
     async fn state(&mut self) -> Result<RobotState, PlatformError> {
-        let s = self.nav.robot_state(Duration::from_secs(5)).await.map_err(Self::nav_error)?;
+        let s = tokio::select! {
+            _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+            s = self.nav.robot_state(Duration::from_secs(5)) => s.map_err(Self::nav_error)?,
+        };
         if s.estopped {
             return Err(PlatformError::Robot("the robot is E-stopped".into()));
         }
