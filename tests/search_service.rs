@@ -324,3 +324,44 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
     shut_down(&stop, robot, vec![perception, search, operator]).await;
 }
+
+/// One trace from the operator's start command through the mission to perception: a stand-in
+/// perception queryable (it sees nobody) records the traceparent of the requests it gets.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_start_command_trace_reaches_the_perception_queries() {
+    use socrates_proto::{PerceptionReply, PerceptionRequest};
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("test").unwrap();
+    let stop = CancellationToken::new();
+    let robot = spawn_robot(&a, &keys, robot_near_mom(), &stop);
+    let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), PriorEngine::default(), &stop);
+    let fake = Node::new(b.clone(), keys.clone(), Service::Perception);
+    let _alive = fake.declare_alive().await.unwrap();
+    let mut queries = fake.queryable::<PerceptionRequest, PerceptionReply>(keys.svc_perception(), 8).await.unwrap();
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
+        .await
+        .unwrap();
+    let sent = {
+        let span = tracing::info_span!("operator_start");
+        let _g = span.enter();
+        let tp = socrates_runtime::telemetry::current_traceparent().expect("a span has a traceparent");
+        assert!(matches!(
+            command(&node, &keys, MissionCommand::Start(mom_request("t1"))).await,
+            MissionReply::Accepted { .. }
+        ));
+        tp
+    };
+    let q = within(Duration::from_secs(20), "a perception query", queries.recv()).await.unwrap();
+    let got = q.meta.traceparent.clone().expect("the query carries a traceparent");
+    let trace_id = |tp: &str| tp.split('-').nth(1).unwrap().to_owned();
+    assert_eq!(trace_id(&got), trace_id(&sent), "one trace from the start command to perception");
+    q.reply(&PerceptionReply::Detect(vec![Ok(Vec::new())])).await.unwrap();
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Cancel { mission_id: "t1".into() }).await,
+        MissionReply::Accepted { .. }
+    ));
+    drop(queries);
+    shut_down(&stop, robot, vec![search]).await;
+}

@@ -249,9 +249,10 @@ fn start(
         (node.clone(), keys.clone(), priors.clone(), config.timeouts, cancel.clone());
     let health = health.clone();
     let mission_id = req.mission_id.clone();
-    let done = tokio::spawn(async move {
-        let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
-        let _ = &span;
+    // A child of the start command's span (which follows the caller's trace), entered for the
+    // whole mission: every perception and operator query carries it on.
+    let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
+    let mission = async move {
         health.set(HealthState::Ready, format!("mission {} running", req.mission_id));
         let outcome = run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, token, timeouts).await;
         match outcome {
@@ -261,7 +262,8 @@ fn start(
             Err(e) => tracing::warn!("mission could not run: {e}"),
         }
         health.set(HealthState::Ready, "idle");
-    });
+    };
+    let done = tokio::spawn(tracing::Instrument::instrument(mission, span));
     Ok(Running { mission_id, cancel, control, done })
 }
 
