@@ -36,6 +36,16 @@ impl Drop for TelemetryGuard {
 /// Installs the global tracing subscriber for `service`. Call once per process; a second call
 /// returns an error (tests may ignore it).
 pub fn init_tracing(service: &str, otlp_endpoint: Option<&str>) -> Result<TelemetryGuard, RuntimeError> {
+    init_tracing_with_default(service, otlp_endpoint, "info")
+}
+
+/// [`init_tracing`] with another log filter when `RUST_LOG` is unset (commands that print
+/// their own progress use `warn`, so logs do not repeat it).
+pub fn init_tracing_with_default(
+    service: &str,
+    otlp_endpoint: Option<&str>,
+    default_filter: &str,
+) -> Result<TelemetryGuard, RuntimeError> {
     let resource = opentelemetry_sdk::Resource::builder().with_service_name(service.to_owned()).build();
     let mut builder = SdkTracerProvider::builder().with_resource(resource);
     if let Some(endpoint) = otlp_endpoint {
@@ -58,7 +68,7 @@ pub fn init_tracing(service: &str, otlp_endpoint: Option<&str>) -> Result<Teleme
     let provider = builder.build();
     let tracer = provider.tracer("socrates");
 
-    let log_filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let log_filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_filter));
     let fmt_layer = tracing_subscriber::fmt::layer().with_target(true).with_filter(log_filter);
     let otel_layer =
         tracing_opentelemetry::layer().with_tracer(tracer).with_filter(tracing_subscriber::filter::LevelFilter::INFO);

@@ -340,7 +340,14 @@ fn robot_config(args: &SimArgs) -> RobotConfig {
 #[tokio::main(flavor = "multi_thread")]
 async fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let _telemetry = match socrates_runtime::telemetry::init_tracing("socrates", cli.common.otlp_endpoint.as_deref()) {
+    // Commands that print their own progress log only warnings unless RUST_LOG says otherwise.
+    let quiet = matches!(
+        cli.command,
+        Command::Run { .. } | Command::Mission { .. } | Command::Eval { .. } | Command::Tour { .. }
+    );
+    let default_filter = if quiet { "warn" } else { "info" };
+    let otlp = cli.common.otlp_endpoint.as_deref();
+    let _telemetry = match socrates_runtime::telemetry::init_tracing_with_default("socrates", otlp, default_filter) {
         Ok(g) => Some(g),
         Err(e) => {
             eprintln!("warning: tracing not initialised: {e}");
