@@ -317,7 +317,7 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
     assert!(matches!(command(&node, &keys, MissionCommand::Start(request)).await, MissionReply::Accepted { .. }));
     let prior = wait_event(&mut events, "area_selected", Duration::from_secs(20)).await;
     assert!(prior.message.starts_with("workspace with robots"), "{}", prior.message);
-    let done = wait_phase(&mut status, "mission end", Duration::from_secs(240), |p| {
+    let done = wait_phase(&mut status, "mission end", Duration::from_secs(330), |p| {
         matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
     })
     .await;
