@@ -365,3 +365,44 @@ async fn the_start_command_trace_reaches_the_perception_queries() {
     drop(queries);
     shut_down(&stop, robot, vec![search]).await;
 }
+
+/// The E-stop beats the mission: a latched stop ends it as failed, with the robot's reason,
+/// and it never drives on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_e_stop_ends_the_mission_with_the_robots_reason() {
+    use socrates_proto::RobotControl;
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("test").unwrap();
+    let stop = CancellationToken::new();
+    // Far from everyone, so the mission has driving to do.
+    let mut cfg = SimConfig::new(maps().join("house"));
+    cfg.start = Some(Pose2D::new(14.0, 9.0, 0.0));
+    let robot = spawn_robot(&a, &keys, SimRobot::new(&cfg).unwrap(), &stop);
+    let perception = spawn_perception(&a, &keys, exact_oracle(), &stop);
+    let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), PriorEngine::default(), &stop);
+    let node = Node::new(b.clone(), keys.clone(), Service::Console);
+    within(Duration::from_secs(10), "search liveliness", node.wait_for(Service::Search, Duration::from_secs(10)))
+        .await
+        .unwrap();
+    let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 512).await.unwrap();
+    let control = node.publisher::<RobotControl>(keys.cmd_control(), socrates_runtime::Qos::Safety).await.unwrap();
+    assert!(matches!(
+        command(&node, &keys, MissionCommand::Start(mom_request("e1"))).await,
+        MissionReply::Accepted { .. }
+    ));
+    wait_phase(&mut status, "driving", Duration::from_secs(20), |p| {
+        matches!(p, MissionPhase::GlobalSearch { .. } | MissionPhase::LocalSearch { .. })
+    })
+    .await;
+    control.put(&RobotControl::EStop { reason: "test".into() }).await.unwrap();
+    let done = wait_phase(&mut status, "mission end", Duration::from_secs(20), |p| {
+        matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
+    })
+    .await;
+    match done.phase {
+        MissionPhase::Failed { reason } => assert!(reason.contains("E-stopped"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    shut_down(&stop, robot, vec![perception, search]).await;
+}
