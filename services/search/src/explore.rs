@@ -44,15 +44,6 @@ impl Coverage {
     pub fn is_seen(&self, cell: usize) -> bool {
         self.seen.get(cell).copied().unwrap_or(true)
     }
-
-    /// Share of the area's reachable cells seen so far, in [0, 1].
-    pub fn fraction_seen(&self, map: &AnnotatedMap, area: &Area, reachable: &[f64]) -> f64 {
-        let cells = area_cells(map, area, reachable);
-        if cells.is_empty() {
-            return 1.0;
-        }
-        cells.iter().filter(|&&c| self.is_seen(c)).count() as f64 / cells.len() as f64
-    }
 }
 
 /// Reachable cells (finite distance in `reachable`) inside `area`.
