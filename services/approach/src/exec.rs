@@ -1,0 +1,373 @@
+//! From a reward to motion: the approach problem for FMT*, the speed profile, and the path
+//! follower that turns the plan into expiring velocity commands.
+//!
+//! Planning happens in the person's frame (where the reward lives); collision checks map each
+//! pose back to the map frame and ask the occupancy grid. The goal region is every pose within
+//! [`ApproachConfig::stop_distance_m`] of the person (and outside its keep-out disc) that faces
+//! them, so the reward — not a fixed goal pose — decides where the robot ends: in front, at a
+//! side.
+
+use std::f64::consts::PI;
+
+use socrates_proto::{Pose2D, Twist2D};
+
+use crate::fmt::{self, Bounds, FmtConfig, FmtError, Metric, Problem, Se2};
+use crate::grid::wrap;
+use crate::reward::ApproachReward;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApproachConfig {
+    /// Done when the robot's centre is this close to the person's, metres (paper: 0.6).
+    pub stop_distance_m: f64,
+    /// Nothing plans or drives closer than this to the person's centre, metres.
+    pub keep_out_m: f64,
+    /// "Facing the person": heading within this of the bearing to them, radians.
+    pub facing_tolerance: f64,
+    /// ζ of the paper's cost.
+    pub zeta: f64,
+    pub fmt: FmtConfig,
+    /// Sampling box margin around the robot and the person, metres.
+    pub margin_m: f64,
+    /// Acceleration limit of the speed profile, m/s².
+    pub accel: f64,
+    /// Speed of the baseline's straight drive, m/s.
+    pub baseline_speed: f64,
+    pub lookahead_m: f64,
+    pub max_omega: f64,
+    pub k_heading: f64,
+    /// Re-plan when the person has moved more than this, metres.
+    pub replan_on_move_m: f64,
+}
+
+impl Default for ApproachConfig {
+    fn default() -> Self {
+        Self {
+            stop_distance_m: 0.6,
+            keep_out_m: 0.5,
+            facing_tolerance: 0.35,
+            zeta: 1.5,
+            fmt: FmtConfig { samples: 2500, ..FmtConfig::default() },
+            margin_m: 1.5,
+            accel: 0.4,
+            baseline_speed: 0.6,
+            lookahead_m: 0.35,
+            max_omega: 1.0,
+            k_heading: 1.5,
+            replan_on_move_m: 0.4,
+        }
+    }
+}
+
+/// `p` (map frame) in the frame of `person` (origin at the person, +x where they face).
+pub fn to_person_frame(person: Pose2D, p: Pose2D) -> Se2 {
+    let (dx, dy) = (p.x - person.x, p.y - person.y);
+    let (s, c) = person.theta.sin_cos();
+    Se2::new(c * dx + s * dy, -s * dx + c * dy, wrap(p.theta - person.theta))
+}
+
+/// The inverse of [`to_person_frame`].
+pub fn to_map_frame(person: Pose2D, q: Se2) -> Pose2D {
+    let (s, c) = person.theta.sin_cos();
+    Pose2D::new(person.x + c * q.x - s * q.y, person.y + s * q.x + c * q.y, wrap(q.theta + person.theta))
+}
+
+/// Heading error from facing the person, for a pose in the person's frame.
+pub fn facing_error(q: &Se2) -> f64 {
+    wrap((-q.y).atan2(-q.x) - q.theta).abs()
+}
+
+/// The approach as an FMT* problem. `free(x, y)` answers for the robot's disc in the map frame.
+pub struct ApproachProblem<'a, F: Fn(f64, f64) -> bool> {
+    pub person: Pose2D,
+    pub reward: Option<&'a ApproachReward>,
+    pub free: F,
+    pub config: ApproachConfig,
+    pub metric: Metric,
+}
+
+impl<F: Fn(f64, f64) -> bool> std::fmt::Debug for ApproachProblem<'_, F> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ApproachProblem")
+            .field("person", &self.person)
+            .field("rewarded", &self.reward.is_some())
+            .finish()
+    }
+}
+
+impl<F: Fn(f64, f64) -> bool> ApproachProblem<'_, F> {
+    fn position_free(&self, x: f64, y: f64) -> bool {
+        if x.hypot(y) < self.config.keep_out_m {
+            return false;
+        }
+        let p = to_map_frame(self.person, Se2::new(x, y, 0.0));
+        (self.free)(p.x, p.y)
+    }
+}
+
+impl<F: Fn(f64, f64) -> bool> Problem for ApproachProblem<'_, F> {
+    fn valid(&self, q: &Se2) -> bool {
+        self.position_free(q.x, q.y)
+    }
+    fn motion_valid(&self, a: &Se2, b: &Se2) -> bool {
+        let steps = ((b.x - a.x).hypot(b.y - a.y) / 0.05).ceil().max(1.0) as usize;
+        (1..steps).all(|k| {
+            let t = k as f64 / steps as f64;
+            self.position_free(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
+        })
+    }
+    fn cost(&self, a: &Se2, b: &Se2) -> f64 {
+        let d = self.metric.distance(a, b);
+        match self.reward {
+            // c_m = ζ (1 − R_T(x₂)) · d(x₁, x₂), as the paper prints it.
+            Some(r) => self.config.zeta * (1.0 - r.value(b.x, b.y, b.theta)).max(0.0) * d,
+            None => d,
+        }
+    }
+    fn is_goal(&self, q: &Se2) -> bool {
+        let r = q.x.hypot(q.y);
+        r <= self.config.stop_distance_m
+            && r >= self.config.keep_out_m
+            && facing_error(q) <= self.config.facing_tolerance
+    }
+    fn goal_samples(&self) -> Vec<Se2> {
+        let r = (self.config.stop_distance_m + self.config.keep_out_m) / 2.0;
+        (0..48)
+            .map(|i| {
+                let a = -PI + 2.0 * PI * i as f64 / 48.0;
+                Se2::new(r * a.cos(), r * a.sin(), wrap(a + PI))
+            })
+            .collect()
+    }
+}
+
+/// A planned approach in the map frame: poses and the speed to drive at each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub poses: Vec<Pose2D>,
+    /// m/s, one per pose; the last is 0.
+    pub speeds: Vec<f64>,
+    /// FMT*'s cost (the metric length for the baseline).
+    pub cost: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ApproachError {
+    #[error("pose is not finite")]
+    NotFinite,
+    #[error("the robot is already within reach")]
+    AlreadyThere,
+    #[error("planning failed: {0}")]
+    Plan(#[from] FmtError),
+    #[error("the straight line to the person is blocked")]
+    StraightBlocked,
+}
+
+/// Densifies a path of poses to about `step` metres, interpolating headings the short way.
+fn densify(path: &[Pose2D], step: f64) -> Vec<Pose2D> {
+    let mut out = Vec::new();
+    for w in path.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let n = ((b.x - a.x).hypot(b.y - a.y) / step).ceil().max(1.0) as usize;
+        let dtheta = wrap(b.theta - a.theta);
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            out.push(Pose2D::new(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), wrap(a.theta + t * dtheta)));
+        }
+    }
+    if let Some(&last) = path.last() {
+        out.push(last);
+    }
+    out
+}
+
+/// Limits speed changes to `accel` along the path, from `v0` at the start to 0 at the end.
+fn limit_acceleration(poses: &[Pose2D], speeds: &mut [f64], v0: f64, accel: f64) {
+    let n = speeds.len();
+    if n == 0 {
+        return;
+    }
+    let ds: Vec<f64> = poses.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).collect();
+    speeds[0] = speeds[0].min(v0.max(0.05));
+    for i in 1..n {
+        speeds[i] = speeds[i].min((speeds[i - 1].powi(2) + 2.0 * accel * ds[i - 1]).sqrt());
+    }
+    speeds[n - 1] = 0.0;
+    for i in (0..n - 1).rev() {
+        speeds[i] = speeds[i].min((speeds[i + 1].powi(2) + 2.0 * accel * ds[i]).sqrt());
+    }
+}
+
+/// Plans an approach from `robot` to `person` (both map frame). `reward` is `None` for the
+/// baseline (straight position control). `speed` is the robot's current speed.
+pub fn plan_approach(
+    robot: Pose2D,
+    speed: f64,
+    person: Pose2D,
+    reward: Option<&ApproachReward>,
+    free: impl Fn(f64, f64) -> bool,
+    config: &ApproachConfig,
+) -> Result<Trajectory, ApproachError> {
+    if !robot.is_finite() || !person.is_finite() {
+        return Err(ApproachError::NotFinite);
+    }
+    let start = to_person_frame(person, robot);
+    let problem = ApproachProblem { person, reward, free, config: *config, metric: config.fmt.metric };
+    if start.x.hypot(start.y) <= config.stop_distance_m && problem.is_goal(&start) {
+        return Err(ApproachError::AlreadyThere);
+    }
+    let Some(reward) = reward else {
+        // Baseline: straight at the person, stopping short, facing them.
+        let d = start.x.hypot(start.y);
+        let r = (config.stop_distance_m + config.keep_out_m) / 2.0;
+        let bearing = start.y.atan2(start.x);
+        let end = Se2::new(r * bearing.cos(), r * bearing.sin(), wrap(bearing + PI));
+        let first = Se2::new(start.x, start.y, wrap(bearing + PI));
+        if !problem.motion_valid(&first, &end) {
+            return Err(ApproachError::StraightBlocked);
+        }
+        let poses = densify(&[robot, to_map_frame(person, first), to_map_frame(person, end)], 0.1);
+        let mut speeds = vec![config.baseline_speed; poses.len()];
+        limit_acceleration(&poses, &mut speeds, speed, config.accel);
+        return Ok(Trajectory { poses, speeds, cost: d - r });
+    };
+    let (lo_x, hi_x) = (start.x.min(0.0) - config.margin_m, start.x.max(0.0) + config.margin_m);
+    let (lo_y, hi_y) = (start.y.min(0.0) - config.margin_m, start.y.max(0.0) + config.margin_m);
+    let bounds = Bounds { x: (lo_x, hi_x), y: (lo_y, hi_y) };
+    let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
+    let path: Vec<Pose2D> = plan.path.iter().map(|q| to_map_frame(person, *q)).collect();
+    let poses = densify(&path, 0.1);
+    let mut speeds: Vec<f64> = poses
+        .iter()
+        .map(|p| {
+            let q = to_person_frame(person, *p);
+            reward.speed(q.x, q.y, q.theta)
+        })
+        .collect();
+    limit_acceleration(&poses, &mut speeds, speed, config.accel);
+    Ok(Trajectory { poses, speeds, cost: plan.cost })
+}
+
+/// One follower decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Body-frame command.
+    pub twist: Twist2D,
+    /// Within reach and facing the person.
+    pub arrived: bool,
+    /// The path ran out before arriving (the person moved, or tracking lagged): re-plan.
+    pub replan: bool,
+}
+
+/// Follows a [`Trajectory`] with a holonomic base: velocity toward a look-ahead point at the
+/// planned speed, heading toward the planned heading there.
+#[derive(Debug, Clone)]
+pub struct Follower {
+    trajectory: Trajectory,
+    config: ApproachConfig,
+    index: usize,
+}
+
+impl Follower {
+    pub fn new(trajectory: Trajectory, config: ApproachConfig) -> Self {
+        Self { trajectory, config, index: 0 }
+    }
+
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    pub fn step(&mut self, robot: Pose2D, person: Pose2D) -> Step {
+        let stop = Step { twist: Twist2D::ZERO, arrived: false, replan: false };
+        let q = to_person_frame(person, robot);
+        let d = q.x.hypot(q.y);
+        let facing = facing_error(&q);
+        if d <= self.config.stop_distance_m && facing <= self.config.facing_tolerance {
+            return Step { arrived: true, ..stop };
+        }
+        if d <= self.config.stop_distance_m + 0.05 {
+            // Close enough: only turn to face the person.
+            let wanted = wrap((person.y - robot.y).atan2(person.x - robot.x) - robot.theta);
+            let omega = (self.config.k_heading * wanted).clamp(-self.config.max_omega, self.config.max_omega);
+            return Step { twist: Twist2D { vx: 0.0, vy: 0.0, omega }, ..stop };
+        }
+        let poses = &self.trajectory.poses;
+        // Advance along the path (never backwards) to the closest pose within a window.
+        let window = (self.index + 30).min(poses.len());
+        let dist = |p: &Pose2D| (p.x - robot.x).hypot(p.y - robot.y);
+        if let Some((i, _)) = (self.index..window)
+            .map(|i| (i, dist(&poses[i])))
+            .min_by(|a, b| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+        {
+            self.index = i;
+        }
+        let last = poses.len().saturating_sub(1);
+        if self.index >= last && dist(&poses[last]) < 0.1 {
+            return Step { replan: true, ..stop };
+        }
+        let mut target = self.index;
+        while target < last && dist(&poses[target]) < self.config.lookahead_m {
+            target += 1;
+        }
+        let goal = poses[target];
+        let speed = self.trajectory.speeds[self.index].max(if target == last { 0.08 } else { 0.0 });
+        let (dx, dy) = (goal.x - robot.x, goal.y - robot.y);
+        let len = dx.hypot(dy).max(1e-9);
+        let v = speed.min(len / 0.3);
+        let (wx, wy) = (v * dx / len, v * dy / len);
+        let (s, c) = robot.theta.sin_cos();
+        let omega = (self.config.k_heading * wrap(goal.theta - robot.theta))
+            .clamp(-self.config.max_omega, self.config.max_omega);
+        Step { twist: Twist2D { vx: c * wx + s * wy, vy: -s * wx + c * wy, omega }, ..stop }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_round_trip() {
+        let person = Pose2D::new(2.0, -1.0, 0.7);
+        let p = Pose2D::new(-0.5, 3.0, -2.0);
+        let q = to_person_frame(person, p);
+        let back = to_map_frame(person, q);
+        assert!(
+            (back.x - p.x).abs() < 1e-12 && (back.y - p.y).abs() < 1e-12 && wrap(back.theta - p.theta).abs() < 1e-12
+        );
+        // One metre in front of the person, facing them.
+        let front = to_map_frame(person, Se2::new(1.0, 0.0, PI));
+        assert!((front.x - (2.0 + 0.7f64.cos())).abs() < 1e-12);
+        assert!(facing_error(&Se2::new(1.0, 0.0, PI)) < 1e-12);
+    }
+
+    #[test]
+    fn the_baseline_drives_straight_and_stops_facing_the_person() {
+        let cfg = ApproachConfig::default();
+        let person = Pose2D::new(0.0, 0.0, 0.0);
+        let t = plan_approach(Pose2D::new(4.0, 3.0, 0.0), 0.0, person, None, |_, _| true, &cfg).unwrap();
+        let end = *t.poses.last().unwrap();
+        let d = end.x.hypot(end.y);
+        assert!(d <= cfg.stop_distance_m && d >= cfg.keep_out_m, "{d}");
+        assert!(facing_error(&to_person_frame(person, end)) < 1e-9);
+        assert_eq!(*t.speeds.last().unwrap(), 0.0);
+        assert!(t.speeds.iter().all(|&v| v <= cfg.baseline_speed + 1e-12));
+        let blocked =
+            plan_approach(Pose2D::new(4.0, 0.0, 0.0), 0.0, person, None, |x, _| !(1.9..2.1).contains(&x), &cfg);
+        assert_eq!(blocked, Err(ApproachError::StraightBlocked));
+        let nan = plan_approach(Pose2D::new(f64::NAN, 0.0, 0.0), 0.0, person, None, |_, _| true, &cfg);
+        assert_eq!(nan, Err(ApproachError::NotFinite));
+        let there = plan_approach(Pose2D::new(0.55, 0.0, PI), 0.0, person, None, |_, _| true, &cfg);
+        assert_eq!(there, Err(ApproachError::AlreadyThere));
+    }
+
+    #[test]
+    fn the_speed_profile_respects_the_acceleration_limit_and_stops() {
+        let poses: Vec<Pose2D> = (0..50).map(|i| Pose2D::new(i as f64 * 0.1, 0.0, 0.0)).collect();
+        let mut speeds = vec![0.65; 50];
+        limit_acceleration(&poses, &mut speeds, 0.0, 0.4);
+        assert_eq!(speeds[49], 0.0);
+        for w in speeds.windows(2) {
+            assert!((w[1] * w[1] - w[0] * w[0]).abs() <= 2.0 * 0.4 * 0.1 + 1e-9);
+        }
+    }
+}

@@ -1,0 +1,20 @@
+//! The approach phase: walk up to the confirmed person in a way people find comfortable.
+//!
+//! Paper section IV. A reward over the robot's pose in the person's frame is learned from
+//! demonstrations ([`kdmrl`], solved exactly through the grid kernel's Kronecker structure)
+//! and distilled from an LLM's advice ([`kd`]); [`reward`] combines them; [`fmt`] plans on the
+//! reward-weighted cost in SE(2); [`exec`] turns the plan into velocity commands.
+
+pub mod demo;
+pub mod exec;
+pub mod expert;
+pub mod fmt;
+pub mod grid;
+pub mod kd;
+pub mod kdmrl;
+pub mod reward;
+
+pub use demo::{DemoError, DemoSet, Demonstration};
+pub use grid::{State, StateGrid};
+pub use kdmrl::{KdmrlParams, LearnedReward};
+pub use reward::{ApproachReward, Method};

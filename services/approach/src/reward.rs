@@ -1,0 +1,179 @@
+//! The approach reward the planner reads: learned (R_I), distilled (R_L) or both,
+//! R_T = w_r R_I + (1 − w_r) R_L with each part scaled to [0, 1] first.
+
+use serde::{Deserialize, Serialize};
+
+use crate::grid::StateGrid;
+use crate::kd::Distilled;
+use crate::kdmrl::LearnedReward;
+
+/// Weight of the learned reward in the combination (paper: 0.2).
+pub const W_R: f64 = 0.2;
+
+/// Which reward the approach plans on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Straight position control to the person, no reward (the paper's baseline).
+    Baseline,
+    /// KDMRL reward alone.
+    Lfd,
+    /// Distilled reward alone.
+    Kd,
+    /// The combination.
+    Hybrid,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [Method::Baseline, Method::Lfd, Method::Kd, Method::Hybrid];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Baseline => "baseline",
+            Method::Lfd => "lfd",
+            Method::Kd => "kd",
+            Method::Hybrid => "hybrid",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    pub fn needs_advice(self) -> bool {
+        matches!(self, Method::Kd | Method::Hybrid)
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+fn scaled(values: &[f64]) -> Vec<f64> {
+    let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let span = hi - lo;
+    if !(span.is_finite() && span > 0.0) {
+        return vec![0.0; values.len()];
+    }
+    values.iter().map(|v| (v - lo) / span).collect()
+}
+
+/// R_T on the grid for one gaze value, with per-cell lookups for the planner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ApproachReward {
+    pub grid: StateGrid,
+    /// In [0, 1], grid order.
+    pub values: Vec<f64>,
+    /// Per (x, y, θ) cell: the best value over speeds and that speed's index.
+    best: Vec<(f64, usize)>,
+}
+
+impl ApproachReward {
+    /// R_T from its parts; `distilled` is `None` when no advice is available, and then the
+    /// learned reward is used alone (and the caller says so).
+    pub fn combine(learned: &LearnedReward, gaze: bool, distilled: Option<&Distilled>, w_r: f64) -> Self {
+        let r_i = scaled(&learned.reward[usize::from(gaze)]);
+        let values = match distilled {
+            Some(d) => {
+                let r_l = scaled(&d.smoothed);
+                r_i.iter().zip(&r_l).map(|(i, l)| w_r * i + (1.0 - w_r) * l).collect()
+            }
+            None => r_i,
+        };
+        Self::from_values(learned.grid.clone(), values)
+    }
+
+    /// R_L alone.
+    pub fn distilled(grid: StateGrid, distilled: &Distilled) -> Self {
+        Self::from_values(grid, scaled(&distilled.smoothed))
+    }
+
+    pub fn from_values(grid: StateGrid, values: Vec<f64>) -> Self {
+        let nv = grid.axes[3].len();
+        let best = values
+            .chunks(nv)
+            .map(|speeds| {
+                speeds.iter().enumerate().fold((f64::NEG_INFINITY, 0), |b, (i, &v)| if v > b.0 { (v, i) } else { b })
+            })
+            .collect();
+        Self { grid, values, best }
+    }
+
+    fn cell(&self, i: usize, j: usize, t: usize) -> usize {
+        let s = self.grid.shape();
+        (i * s[1] + j) * s[2] + t
+    }
+
+    /// max over v of R_T at a continuous pose (trilinear in x, y, θ; the edge value holds off
+    /// the grid).
+    pub fn value(&self, x: f64, y: f64, theta: f64) -> f64 {
+        let (i0, i1, wx) = self.grid.axes[0].bracket(x);
+        let (j0, j1, wy) = self.grid.axes[1].bracket(y);
+        let (t0, t1, wt) = self.grid.axes[2].bracket(theta);
+        let mut sum = 0.0;
+        for (i, a) in [(i0, 1.0 - wx), (i1, wx)] {
+            for (j, b) in [(j0, 1.0 - wy), (j1, wy)] {
+                for (t, c) in [(t0, 1.0 - wt), (t1, wt)] {
+                    sum += a * b * c * self.best[self.cell(i, j, t)].0;
+                }
+            }
+        }
+        sum
+    }
+
+    /// The speed with the best reward at the nearest grid cell, m/s.
+    pub fn speed(&self, x: f64, y: f64, theta: f64) -> f64 {
+        let cell =
+            self.cell(self.grid.axes[0].nearest(x), self.grid.axes[1].nearest(y), self.grid.axes[2].nearest(theta));
+        self.grid.axes[3].values[self.best[cell].1]
+    }
+
+    /// Best heading and speed per (x, y) cell, for the reward plots: (x, y, θ, v, value).
+    pub fn best_per_cell(&self) -> Vec<(f64, f64, f64, f64, f64)> {
+        let s = self.grid.shape();
+        let mut out = Vec::with_capacity(s[0] * s[1]);
+        for i in 0..s[0] {
+            for j in 0..s[1] {
+                let (t, &(value, v)) = (0..s[2])
+                    .map(|t| (t, &self.best[self.cell(i, j, t)]))
+                    .fold((0, &(f64::NEG_INFINITY, 0)), |b, c| if c.1 .0 > b.1 .0 { c } else { b });
+                out.push((
+                    self.grid.axes[0].values[i],
+                    self.grid.axes[1].values[j],
+                    self.grid.axes[2].values[t],
+                    self.grid.axes[3].values[v],
+                    value,
+                ));
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::State;
+
+    #[test]
+    fn values_interpolate_and_speeds_come_from_the_best_cell() {
+        let grid = StateGrid::paper();
+        let mut values = vec![0.0; grid.len()];
+        let k = grid.nearest(&State { x: 1.0, y: 0.0, theta: std::f64::consts::PI, v: 0.15 });
+        values[k] = 1.0;
+        let r = ApproachReward::from_values(grid, values);
+        assert!((r.value(1.0, 0.0, std::f64::consts::PI) - 1.0).abs() < 1e-12);
+        assert!((r.value(1.25, 0.0, std::f64::consts::PI) - 0.5).abs() < 1e-12);
+        assert_eq!(r.value(3.0, 0.0, 0.0), 0.0);
+        assert_eq!(r.speed(1.1, 0.1, -3.1), 0.15);
+        assert!(Method::parse("hybrid") == Some(Method::Hybrid) && Method::parse("x").is_none());
+    }
+
+    #[test]
+    fn scaling_maps_to_the_unit_interval_and_flat_to_zero() {
+        assert_eq!(scaled(&[2.0, 4.0, 3.0]), vec![0.0, 1.0, 0.5]);
+        assert_eq!(scaled(&[1.0, 1.0]), vec![0.0, 0.0]);
+    }
+}
