@@ -21,6 +21,10 @@ pub struct ApproachConfig {
     pub stop_distance_m: f64,
     /// Nothing plans or drives closer than this to the person's centre, metres.
     pub keep_out_m: f64,
+    /// Away from the goal, paths keep this far from the person's centre, metres.
+    pub passing_clearance_m: f64,
+    /// Radius around the goal pose inside which only `keep_out_m` applies, metres.
+    pub funnel_m: f64,
     /// "Facing the person": heading within this of the bearing to them, radians.
     pub facing_tolerance: f64,
     /// ζ of the paper's cost.
@@ -44,6 +48,8 @@ impl Default for ApproachConfig {
         Self {
             stop_distance_m: 0.6,
             keep_out_m: 0.5,
+            passing_clearance_m: 1.0,
+            funnel_m: 0.7,
             facing_tolerance: 0.35,
             zeta: 1.5,
             fmt: FmtConfig { samples: 2500, ..FmtConfig::default() },
@@ -79,6 +85,8 @@ pub fn facing_error(q: &Se2) -> f64 {
 /// The approach as an FMT* problem. `free(x, y)` answers for the robot's disc in the map frame.
 pub struct ApproachProblem<'a, F: Fn(f64, f64) -> bool> {
     pub person: Pose2D,
+    /// Where to end, person frame; `None`: anywhere on the ring facing the person.
+    pub goal: Option<Se2>,
     pub reward: Option<&'a ApproachReward>,
     pub free: F,
     pub config: ApproachConfig,
@@ -96,7 +104,12 @@ impl<F: Fn(f64, f64) -> bool> std::fmt::Debug for ApproachProblem<'_, F> {
 
 impl<F: Fn(f64, f64) -> bool> ApproachProblem<'_, F> {
     fn position_free(&self, x: f64, y: f64) -> bool {
-        if x.hypot(y) < self.config.keep_out_m {
+        // Personal space: pass the person no closer than `passing_clearance_m`, except in the
+        // funnel around the goal where the approach ends.
+        let near_goal = self.goal.is_some_and(|g| (x - g.x).hypot(y - g.y) <= self.config.funnel_m);
+        let clearance =
+            if near_goal || self.goal.is_none() { self.config.keep_out_m } else { self.config.passing_clearance_m };
+        if x.hypot(y) < clearance {
             return false;
         }
         let p = to_map_frame(self.person, Se2::new(x, y, 0.0));
@@ -125,19 +138,50 @@ impl<F: Fn(f64, f64) -> bool> Problem for ApproachProblem<'_, F> {
     }
     fn is_goal(&self, q: &Se2) -> bool {
         let r = q.x.hypot(q.y);
-        r <= self.config.stop_distance_m
+        let on_ring = r <= self.config.stop_distance_m
             && r >= self.config.keep_out_m
-            && facing_error(q) <= self.config.facing_tolerance
+            && facing_error(q) <= self.config.facing_tolerance;
+        on_ring && self.goal.is_none_or(|g| (q.x - g.x).hypot(q.y - g.y) <= GOAL_TOLERANCE_M)
     }
     fn goal_samples(&self) -> Vec<Se2> {
-        let r = (self.config.stop_distance_m + self.config.keep_out_m) / 2.0;
-        (0..48)
-            .map(|i| {
-                let a = -PI + 2.0 * PI * i as f64 / 48.0;
-                Se2::new(r * a.cos(), r * a.sin(), wrap(a + PI))
-            })
-            .collect()
+        match self.goal {
+            Some(g) => vec![g],
+            None => ring(&self.config),
+        }
     }
+}
+
+/// How far from the chosen goal pose still counts as there, metres.
+const GOAL_TOLERANCE_M: f64 = 0.15;
+
+/// Poses on the ring within reach, facing the person (person frame).
+fn ring(config: &ApproachConfig) -> Vec<Se2> {
+    let r = (config.stop_distance_m + config.keep_out_m) / 2.0;
+    (0..48)
+        .map(|i| {
+            let a = -PI + 2.0 * PI * i as f64 / 48.0;
+            Se2::new(r * a.cos(), r * a.sin(), wrap(a + PI))
+        })
+        .collect()
+}
+
+/// The best-rewarded free pose on the ring; of poses within 2 % of the best (the two sides of
+/// a symmetric reward), the nearest to `start`.
+pub fn choose_goal(
+    reward: &ApproachReward,
+    start: &Se2,
+    valid: impl Fn(&Se2) -> bool,
+    config: &ApproachConfig,
+) -> Option<Se2> {
+    let candidates: Vec<(Se2, f64)> =
+        ring(config).into_iter().filter(|q| valid(q)).map(|q| (q, reward.value(q.x, q.y, q.theta))).collect();
+    let best = candidates.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+    let lo = candidates.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    let cut = best - 0.02 * (best - lo);
+    candidates.into_iter().filter(|c| c.1 >= cut).map(|c| c.0).min_by(|a, b| {
+        let d = |q: &Se2| (q.x - start.x).hypot(q.y - start.y);
+        d(a).partial_cmp(&d(b)).unwrap_or(std::cmp::Ordering::Equal)
+    })
 }
 
 /// A planned approach in the map frame: poses and the speed to drive at each.
@@ -211,7 +255,7 @@ pub fn plan_approach(
         return Err(ApproachError::NotFinite);
     }
     let start = to_person_frame(person, robot);
-    let problem = ApproachProblem { person, reward, free, config: *config, metric: config.fmt.metric };
+    let mut problem = ApproachProblem { person, goal: None, reward, free, config: *config, metric: config.fmt.metric };
     if start.x.hypot(start.y) <= config.stop_distance_m && problem.is_goal(&start) {
         return Err(ApproachError::AlreadyThere);
     }
@@ -233,6 +277,7 @@ pub fn plan_approach(
     let (lo_x, hi_x) = (start.x.min(0.0) - config.margin_m, start.x.max(0.0) + config.margin_m);
     let (lo_y, hi_y) = (start.y.min(0.0) - config.margin_m, start.y.max(0.0) + config.margin_m);
     let bounds = Bounds { x: (lo_x, hi_x), y: (lo_y, hi_y) };
+    problem.goal = Some(choose_goal(reward, &start, |q| problem.valid(q), config).ok_or(FmtError::NoGoal)?);
     let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
     let path: Vec<Pose2D> = plan.path.iter().map(|q| to_map_frame(person, *q)).collect();
     let poses = densify(&path, 0.1);
@@ -281,10 +326,14 @@ impl Follower {
         let q = to_person_frame(person, robot);
         let d = q.x.hypot(q.y);
         let facing = facing_error(&q);
-        if d <= self.config.stop_distance_m && facing <= self.config.facing_tolerance {
+        // Within reach and facing the person, at the end of the plan: passing through reach on
+        // the way round to a side does not count.
+        let end = self.trajectory.poses.last().copied().unwrap_or(robot);
+        let near_end = (end.x - robot.x).hypot(end.y - robot.y) <= 0.3;
+        if d <= self.config.stop_distance_m && facing <= self.config.facing_tolerance && near_end {
             return Step { arrived: true, ..stop };
         }
-        if d <= self.config.stop_distance_m + 0.05 {
+        if d <= self.config.stop_distance_m + 0.05 && facing > self.config.facing_tolerance {
             // Close enough: only turn to face the person.
             let wanted = wrap((person.y - robot.y).atan2(person.x - robot.x) - robot.theta);
             let omega = (self.config.k_heading * wanted).clamp(-self.config.max_omega, self.config.max_omega);
@@ -309,11 +358,25 @@ impl Follower {
             target += 1;
         }
         let goal = poses[target];
-        let speed = self.trajectory.speeds[self.index].max(if target == last { 0.08 } else { 0.0 });
+        // The profile ends at 0; creep over the last centimetres instead of stalling short.
+        let speed = self.trajectory.speeds[self.index].max(0.08);
         let (dx, dy) = (goal.x - robot.x, goal.y - robot.y);
         let len = dx.hypot(dy).max(1e-9);
         let v = speed.min(len / 0.3);
         let (wx, wy) = (v * dx / len, v * dy / len);
+        // Never move inward past the keep-out disc, whatever the path says.
+        let (rx, ry) = (robot.x - person.x, robot.y - person.y);
+        let (wx, wy) = if d <= self.config.keep_out_m + 0.03 {
+            let (nx, ny) = (rx / d.max(1e-9), ry / d.max(1e-9));
+            let inward = -(wx * nx + wy * ny);
+            if inward > 0.0 {
+                (wx + inward * nx, wy + inward * ny)
+            } else {
+                (wx, wy)
+            }
+        } else {
+            (wx, wy)
+        };
         let (s, c) = robot.theta.sin_cos();
         let omega = (self.config.k_heading * wrap(goal.theta - robot.theta))
             .clamp(-self.config.max_omega, self.config.max_omega);

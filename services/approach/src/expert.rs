@@ -36,7 +36,7 @@ pub const STYLES: [Style; 4] = [
 /// Where the approach ends: this far from the person's centre.
 pub const STOP_DISTANCE_M: f64 = 0.55;
 
-const DT_S: f64 = 0.3;
+const DT_S: f64 = 0.22;
 
 /// Drives along the polyline `waypoints` from `start`, facing where it goes, with the style's
 /// speed profile, sampling every [`DT_S`].
@@ -92,27 +92,31 @@ pub fn demonstrate(id: &str, start: (f64, f64), gaze: bool, style: &Style) -> De
     }
 }
 
-/// The shipped set: `per_gaze` demonstrations for each gaze value, the styles taking turns.
-/// Starts with gaze lie in front of the person (x 3..5.5), starts without gaze behind or beside
-/// them (x −5.5..0.5); all within the paper's grid.
+/// The shipped set: `per_gaze` demonstrations for each gaze value (rounded up to even: they
+/// come in mirrored pairs, starting at (x, y) and (x, −y), since a person's left and right are
+/// alike and an unbalanced set would teach a side preference nobody showed), the styles taking
+/// turns. Starts with gaze lie in front of the person (x 3..5.5), starts without gaze behind or
+/// beside them (x −5.5..0.5); all within the paper's grid.
 pub fn demonstration_set(per_gaze: usize, seed: u64) -> DemoSet {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut demos = Vec::new();
     for gaze in [true, false] {
-        for i in 0..per_gaze {
-            let style = &STYLES[i % STYLES.len()];
-            let start = if gaze {
-                (rng.random_range(3.0..5.5), rng.random_range(-2.5..2.5))
+        for pair in 0..per_gaze.div_ceil(2) {
+            let style = &STYLES[pair % STYLES.len()];
+            let (x, y) = if gaze {
+                (rng.random_range(3.0..5.5), rng.random_range(0.2..2.5))
             } else {
-                (rng.random_range(-5.5..0.5), rng.random_range(-2.8..2.8))
+                (rng.random_range(-5.5..0.5), rng.random_range(0.3..2.8))
             };
-            let id = format!("{}-{:02}", if gaze { "gaze" } else { "nogaze" }, i);
-            demos.push(demonstrate(&id, start, gaze, style));
+            for (k, start) in [(x, y), (x, -y)].into_iter().enumerate() {
+                let id = format!("{}-{:02}", if gaze { "gaze" } else { "nogaze" }, 2 * pair + k);
+                demos.push(demonstrate(&id, start, gaze, style));
+            }
         }
     }
     DemoSet::new(
         format!(
-            "SYNTHETIC: scripted expert (socrates_approach::expert, seed {seed}), {} demonstrations, {} styles; no person drove these",
+            "SYNTHETIC: scripted expert (socrates_approach::expert, seed {seed}), {} demonstrations in mirrored pairs, {} styles; no person drove these",
             demos.len(),
             STYLES.len()
         ),
@@ -128,7 +132,7 @@ mod tests {
     #[test]
     fn the_expert_ends_close_slow_and_on_the_expected_side() {
         let set = demonstration_set(9, 7);
-        assert_eq!(set.demonstrations.len(), 18);
+        assert_eq!(set.demonstrations.len(), 20, "nine per gaze rounds up to five pairs");
         set.validate().unwrap();
         let total: usize = set.demonstrations.iter().map(|d| d.states.len()).sum();
         assert!((400..1100).contains(&total), "{total} states");

@@ -14,16 +14,27 @@ use serde::{Deserialize, Serialize};
 pub struct Axis {
     pub values: Vec<f64>,
     pub periodic: bool,
+    /// Kernels see `scale · value`: distances on this axis are multiplied by it.
+    #[serde(default = "unit")]
+    pub scale: f64,
+}
+
+fn unit() -> f64 {
+    1.0
 }
 
 impl Axis {
     pub fn linear(start: f64, step: f64, count: usize) -> Self {
-        Self { values: (0..count).map(|i| start + step * i as f64).collect(), periodic: false }
+        Self { values: (0..count).map(|i| start + step * i as f64).collect(), periodic: false, scale: 1.0 }
     }
 
     /// `count` headings from −π, step 2π / count.
     pub fn headings(count: usize) -> Self {
-        Self { values: (0..count).map(|i| -PI + 2.0 * PI * i as f64 / count as f64).collect(), periodic: true }
+        Self {
+            values: (0..count).map(|i| -PI + 2.0 * PI * i as f64 / count as f64).collect(),
+            periodic: true,
+            scale: 1.0,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -48,11 +59,8 @@ impl Axis {
     /// kernel on it stays positive definite: it is the Gaussian kernel of the point on the unit
     /// circle).
     pub fn sq_dist(&self, a: f64, b: f64) -> f64 {
-        if self.periodic {
-            2.0 - 2.0 * (a - b).cos()
-        } else {
-            (a - b) * (a - b)
-        }
+        let d2 = if self.periodic { 2.0 - 2.0 * (a - b).cos() } else { (a - b) * (a - b) };
+        d2 * self.scale * self.scale
     }
 
     /// Index of the nearest value (wrapping for headings, clamping otherwise).
@@ -119,17 +127,20 @@ impl State {
 /// The paper's speeds, m/s.
 pub const SPEEDS: [f64; 3] = [0.15, 0.4, 0.65];
 
+/// Kernels measure speed in units of the speed grid's step (0.25 m/s). In m/s, a σ = 1 kernel
+/// is nearly flat across 0.15–0.65 and every cell's best speed becomes the average one; see
+/// `docs/approach.md`.
+pub const SPEED_SCALE: f64 = 4.0;
+
+/// The speed axis.
+pub fn speed_axis() -> Axis {
+    Axis { values: SPEEDS.to_vec(), periodic: false, scale: SPEED_SCALE }
+}
+
 impl StateGrid {
     /// x: 24 values from −6 step 0.5; y: −3..3 step 0.5; θ: 8 headings; v: 0.15, 0.4, 0.65.
     pub fn paper() -> Self {
-        Self {
-            axes: [
-                Axis::linear(-6.0, 0.5, 24),
-                Axis::linear(-3.0, 0.5, 13),
-                Axis::headings(8),
-                Axis { values: SPEEDS.to_vec(), periodic: false },
-            ],
-        }
+        Self { axes: [Axis::linear(-6.0, 0.5, 24), Axis::linear(-3.0, 0.5, 13), Axis::headings(8), speed_axis()] }
     }
 
     pub fn shape(&self) -> [usize; 4] {

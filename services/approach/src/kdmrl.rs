@@ -68,10 +68,10 @@ fn density_normaliser(axis: &Axis, sigma: f64) -> f64 {
         // ∫_{−π}^{π} exp(−(2 − 2 cos t) / 2σ²) dt, by the trapezoid rule (periodic: spectrally exact).
         let n = 4096;
         let h = 2.0 * std::f64::consts::PI / n as f64;
-        let sum: f64 = (0..n).map(|i| (-(2.0 - 2.0 * (i as f64 * h).cos()) / (2.0 * sigma * sigma)).exp()).sum();
+        let sum: f64 = (0..n).map(|i| (-axis.sq_dist(0.0, i as f64 * h) / (2.0 * sigma * sigma)).exp()).sum();
         1.0 / (sum * h)
     } else {
-        1.0 / ((2.0 * std::f64::consts::PI).sqrt() * sigma)
+        axis.scale / ((2.0 * std::f64::consts::PI).sqrt() * sigma)
     }
 }
 
@@ -224,9 +224,25 @@ pub fn solve_dense(grid: &StateGrid, samples: &TrainingSamples, p: &KdmrlParams)
     Some(Solution { alpha: alpha.as_slice().to_vec(), reward: reward.as_slice().to_vec() })
 }
 
+/// The learned-reward file format this build reads and writes.
+pub const REWARD_FORMAT: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RewardFileError {
+    #[error("cannot read or write rewards {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("rewards {path} are not valid JSON: {source}")]
+    Parse { path: String, source: serde_json::Error },
+    #[error("reward file format {found}, this build reads format {REWARD_FORMAT}")]
+    WrongFormat { found: u32 },
+    #[error("reward file is inconsistent: {0}")]
+    Inconsistent(String),
+}
+
 /// Rewards learned from demonstrations, one table per gaze value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnedReward {
+    pub format: u32,
     pub grid: StateGrid,
     pub params: KdmrlParams,
     /// `[gaze 0, gaze 1]`, each in grid order, raw (not scaled).
@@ -241,11 +257,43 @@ pub struct LearnedReward {
     pub synthetic: bool,
 }
 
+impl LearnedReward {
+    pub fn save(&self, path: &std::path::Path) -> Result<(), RewardFileError> {
+        let io = |source| RewardFileError::Io { path: path.display().to_string(), source };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        let text = serde_json::to_string(self).map_err(|e| io(std::io::Error::other(e)))?;
+        std::fs::write(path, text).map_err(io)
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<Self, RewardFileError> {
+        let p = || path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| RewardFileError::Io { path: p(), source })?;
+        let head: serde_json::Value =
+            serde_json::from_str(&text).map_err(|source| RewardFileError::Parse { path: p(), source })?;
+        if let Some(found) = head.get("format").and_then(|f| f.as_u64()).filter(|&f| f != u64::from(REWARD_FORMAT)) {
+            return Err(RewardFileError::WrongFormat { found: found as u32 });
+        }
+        let r: LearnedReward =
+            serde_json::from_value(head).map_err(|source| RewardFileError::Parse { path: p(), source })?;
+        let n = r.grid.len();
+        if r.reward.iter().chain(&r.alpha).any(|v| v.len() != n) {
+            return Err(RewardFileError::Inconsistent(format!("tables do not have the grid's {n} points")));
+        }
+        if r.reward.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(RewardFileError::Inconsistent("a reward is not finite".into()));
+        }
+        Ok(r)
+    }
+}
+
 /// Learns both gaze values' rewards from `set` on `grid`.
 pub fn learn(set: &DemoSet, grid: &StateGrid, p: &KdmrlParams) -> Result<LearnedReward, DemoError> {
     set.validate()?;
     let kernel = KroneckerKernel::new(grid, p.sigma_reward);
     let mut out = LearnedReward {
+        format: REWARD_FORMAT,
         grid: grid.clone(),
         params: *p,
         reward: [Vec::new(), Vec::new()],
@@ -270,7 +318,6 @@ pub fn learn(set: &DemoSet, grid: &StateGrid, p: &KdmrlParams) -> Result<Learned
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::SPEEDS;
 
     fn small_grid() -> StateGrid {
         StateGrid {
@@ -278,7 +325,7 @@ mod tests {
                 Axis::linear(-2.0, 0.5, 7),
                 Axis::linear(-1.0, 0.5, 5),
                 Axis::headings(8),
-                Axis { values: SPEEDS.to_vec(), periodic: false },
+                crate::grid::speed_axis(),
             ],
         }
     }
@@ -326,6 +373,42 @@ mod tests {
         // The printed order (β K_U + λ I) is a different vector.
         let printed = kernel.apply_spectral(&b, |mu| mu / (p.beta * mu + p.lambda));
         assert!(max_rel(&printed, &sol.alpha) > 0.1);
+    }
+
+    #[test]
+    fn learned_rewards_round_trip_through_a_file_and_bad_files_are_refused() {
+        let set = crate::expert::demonstration_set(4, 1);
+        let learned = learn(&set, &StateGrid::paper(), &KdmrlParams::default()).unwrap();
+        assert_eq!(
+            learned.samples[0] + learned.off_grid[0],
+            set.demonstrations.iter().filter(|d| d.gaze == 0).map(|d| d.states.len()).sum::<usize>()
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.json");
+        learned.save(&path).unwrap();
+        let back = LearnedReward::load(&path).unwrap();
+        assert_eq!(
+            (back.grid == learned.grid, back.samples, back.source == learned.source),
+            (true, learned.samples, true)
+        );
+        let worst = back
+            .reward
+            .iter()
+            .flatten()
+            .zip(learned.reward.iter().flatten())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // serde_json parses floats to within a few ulps (no `float_roundtrip`).
+        assert!(worst < 1e-12, "{worst}");
+        let mut text: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        text["format"] = 7.into();
+        std::fs::write(&path, text.to_string()).unwrap();
+        assert!(matches!(LearnedReward::load(&path), Err(RewardFileError::WrongFormat { found: 7 })));
+        text["format"] = 1.into();
+        text["reward"][0] = serde_json::json!([1.0]);
+        std::fs::write(&path, text.to_string()).unwrap();
+        assert!(matches!(LearnedReward::load(&path), Err(RewardFileError::Inconsistent(_))));
+        assert!(matches!(LearnedReward::load(&dir.path().join("missing.json")), Err(RewardFileError::Io { .. })));
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! reward-weighted cost in SE(2); [`exec`] turns the plan into velocity commands.
 
 pub mod demo;
+pub mod eval;
 pub mod exec;
 pub mod expert;
 pub mod fmt;
@@ -13,8 +14,9 @@ pub mod grid;
 pub mod kd;
 pub mod kdmrl;
 pub mod reward;
+pub mod svg;
 
 pub use demo::{DemoError, DemoSet, Demonstration};
 pub use grid::{State, StateGrid};
-pub use kdmrl::{KdmrlParams, LearnedReward};
+pub use kdmrl::{KdmrlParams, LearnedReward, RewardFileError};
 pub use reward::{ApproachReward, Method};

@@ -10,6 +10,9 @@ use crate::kdmrl::LearnedReward;
 /// Weight of the learned reward in the combination (paper: 0.2).
 pub const W_R: f64 = 0.2;
 
+/// Scaled rewards below this say nothing about speed.
+pub const UNINFORMED: f64 = 0.05;
+
 /// Which reward the approach plans on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -123,11 +126,18 @@ impl ApproachReward {
         sum
     }
 
-    /// The speed with the best reward at the nearest grid cell, m/s.
+    /// The speed with the best reward at the nearest grid cell, m/s. Where the reward is under
+    /// [`UNINFORMED`] nothing was learned about speed (the demonstrations' early states carry
+    /// almost no leverage), and the fastest grid speed is used.
     pub fn speed(&self, x: f64, y: f64, theta: f64) -> f64 {
         let cell =
             self.cell(self.grid.axes[0].nearest(x), self.grid.axes[1].nearest(y), self.grid.axes[2].nearest(theta));
-        self.grid.axes[3].values[self.best[cell].1]
+        let speeds = &self.grid.axes[3].values;
+        let (value, best) = self.best[cell];
+        if value < UNINFORMED {
+            return speeds.iter().cloned().fold(0.0, f64::max);
+        }
+        speeds[best]
     }
 
     /// Best heading and speed per (x, y) cell, for the reward plots: (x, y, θ, v, value).
@@ -168,6 +178,7 @@ mod tests {
         assert!((r.value(1.25, 0.0, std::f64::consts::PI) - 0.5).abs() < 1e-12);
         assert_eq!(r.value(3.0, 0.0, 0.0), 0.0);
         assert_eq!(r.speed(1.1, 0.1, -3.1), 0.15);
+        assert_eq!(r.speed(-4.0, 0.0, 0.0), 0.65, "no reward, no reason to crawl");
         assert!(Method::parse("hybrid") == Some(Method::Hybrid) && Method::parse("x").is_none());
     }
 

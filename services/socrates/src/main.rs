@@ -14,6 +14,7 @@ use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
 
+mod approach_cli;
 mod perceive;
 mod search_cli;
 mod tour;
@@ -88,6 +89,11 @@ enum Command {
         /// Give up after this many seconds.
         #[arg(long, default_value_t = 900)]
         timeout_s: u64,
+    },
+    /// The approach phase's tools: demonstrations, reward learning, evaluation.
+    Approach {
+        #[command(subcommand)]
+        command: ApproachCommand,
     },
     /// Drive a tour of the map's areas (or the given --goto points) in one process, and plot it.
     Tour {
@@ -260,6 +266,43 @@ enum Command {
 }
 
 #[derive(Debug, Subcommand)]
+enum ApproachCommand {
+    /// Write the scripted expert's (synthetic) demonstration set.
+    Demos {
+        #[arg(long, default_value = approach_cli::DEFAULT_DEMOS)]
+        out: PathBuf,
+        /// Demonstrations per gaze value (the paper had 18 in all).
+        #[arg(long, default_value_t = 9)]
+        per_gaze: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+    },
+    /// Learn the KDMRL reward from demonstrations and save it.
+    Learn {
+        #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
+        demos: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Evaluate the approach methods from a ring of starts, with and without gaze: a table of
+    /// comfort proxies, trajectory plots (Fig. 7) and reward plots (Fig. 6).
+    Eval {
+        #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
+        demos: PathBuf,
+        #[arg(long, default_value = "baseline,lfd,kd,hybrid")]
+        methods: String,
+        /// Advice for kd/hybrid: `auto` (the LLM when SOCRATES_LLM_URL is set, else the
+        /// synthetic advisor), `llm`, `synthetic` or `none`.
+        #[arg(long, default_value = "auto")]
+        advice: String,
+        #[arg(long, default_value = "out/approach")]
+        out: PathBuf,
+        #[arg(long)]
+        no_plots: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
 enum MapCommand {
     /// Check a map folder and draw it (areas, people, starts) to a PNG.
     Render {
@@ -371,6 +414,13 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 RunOptions { method, perception, models, operator, out, timeout: Duration::from_secs(timeout_s) };
             run_mission(&cli.common, keys, &sim, who, opts).await
         }
+        Command::Approach { command } => match command {
+            ApproachCommand::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
+            ApproachCommand::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
+            ApproachCommand::Eval { demos, methods, advice, out, no_plots } => {
+                approach_cli::eval_cmd(&demos, &methods, &advice, &out, !no_plots).await
+            }
+        },
         Command::Tour { sim, goto, out, leg_timeout_s } => {
             run_tour(&cli.common, keys, &sim, goto, &out, leg_timeout_s).await
         }

@@ -1,0 +1,77 @@
+//! The approach evaluation on the shipped demonstrations: the acceptance criteria for
+//! the hybrid method, and the contrast with the baseline.
+
+use std::path::PathBuf;
+
+use socrates_approach::eval::{evaluate, summarise, Side};
+use socrates_approach::exec::ApproachConfig;
+use socrates_approach::kd::{synthetic_answers, ANSWERS_PER_CAPTION};
+use socrates_approach::kdmrl::learn;
+use socrates_approach::{expert, DemoSet, KdmrlParams, Method, StateGrid};
+
+fn shipped() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/approach/demonstrations.json")
+}
+
+#[test]
+fn the_shipped_demonstrations_are_the_scripted_experts_and_say_they_are_synthetic() {
+    let set = DemoSet::load(&shipped()).unwrap();
+    assert!(set.synthetic && set.source.starts_with("SYNTHETIC"));
+    let fresh = expert::demonstration_set(9, 7);
+    assert_eq!(set.source, fresh.source);
+    assert_eq!(set.demonstrations.len(), fresh.demonstrations.len());
+    for (a, b) in set.demonstrations.iter().zip(&fresh.demonstrations) {
+        assert!(
+            a.id == b.id && a.gaze == b.gaze && a.states.len() == b.states.len(),
+            "{} differs: regenerate with `socrates approach demos`",
+            a.id
+        );
+        let worst = a
+            .states
+            .iter()
+            .zip(&b.states)
+            .map(|(p, q)| (p.x - q.x).abs().max((p.theta - q.theta).abs()))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-12, "{} differs by {worst}", a.id);
+    }
+}
+
+#[test]
+fn hybrid_stops_within_reach_front_with_gaze_side_without_and_slows_down() {
+    let set = DemoSet::load(&shipped()).unwrap();
+    let learned = learn(&set, &StateGrid::paper(), &KdmrlParams::default()).unwrap();
+    let caption = "a person standing in an open room";
+    let answers = [
+        Some(synthetic_answers(caption, false, ANSWERS_PER_CAPTION, 0)),
+        Some(synthetic_answers(caption, true, ANSWERS_PER_CAPTION, 0)),
+    ];
+    let eval = evaluate(&learned, answers, "synthetic", &Method::ALL, &ApproachConfig::default(), |_| {});
+    for run in eval.runs.iter().filter(|r| r.metrics.method == Method::Hybrid) {
+        let m = &run.metrics;
+        assert!(m.arrived && m.final_distance_m <= 0.6, "{m:?}");
+        assert!(m.closest_pass_m >= 0.5 - 1e-6, "{m:?}");
+        assert_eq!(m.side, if m.gaze { Side::Front } else { Side::Side }, "{m:?}");
+        assert!(m.speed_last_metre < 0.2, "{m:?}");
+        assert!(m.facing_error_deg <= 20.1, "{m:?}");
+    }
+    let summary = summarise(&eval.runs);
+    let of = |method| summary.iter().find(|s| s.method == method).unwrap();
+    // The baseline arrives too, but straight and fast, and at the back when started behind.
+    assert_eq!(of(Method::Baseline).arrived, 12);
+    assert!(of(Method::Baseline).mean_speed_last_metre > 0.4);
+    assert!(of(Method::Baseline).side_when_not.0 < of(Method::Hybrid).side_when_not.0);
+}
+
+#[test]
+fn without_advice_kd_is_skipped_and_hybrid_is_the_learned_reward() {
+    let set = DemoSet::load(&shipped()).unwrap();
+    let learned = learn(&set, &StateGrid::paper(), &KdmrlParams::default()).unwrap();
+    let eval = evaluate(&learned, [None, None], "none", &Method::ALL, &ApproachConfig::default(), |_| {});
+    assert!(eval.runs.iter().all(|r| r.metrics.method != Method::Kd));
+    assert_eq!(eval.rewards[1].hybrid, eval.rewards[1].lfd);
+    // Answers with no keywords: the same fallback.
+    let junk = Some(vec!["I am a language model.".to_owned()]);
+    let eval = evaluate(&learned, [junk.clone(), junk], "junk", &[Method::Hybrid], &ApproachConfig::default(), |_| {});
+    assert_eq!(eval.rewards[0].hybrid, eval.rewards[0].lfd);
+    assert!(eval.rewards[0].kd.is_none());
+}

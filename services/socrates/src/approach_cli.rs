@@ -1,0 +1,117 @@
+//! `socrates approach …`: make the synthetic demonstrations, learn the reward, evaluate the
+//! approach methods, benchmark the solver.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use socrates_approach::eval::{evaluate, write_outputs};
+use socrates_approach::exec::ApproachConfig;
+use socrates_approach::kd::{prompt, synthetic_answers, ANSWERS_PER_CAPTION};
+use socrates_approach::kdmrl::{learn, KdmrlParams, LearnedReward};
+use socrates_approach::{expert, DemoSet, Method, StateGrid};
+use socrates_search::llm::{ChatClient, LlmConfig};
+
+/// The shipped demonstrations, relative to the repository root (or `$SOCRATES_DEMOS`).
+pub const DEFAULT_DEMOS: &str = "data/approach/demonstrations.json";
+
+pub fn default_demos() -> PathBuf {
+    std::env::var_os("SOCRATES_DEMOS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(DEFAULT_DEMOS))
+}
+
+pub fn write_demos(out: &Path, per_gaze: usize, seed: u64) -> Result<()> {
+    if per_gaze == 0 {
+        bail!("--per-gaze must be at least 1");
+    }
+    let set = expert::demonstration_set(per_gaze, seed);
+    set.save(out)?;
+    let states: usize = set.demonstrations.iter().map(|d| d.states.len()).sum();
+    println!("wrote {} synthetic demonstrations ({states} states) to {}", set.demonstrations.len(), out.display());
+    Ok(())
+}
+
+/// Loads demonstrations and learns the reward, reporting what was used.
+pub fn learn_from(demos: &Path) -> Result<LearnedReward> {
+    let set = DemoSet::load(demos).with_context(|| format!("demonstrations {}", demos.display()))?;
+    let started = Instant::now();
+    let learned = learn(&set, &StateGrid::paper(), &KdmrlParams::default())?;
+    let ms = started.elapsed().as_secs_f64() * 1e3;
+    eprintln!(
+        "learned from {} demonstrations{} in {ms:.1} ms: {} / {} states (gaze 0 / 1), {} / {} off the grid",
+        set.demonstrations.len(),
+        if set.synthetic { " (synthetic)" } else { "" },
+        learned.samples[0],
+        learned.samples[1],
+        learned.off_grid[0],
+        learned.off_grid[1]
+    );
+    Ok(learned)
+}
+
+pub fn learn_cmd(demos: &Path, out: &Path) -> Result<()> {
+    let learned = learn_from(demos)?;
+    learned.save(out)?;
+    println!("wrote rewards to {}", out.display());
+    Ok(())
+}
+
+/// Where the knowledge-distillation advice comes from.
+pub async fn advice(source: &str, caption: &str) -> Result<([Option<Vec<String>>; 2], String)> {
+    let source = match source {
+        "auto" if LlmConfig::from_env().is_some() => "llm",
+        "auto" => "synthetic",
+        s => s,
+    };
+    match source {
+        "none" => Ok(([None, None], "none: kd is skipped and hybrid equals lfd".to_owned())),
+        "synthetic" => Ok((
+            [
+                Some(synthetic_answers(caption, false, ANSWERS_PER_CAPTION, 0)),
+                Some(synthetic_answers(caption, true, ANSWERS_PER_CAPTION, 0)),
+            ],
+            "SYNTHETIC advisor (scripted answers in the style of the paper's GPT-3 advice; no LLM was asked)"
+                .to_owned(),
+        )),
+        "llm" => {
+            let mut cfg = LlmConfig::from_env().context("--advice llm needs SOCRATES_LLM_URL")?;
+            cfg.answers = ANSWERS_PER_CAPTION;
+            let what = format!("LLM {} at {}", cfg.model, cfg.base_url);
+            let client = ChatClient::new(cfg)?;
+            let mut out = [None, None];
+            for gaze in [false, true] {
+                let (answers, _) =
+                    client.answers(&prompt(caption, gaze)).await.with_context(|| format!("asking {what}"))?;
+                out[usize::from(gaze)] = Some(answers);
+            }
+            Ok((out, what))
+        }
+        other => bail!("--advice {other}: expected auto, llm, synthetic or none"),
+    }
+}
+
+pub async fn eval_cmd(demos: &Path, methods: &str, advice_source: &str, out: &Path, plots: bool) -> Result<()> {
+    let methods: Vec<Method> = methods
+        .split(',')
+        .map(|m| {
+            Method::parse(m.trim()).with_context(|| format!("unknown method {m:?}; expected baseline, lfd, kd, hybrid"))
+        })
+        .collect::<Result<_>>()?;
+    let learned = learn_from(demos)?;
+    let (answers, what) = advice(advice_source, "a person standing in an open room").await?;
+    let config = ApproachConfig::default();
+    let total = socrates_approach::eval::scenarios().len() * methods.len();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    let eval = evaluate(&learned, answers, &what, &methods, &config, |m| {
+        bar.set_message(format!("{} {}", m.scenario, m.method));
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    write_outputs(&eval, out, plots).with_context(|| format!("writing {}", out.display()))?;
+    let md = socrates_approach::eval::markdown(&eval);
+    // The summary table only: the per-run table is in results.md.
+    for line in md.lines().take_while(|l| !l.starts_with("## Runs")) {
+        println!("{line}");
+    }
+    println!("wrote {}/results.md, results.json, runs.csv{}", out.display(), if plots { " and plots" } else { "" });
+    Ok(())
+}
