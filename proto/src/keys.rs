@@ -152,6 +152,13 @@ impl Keys {
         self.key("svc/mission")
     }
 
+    /// Queryable of the approach service: [`ApproachCommand`](crate::ApproachCommand) →
+    /// [`ApproachReply`](crate::ApproachReply). `Start` is answered when the approach ends
+    /// (an action: the caller waits with a long timeout and may `Cancel` meanwhile).
+    pub fn svc_approach(&self) -> String {
+        self.key("svc/approach")
+    }
+
     /// Queryable answered by operators (console, CLI prompt, sim operator):
     /// [`OperatorQuestion`](crate::OperatorQuestion) → [`OperatorAnswer`](crate::OperatorAnswer).
     /// Several consoles may be declared; the asker takes the first reply only.

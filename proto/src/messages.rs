@@ -569,6 +569,88 @@ impl Message for MissionReply {
     const MAX_BYTES: usize = 16 * 1024;
 }
 
+/// Walk up to a confirmed person: the search service's hand-off to the approach service.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ApproachRequest {
+    pub mission_id: String,
+    /// Map name (folder under the maps directory), for the occupancy grid.
+    pub map: String,
+    /// The person, map frame; `theta` is where they face.
+    pub person: Pose2D,
+    /// They looked at the robot (perception's |yaw| < 40° rule).
+    pub gaze: bool,
+    /// Captions of the person, for the knowledge-distillation prompt (may be empty).
+    pub captions: Vec<String>,
+    pub method: ApproachMethod,
+}
+
+/// Commands to the approach service.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ApproachCommand {
+    Start(ApproachRequest),
+    /// A fresher estimate of where the person is; the approach re-plans if they moved.
+    UpdatePerson {
+        mission_id: String,
+        person: Pose2D,
+    },
+    Cancel {
+        mission_id: String,
+    },
+}
+
+impl Message for ApproachCommand {
+    const KIND: &'static str = "ApproachCommand";
+    const MAX_BYTES: usize = 64 * 1024;
+    fn validate(&self) -> Result<(), String> {
+        match self {
+            Self::Start(r) => {
+                non_empty("mission_id", &r.mission_id, 256)?;
+                non_empty("map", &r.map, 256)?;
+                r.person.check("person")?;
+                if r.captions.len() > 16 {
+                    return Err(format!("{} captions; at most 16", r.captions.len()));
+                }
+                r.captions.iter().try_for_each(|c| non_empty("caption", c, MAX_TEXT_BYTES))
+            }
+            Self::UpdatePerson { person, .. } => person.check("person"),
+            Self::Cancel { .. } => Ok(()),
+        }
+    }
+}
+
+/// How an approach went.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ApproachResult {
+    pub mission_id: String,
+    /// Distance from the robot's centre to the person's at the end, metres.
+    pub final_distance_m: f64,
+    /// `front`, `side` or `back`: where the robot ended relative to the person's facing.
+    pub side: String,
+    pub path_length_m: f64,
+    pub duration_s: f64,
+    pub replans: u32,
+    /// Which reward was planned on, and why (e.g. "learned reward alone: no LLM configured").
+    pub reward: String,
+}
+
+/// The approach service's answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ApproachReply {
+    /// Within reach, facing the person.
+    Arrived(ApproachResult),
+    /// Started but did not arrive (no path, E-stop, timeout, cancelled).
+    Failed { reason: String },
+    /// Not started (busy, unknown map, bad request).
+    Rejected { reason: String },
+    /// Acknowledges `UpdatePerson` and `Cancel`.
+    Ok,
+}
+
+impl Message for ApproachReply {
+    const KIND: &'static str = "ApproachReply";
+    const MAX_BYTES: usize = 16 * 1024;
+}
+
 /// Where a mission is.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum MissionPhase {

@@ -47,7 +47,8 @@ impl Default for ApproachConfig {
     fn default() -> Self {
         Self {
             stop_distance_m: 0.6,
-            keep_out_m: 0.5,
+            // Robot radius 0.3 m + a person's 0.25 m: touching.
+            keep_out_m: 0.55,
             passing_clearance_m: 1.0,
             funnel_m: 0.7,
             facing_tolerance: 0.35,

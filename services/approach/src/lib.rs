@@ -14,6 +14,7 @@ pub mod grid;
 pub mod kd;
 pub mod kdmrl;
 pub mod reward;
+pub mod service;
 pub mod svg;
 
 pub use demo::{DemoError, DemoSet, Demonstration};

@@ -16,6 +16,7 @@
 pub mod embed;
 pub mod eval;
 pub mod explore;
+pub mod handoff;
 pub mod llm;
 pub mod mission;
 pub mod operator;

@@ -58,6 +58,9 @@ pub struct SearchConfig {
     /// Searches of the whole map before giving up (a second pass re-checks people the first
     /// one saw only once, from new viewpoints).
     pub passes: usize,
+    /// An approach follows the search: a confirmed person ends the search in
+    /// [`MissionPhase::Approaching`] instead of `Succeeded`.
+    pub hand_off: bool,
 }
 
 impl SearchConfig {
@@ -79,6 +82,7 @@ impl SearchConfig {
             operator_timeout: Duration::from_secs(60),
             glance_every_m: 2.0,
             passes: 2,
+            hand_off: false,
         }
     }
 }
@@ -104,6 +108,8 @@ pub enum Failure {
     Cancelled,
     #[error("{0}")]
     Platform(String),
+    #[error("approach: {0}")]
+    Approach(String),
 }
 
 /// The confirmed person.
@@ -237,6 +243,7 @@ pub async fn run<P: Platform>(
     };
     let result = s.search().await;
     let phase = match &result {
+        Ok(_) if cfg.hand_off => MissionPhase::Approaching,
         Ok(_) => MissionPhase::Succeeded,
         Err(Failure::Cancelled) => MissionPhase::Cancelled,
         Err(f) => MissionPhase::Failed { reason: f.to_string() },

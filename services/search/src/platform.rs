@@ -15,9 +15,9 @@ use socrates_nav::{NavError, Navigator};
 use socrates_perception::{PerceptionBackend, SimOracle};
 use socrates_proto::keys::Service;
 use socrates_proto::{
-    AppearanceAnswer, BoundingBox, CameraFrame, Image, ImageEncoding, Keys, MissionEvent, MissionStatus,
-    OperatorAnswer, OperatorQuestion, PerceptionInput, PerceptionReply, PerceptionRequest, PersonDetection, Pose2D,
-    RobotState, Twist2D,
+    AppearanceAnswer, ApproachCommand, ApproachReply, ApproachRequest, BoundingBox, CameraFrame, Gaze, Image,
+    ImageEncoding, Keys, MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput,
+    PerceptionReply, PerceptionRequest, PersonDetection, Pose2D, RobotState, Twist2D,
 };
 use socrates_robot::sim::{SimWorld, PERSON_RADIUS_M};
 use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError};
@@ -284,6 +284,8 @@ pub struct ZenohTimeouts {
     pub leg: Duration,
     pub turn: Duration,
     pub frame: Duration,
+    /// The whole approach, once the person is confirmed.
+    pub approach: Duration,
 }
 
 impl Default for ZenohTimeouts {
@@ -293,6 +295,7 @@ impl Default for ZenohTimeouts {
             leg: Duration::from_secs(120),
             turn: Duration::from_secs(15),
             frame: Duration::from_secs(5),
+            approach: Duration::from_secs(180),
         }
     }
 }
@@ -425,6 +428,56 @@ impl ZenohPlatform {
                 }
                 Err(e) => return Err(PlatformError::Perception(e.to_string())),
             }
+        }
+    }
+
+    /// The last mission status published.
+    pub fn last_status(&self) -> Option<&MissionStatus> {
+        self.last_status.as_ref()
+    }
+
+    /// Head yaw of the person in `bbox`; `None` when no face is visible.
+    pub async fn gaze(&mut self, frame: &CameraFrame, person: BoundingBox) -> Result<Option<Gaze>, PlatformError> {
+        let req = PerceptionRequest::Gaze { inputs: vec![Self::input(frame)], person: Some(person) };
+        match self.perceive(req).await? {
+            PerceptionReply::Gaze(mut v) if v.len() == 1 => {
+                v.remove(0).map_err(|e| PlatformError::Perception(format!("{:?}: {}", e.kind, e.message)))
+            }
+            PerceptionReply::Refused(e) => Err(PlatformError::Perception(format!("{:?}: {}", e.kind, e.message))),
+            other => Err(PlatformError::Perception(format!("unexpected reply {other:?}"))),
+        }
+    }
+
+    /// One sentence about the person in `bbox`.
+    pub async fn caption(
+        &mut self,
+        frame: &CameraFrame,
+        person: BoundingBox,
+        area: Option<String>,
+    ) -> Result<String, PlatformError> {
+        let req = PerceptionRequest::Caption { inputs: vec![Self::input(frame)], person: Some(person), area };
+        match self.perceive(req).await? {
+            PerceptionReply::Caption(mut v) if v.len() == 1 => {
+                v.remove(0).map_err(|e| PlatformError::Perception(format!("{:?}: {}", e.kind, e.message)))
+            }
+            PerceptionReply::Refused(e) => Err(PlatformError::Perception(format!("{:?}: {}", e.kind, e.message))),
+            other => Err(PlatformError::Perception(format!("unexpected reply {other:?}"))),
+        }
+    }
+
+    /// Asks the approach service to walk up to the person and waits until it has (an action);
+    /// cancelling the mission cancels the approach.
+    pub async fn approach(&mut self, req: ApproachRequest, timeout: Duration) -> Result<ApproachReply, PlatformError> {
+        let mission_id = req.mission_id.clone();
+        let start = ApproachCommand::Start(req);
+        let query = self.node.query::<ApproachCommand, ApproachReply>(self.keys.svc_approach(), &start, timeout);
+        tokio::select! {
+            _ = self.cancel.cancelled() => {
+                let cancel = ApproachCommand::Cancel { mission_id };
+                let _ = self.node.query::<ApproachCommand, ApproachReply>(self.keys.svc_approach(), &cancel, Duration::from_secs(2)).await;
+                Err(PlatformError::Cancelled)
+            }
+            r = query => r.map(|r| r.msg).map_err(|e| PlatformError::Robot(format!("approach service: {e}"))),
         }
     }
 

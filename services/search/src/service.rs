@@ -329,5 +329,44 @@ async fn run_one(
                 return Err(e.to_string());
             }
         };
-    Ok(mission::run(&mut platform, map, req, report.prior, cfg).await)
+    // Hand off to the approach service when one is running; otherwise the mission ends at the
+    // operator's confirmation.
+    let hand_off = node.is_alive(Service::Approach, Duration::from_millis(500)).await;
+    let mut cfg = cfg.clone();
+    cfg.hand_off = hand_off;
+    let mut outcome = mission::run(&mut platform, map.clone(), req, report.prior, &cfg).await;
+    let found = match &outcome.result {
+        Ok(f) if hand_off => f.clone(),
+        _ => return Ok(outcome),
+    };
+    let approached = crate::handoff::approach(&mut platform, &map, req, &found, timeouts.approach).await;
+    let mut status = platform.last_status().cloned().unwrap_or(planning);
+    let (severity, kind, message) = match &approached {
+        Ok(r) => {
+            status.phase = MissionPhase::Succeeded;
+            (
+                Severity::Info,
+                "approach_done",
+                format!(
+                    "within reach: {:.2} m from the person, from the {}, {:.1} s; {}",
+                    r.final_distance_m, r.side, r.duration_s, r.reward
+                ),
+            )
+        }
+        Err(mission::Failure::Cancelled) => {
+            status.phase = MissionPhase::Cancelled;
+            (Severity::Info, "cancelled", "mission cancelled during the approach".to_owned())
+        }
+        Err(f) => {
+            status.phase = MissionPhase::Failed { reason: f.to_string() };
+            (Severity::Warning, "approach_failed", f.to_string())
+        }
+    };
+    let _ = event_pub.put(&event(severity, kind, message)).await;
+    status.stamp_ns = now_ns();
+    let _ = status_pub.put(&status).await;
+    if let Err(f) = approached {
+        outcome.result = Err(f);
+    }
+    Ok(outcome)
 }

@@ -9,14 +9,83 @@ use socrates_approach::eval::{evaluate, write_outputs};
 use socrates_approach::exec::ApproachConfig;
 use socrates_approach::kd::{prompt, synthetic_answers, ANSWERS_PER_CAPTION};
 use socrates_approach::kdmrl::{learn, KdmrlParams, LearnedReward};
+use socrates_approach::service::ApproachServiceConfig;
 use socrates_approach::{expert, DemoSet, Method, StateGrid};
+use socrates_proto::{ApproachMethod, Keys};
+use socrates_runtime::{CancellationToken, RuntimeError};
 use socrates_search::llm::{ChatClient, LlmConfig};
+use std::sync::Arc;
 
 /// The shipped demonstrations, relative to the repository root (or `$SOCRATES_DEMOS`).
 pub const DEFAULT_DEMOS: &str = "data/approach/demonstrations.json";
 
-pub fn default_demos() -> PathBuf {
-    std::env::var_os("SOCRATES_DEMOS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(DEFAULT_DEMOS))
+/// `$SOCRATES_DEMOS`, else the shipped set under the working directory, else next to the maps
+/// folder (`maps/../data/approach/…`, so `socrates run` works from anywhere in a checkout).
+pub fn default_demos_near(maps_dir: &Path) -> PathBuf {
+    if let Some(p) = std::env::var_os("SOCRATES_DEMOS") {
+        return PathBuf::from(p);
+    }
+    let here = PathBuf::from(DEFAULT_DEMOS);
+    if here.exists() {
+        return here;
+    }
+    maps_dir.parent().map(|root| root.join(DEFAULT_DEMOS)).filter(|p| p.exists()).unwrap_or(here)
+}
+
+/// `--approach`: a method, or `none`.
+pub fn method(s: &str) -> Result<Option<ApproachMethod>> {
+    Ok(match s {
+        "none" => None,
+        "baseline" => Some(ApproachMethod::Baseline),
+        "lfd" => Some(ApproachMethod::Lfd),
+        "kd" => Some(ApproachMethod::Kd),
+        "hybrid" => Some(ApproachMethod::Hybrid),
+        other => bail!("unknown approach {other:?} (baseline, lfd, kd, hybrid, none)"),
+    })
+}
+
+/// The LLM for the approach's advice, when one is configured.
+fn advice_client() -> Result<Option<ChatClient>> {
+    let Some(mut cfg) = LlmConfig::from_env() else { return Ok(None) };
+    cfg.answers = ANSWERS_PER_CAPTION;
+    Ok(Some(ChatClient::new(cfg)?))
+}
+
+/// Starts the approach service in this process.
+pub fn spawn(
+    session: &zenoh::Session,
+    keys: &Keys,
+    maps_dir: PathBuf,
+    learned: LearnedReward,
+    shutdown: &CancellationToken,
+) -> Result<tokio::task::JoinHandle<Result<(), RuntimeError>>> {
+    let llm = advice_client()?;
+    if llm.is_none() {
+        println!("approach: learned reward alone (no LLM configured for the advice)");
+    }
+    let cfg = ApproachServiceConfig::new(maps_dir);
+    Ok(tokio::spawn(socrates_approach::service::run(
+        session.clone(),
+        keys.clone(),
+        cfg,
+        Arc::new(learned),
+        llm,
+        shutdown.clone(),
+    )))
+}
+
+/// `socrates approach serve`.
+pub async fn serve(
+    session: zenoh::Session,
+    keys: Keys,
+    maps: PathBuf,
+    demos: &Path,
+    shutdown: CancellationToken,
+) -> Result<()> {
+    let learned = learn_from(demos)?;
+    let cfg = ApproachServiceConfig::new(maps);
+    socrates_approach::service::run(session, keys, cfg, Arc::new(learned), advice_client()?, shutdown).await?;
+    Ok(())
 }
 
 pub fn write_demos(out: &Path, per_gaze: usize, seed: u64) -> Result<()> {

@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use socrates_map::{render, AnnotatedMap, GridPlanner};
 use socrates_nav::Navigator;
-use socrates_proto::{Keys, Pose2D, RobotControl, RobotState, Service};
+use socrates_proto::{ApproachMethod, Keys, Pose2D, RobotControl, RobotState, Service};
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
@@ -73,6 +73,13 @@ enum Command {
         /// Search method: cow, cow-indirect, knowledge-prior, socrates.
         #[arg(long, default_value = "socrates")]
         method: String,
+        /// Approach method after the person is confirmed: baseline, lfd, kd, hybrid, or none
+        /// (the mission ends at the confirmation).
+        #[arg(long, default_value = "hybrid")]
+        approach: String,
+        /// Demonstrations the approach learns its reward from.
+        #[arg(long, env = "SOCRATES_DEMOS")]
+        demos: Option<PathBuf>,
         /// Perception backend: `sim` (simulator ground truth with noise) or `offline` (the ONNX
         /// models; use with --sprites so people are photos).
         #[arg(long, default_value = "sim")]
@@ -93,7 +100,7 @@ enum Command {
     /// The approach phase's tools: demonstrations, reward learning, evaluation.
     Approach {
         #[command(subcommand)]
-        command: ApproachCommand,
+        command: ApproachCli,
     },
     /// Drive a tour of the map's areas (or the given --goto points) in one process, and plot it.
     Tour {
@@ -266,7 +273,7 @@ enum Command {
 }
 
 #[derive(Debug, Subcommand)]
-enum ApproachCommand {
+enum ApproachCli {
     /// Write the scripted expert's (synthetic) demonstration set.
     Demos {
         #[arg(long, default_value = approach_cli::DEFAULT_DEMOS)]
@@ -276,6 +283,14 @@ enum ApproachCommand {
         per_gaze: usize,
         #[arg(long, default_value_t = 7)]
         seed: u64,
+    },
+    /// Run the approach service: answer `svc/approach` hand-offs from the search service and
+    /// drive the robot to the person.
+    Serve {
+        #[arg(long, env = "SOCRATES_MAPS", default_value = "maps")]
+        maps: PathBuf,
+        #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
+        demos: PathBuf,
     },
     /// Learn the KDMRL reward from demonstrations and save it.
     Learn {
@@ -409,15 +424,27 @@ async fn main() -> std::process::ExitCode {
 async fn dispatch(cli: Cli) -> Result<()> {
     let keys = Keys::new(&cli.common.robot).context("--robot")?;
     match cli.command {
-        Command::Run { sim, who, method, perception, models, operator, out, timeout_s } => {
-            let opts =
-                RunOptions { method, perception, models, operator, out, timeout: Duration::from_secs(timeout_s) };
+        Command::Run { sim, who, method, approach, demos, perception, models, operator, out, timeout_s } => {
+            let opts = RunOptions {
+                method,
+                approach,
+                demos,
+                perception,
+                models,
+                operator,
+                out,
+                timeout: Duration::from_secs(timeout_s),
+            };
             run_mission(&cli.common, keys, &sim, who, opts).await
         }
         Command::Approach { command } => match command {
-            ApproachCommand::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
-            ApproachCommand::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
-            ApproachCommand::Eval { demos, methods, advice, out, no_plots } => {
+            ApproachCli::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
+            ApproachCli::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
+            ApproachCli::Serve { maps, demos } => {
+                let session = cli.common.open_session().await?;
+                approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
+            }
+            ApproachCli::Eval { demos, methods, advice, out, no_plots } => {
                 approach_cli::eval_cmd(&demos, &methods, &advice, &out, !no_plots).await
             }
         },
@@ -454,7 +481,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
             let node = Node::new(session, keys.clone(), Service::Cli);
             search_cli::wait_for_services(&node, &[Service::Search]).await?;
             let shutdown = socrates_runtime::shutdown_signal();
-            let request = search_cli::new_request(&target, &map, method);
+            let request = search_cli::new_request(&target, &map, method, ApproachMethod::Hybrid);
             let followed =
                 search_cli::start_and_follow(&node, &keys, request, Duration::from_secs(timeout_s), &shutdown).await?;
             let plot = out.join("mission.png");
@@ -625,6 +652,8 @@ async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) ->
 #[derive(Debug)]
 struct RunOptions {
     method: String,
+    approach: String,
+    demos: Option<PathBuf>,
     perception: String,
     models: Option<PathBuf>,
     operator: String,
@@ -680,14 +709,24 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
         perception,
         services.clone(),
     )));
+    let approach = approach_cli::method(&opts.approach)?;
+    if approach.is_some() {
+        let demos = opts.demos.clone().unwrap_or_else(|| approach_cli::default_demos_near(&maps_dir));
+        let learned = approach_cli::learn_from(&demos)?;
+        tasks.push(approach_cli::spawn(&session, &keys, maps_dir.clone(), learned, &services)?);
+    }
     tasks.push(search_cli::spawn_search(&session, &keys, maps_dir, &services));
     if let Some(a) = answerer {
         tasks.push(search_cli::spawn_operator(&session, &keys, a, &services));
     }
     let node = Node::new(session.clone(), keys.clone(), Service::Cli);
     let result = async {
-        search_cli::wait_for_services(&node, &[Service::Robot, Service::Perception, Service::Search]).await?;
-        let request = search_cli::new_request(&target, &map, method);
+        let mut needed = vec![Service::Robot, Service::Perception, Service::Search];
+        if approach.is_some() {
+            needed.push(Service::Approach);
+        }
+        search_cli::wait_for_services(&node, &needed).await?;
+        let request = search_cli::new_request(&target, &map, method, approach.unwrap_or(ApproachMethod::Baseline));
         search_cli::start_and_follow(&node, &keys, request, opts.timeout, &shutdown).await
     }
     .await;

@@ -179,14 +179,19 @@ pub fn plot(map: &AnnotatedMap, f: &Followed, out: &Path) -> Result<()> {
     Ok(())
 }
 
-pub fn new_request(target: &Target, map: &AnnotatedMap, method: SearchMethod) -> MissionRequest {
+pub fn new_request(
+    target: &Target,
+    map: &AnnotatedMap,
+    method: SearchMethod,
+    approach: ApproachMethod,
+) -> MissionRequest {
     MissionRequest {
         mission_id: format!("m{}", now_ns() / 1_000_000),
         appearance: target.appearance.clone(),
         clue: target.clue.clone(),
         map: map.name.clone(),
         search: method,
-        approach: ApproachMethod::Baseline,
+        approach,
     }
 }
 

@@ -30,6 +30,9 @@ fn run_finds_the_person_and_writes_a_trajectory_plot() {
     assert!(stdout.contains("area_selected      kitchen"), "{stdout}");
     assert!(stdout.contains("operator_answer    sim: yes"), "{stdout}");
     assert!(stdout.contains("found the person:"), "{stdout}");
+    // Then the approach: no LLM here, so the learned reward alone, and it says so.
+    assert!(stdout.contains("approach_reward    learned reward alone: no LLM configured"), "{stdout}");
+    assert!(stdout.contains("approach_done      within reach"), "{stdout}");
     let plot = image::open(out.path().join("trajectory.png")).unwrap();
     assert!(plot.width() > 600);
 }
@@ -41,8 +44,41 @@ fn run_refuses_unknown_people_methods_and_empty_descriptions() {
     assert!(!o.status.success() && err.contains("no person \"santa\"") && err.contains("dad, mom"), "{err}");
     let o = socrates().args(["run", "--map", "maps/house", "--method", "psychic"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+    let o = socrates().args(["run", "--map", "maps/house", "--approach", "teleport"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown approach \"teleport\""));
     let o = socrates().args(["run", "--map", "maps/house", "--appearance", " ", "--clue", "dad"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("give both --appearance and --clue"));
+}
+
+#[test]
+fn approach_eval_writes_the_table_and_the_figures_and_refuses_bad_demonstrations() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates().args(["approach", "eval", "--advice", "synthetic", "--out"]).arg(out.path()).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("| hybrid | 12/12 |") && stdout.contains("SYNTHETIC advisor"), "{stdout}");
+    for f in [
+        "results.md",
+        "results.json",
+        "runs.csv",
+        "trajectories-gaze.svg",
+        "reward-lfd-nogaze.svg",
+        "reward-hybrid-gaze.svg",
+    ] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.path().join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 12 * 4);
+    let bad = out.path().join("bad.json");
+    std::fs::write(&bad, r#"{"format": 1, "synthetic": false, "source": "x", "demonstrations": [{"id": "d", "demonstrator": "me", "gaze": 3, "dt_s": 0.2, "states": [{"x": 1, "y": 0, "theta": 0, "v": 0.2}]}]}"#).unwrap();
+    let o = socrates().args(["approach", "learn", "--out", "/dev/null", "--demos"]).arg(&bad).output().unwrap();
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("gaze 3"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = socrates().args(["approach", "eval", "--methods", "lfd,teleport"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method \"teleport\""));
 }
 
 #[test]

@@ -1,0 +1,174 @@
+//! The approach service over real Zenoh, in real time, against the simulated robot: it walks
+//! up to a person and stops within reach facing them; bad requests are refused with reasons;
+//! a second start while busy is refused; a running approach can be cancelled.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+use socrates_approach::service::ApproachServiceConfig;
+use socrates_approach::{kdmrl, DemoSet, KdmrlParams, StateGrid};
+use socrates_map::AnnotatedMap;
+use socrates_proto::{
+    ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, Keys, Pose2D, RobotState, Service,
+};
+use socrates_robot::sim::{SimConfig, SimRobot};
+use socrates_robot::RobotConfig;
+use socrates_runtime::{CancellationToken, Node, QueryError};
+use socrates_tests::{session_pair, within};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn learned() -> Arc<kdmrl::LearnedReward> {
+    let set = DemoSet::load(&root().join("data/approach/demonstrations.json")).unwrap();
+    Arc::new(kdmrl::learn(&set, &StateGrid::paper(), &KdmrlParams::default()).unwrap())
+}
+
+fn mom() -> Pose2D {
+    let map = AnnotatedMap::load(root().join("maps/house")).unwrap();
+    map.scenario.person("mom").unwrap().pose()
+}
+
+fn request(id: &str, method: ApproachMethod) -> ApproachRequest {
+    ApproachRequest {
+        mission_id: id.into(),
+        map: "house".into(),
+        person: mom(),
+        gaze: true,
+        captions: vec!["a person with white hair in a blue shirt, standing in the kitchen".into()],
+        method,
+    }
+}
+
+struct Rig {
+    node: Node,
+    keys: Keys,
+    stop: CancellationToken,
+    robot: tokio::task::JoinHandle<Result<(), socrates_robot::RobotError>>,
+    approach: tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>,
+}
+
+/// Robot (3 m from the mom, who faces it) and approach service on one session, the asker on
+/// the other.
+async fn rig() -> Rig {
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("spot1").unwrap();
+    let stop = CancellationToken::new();
+    let mut cfg = SimConfig::new(root().join("maps/house"));
+    cfg.start = Some(Pose2D::new(3.5, 2.5, 1.0));
+    let backend = SimRobot::new(&cfg).unwrap();
+    let robot =
+        tokio::spawn(socrates_robot::run(a.clone(), keys.clone(), backend, RobotConfig::default(), stop.clone()));
+    let approach = tokio::spawn(socrates_approach::service::run(
+        a.clone(),
+        keys.clone(),
+        ApproachServiceConfig::new(root().join("maps")),
+        learned(),
+        None,
+        stop.clone(),
+    ));
+    let node = Node::new(b, keys.clone(), Service::Cli);
+    within(Duration::from_secs(10), "services", async {
+        node.wait_for(Service::Robot, Duration::from_secs(10)).await.unwrap();
+        node.wait_for(Service::Approach, Duration::from_secs(10)).await.unwrap();
+    })
+    .await;
+    Rig { node, keys, stop, robot, approach }
+}
+
+async fn ask(node: &Node, keys: &Keys, c: &ApproachCommand, timeout: Duration) -> Result<ApproachReply, QueryError> {
+    loop {
+        match node.query::<ApproachCommand, ApproachReply>(keys.svc_approach(), c, timeout).await {
+            // Right after discovery a query may find no queryable yet (zenoh#2767).
+            Err(QueryError::NoReply) => tokio::time::sleep(Duration::from_millis(50)).await,
+            other => return other.map(|r| r.msg),
+        }
+    }
+}
+
+async fn shut_down(rig: Rig) {
+    rig.stop.cancel();
+    within(Duration::from_secs(5), "robot shutdown", rig.robot).await.unwrap().unwrap();
+    within(Duration::from_secs(5), "approach shutdown", rig.approach).await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_robot_walks_up_to_the_person_and_stops_within_reach_facing_them() {
+    let rig = rig().await;
+    let state = rig.node.latest::<RobotState>(rig.keys.robot_state()).await.unwrap();
+    let reply = within(Duration::from_secs(90), "approach", async {
+        ask(
+            &rig.node,
+            &rig.keys,
+            &ApproachCommand::Start(request("a1", ApproachMethod::Hybrid)),
+            Duration::from_secs(80),
+        )
+        .await
+        .unwrap()
+    })
+    .await;
+    let ApproachReply::Arrived(r) = reply else { panic!("{reply:?}") };
+    assert!(r.reward.contains("no LLM configured"), "{}", r.reward);
+    assert_eq!(r.side, "front", "she looks at the robot: {r:?}");
+    assert!(r.path_length_m > 1.5, "{r:?}");
+    let end = state.get().unwrap().msg.pose;
+    let mom = mom();
+    let d = end.distance(&mom);
+    assert!((0.54..=0.65).contains(&d), "ended {d:.2} m from her");
+    let to_her = (mom.y - end.y).atan2(mom.x - end.x);
+    let facing = (to_her - end.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    assert!(facing.abs() < 0.5, "facing error {facing}");
+    tokio::time::sleep(Duration::from_millis(600)).await;
+    let s = state.get().unwrap().msg.clone();
+    assert!(s.velocity.vx.abs() < 1e-6 && s.velocity.vy.abs() < 1e-6, "the robot stopped: {:?}", s.velocity);
+    shut_down(rig).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_cancels() {
+    let rig = rig().await;
+    let t = Duration::from_secs(5);
+    let mut unknown = request("b1", ApproachMethod::Lfd);
+    unknown.map = "atlantis".into();
+    let r = ask(&rig.node, &rig.keys, &ApproachCommand::Start(unknown), t).await.unwrap();
+    assert!(matches!(&r, ApproachReply::Rejected { reason } if reason.contains("atlantis")), "{r:?}");
+    let mut sneaky = request("b2", ApproachMethod::Lfd);
+    sneaky.map = "../etc".into();
+    let r = ask(&rig.node, &rig.keys, &ApproachCommand::Start(sneaky), t).await.unwrap();
+    assert!(matches!(&r, ApproachReply::Rejected { reason } if reason.contains("bad map name")), "{r:?}");
+    let mut nan = request("b3", ApproachMethod::Lfd);
+    nan.person.x = f64::NAN;
+    assert!(
+        rig.node
+            .query::<ApproachCommand, ApproachReply>(rig.keys.svc_approach(), &ApproachCommand::Start(nan), t)
+            .await
+            .is_err(),
+        "a NaN pose never leaves the asker"
+    );
+    let r = ask(&rig.node, &rig.keys, &ApproachCommand::Cancel { mission_id: "nobody".into() }, t).await.unwrap();
+    assert!(matches!(r, ApproachReply::Rejected { .. }), "{r:?}");
+    // The baseline drives straight; a table on the line is a clear failure, not a collision.
+    let r =
+        ask(&rig.node, &rig.keys, &ApproachCommand::Start(request("b4", ApproachMethod::Baseline)), t).await.unwrap();
+    assert!(matches!(&r, ApproachReply::Failed { reason } if reason.contains("blocked")), "{r:?}");
+
+    // A running approach: a second start is refused, cancel ends the first as failed.
+    let (node, keys) = (rig.node.clone(), rig.keys.clone());
+    let first = tokio::spawn(async move {
+        ask(&node, &keys, &ApproachCommand::Start(request("c1", ApproachMethod::Lfd)), Duration::from_secs(60)).await
+    });
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    let r = ask(&rig.node, &rig.keys, &ApproachCommand::Start(request("c2", ApproachMethod::Lfd)), t).await.unwrap();
+    assert!(matches!(&r, ApproachReply::Rejected { reason } if reason.contains("busy with mission c1")), "{r:?}");
+    let moved = ApproachCommand::UpdatePerson { mission_id: "c1".into(), person: mom() };
+    assert_eq!(ask(&rig.node, &rig.keys, &moved, t).await.unwrap(), ApproachReply::Ok);
+    let r = ask(&rig.node, &rig.keys, &ApproachCommand::Cancel { mission_id: "c1".into() }, t).await.unwrap();
+    assert_eq!(r, ApproachReply::Ok);
+    let ended = within(Duration::from_secs(5), "cancelled approach", first).await.unwrap().unwrap();
+    assert!(matches!(&ended, ApproachReply::Failed { reason } if reason.contains("cancelled")), "{ended:?}");
+    shut_down(rig).await;
+}
