@@ -5,6 +5,7 @@
 //! and distilled from an LLM's advice ([`kd`]); [`reward`] combines them; [`fmt`] plans on the
 //! reward-weighted cost in SE(2); [`exec`] turns the plan into velocity commands.
 
+pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod exec;

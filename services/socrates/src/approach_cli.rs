@@ -184,3 +184,36 @@ pub async fn eval_cmd(demos: &Path, methods: &str, advice_source: &str, out: &Pa
     println!("wrote {}/results.md, results.json, runs.csv{}", out.display(), if plots { " and plots" } else { "" });
     Ok(())
 }
+
+/// `socrates approach bench`.
+pub fn bench(demos: &Path, out: &Path, seeds: u64) -> Result<()> {
+    use socrates_approach::bench;
+    if cfg!(debug_assertions) {
+        eprintln!("warning: a debug build; benchmark with `cargo run --release`");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let set = DemoSet::load(demos).with_context(|| format!("demonstrations {}", demos.display()))?;
+    let kdmrl = bench::kdmrl(&set, out, 50)?;
+    println!(
+        "KDMRL Kronecker solve: {} inducing points, {} states: {:.3} ms (median of {}), {:.3} ms with cached eigendecompositions",
+        kdmrl.inducing_points, kdmrl.samples, kdmrl.solve_ms, kdmrl.repeats, kdmrl.solve_cached_ms
+    );
+    let counts = [1000, 5000, 20000];
+    bench::write_fmt_problem(out, &counts, seeds)?;
+    let bar = indicatif::ProgressBar::new(2);
+    let fmt = bench::fmt_path_length(&counts, seeds);
+    bar.inc(1);
+    let reward = bench::learned_reward(&set)?;
+    let paper = bench::fmt_paper_cost(&reward, &counts, seeds);
+    bar.finish_and_clear();
+    for r in &fmt {
+        println!("FMT* path length, {} samples: {:.1} ms, length {:.3} ({}/{} solved)", r.samples, r.time_ms, r.mean_length, r.solved, r.seeds);
+    }
+    for r in &paper {
+        println!("FMT* paper cost, {} samples: {:.1} ms, cost {:.3}, length {:.2} ({} solved)", r.samples, r.time_ms, r.mean_cost, r.mean_length, r.solved);
+    }
+    let json = serde_json::json!({ "kdmrl": kdmrl, "fmt_path_length": fmt, "fmt_paper_cost": paper });
+    std::fs::write(out.join("rust.json"), serde_json::to_string_pretty(&json)?)?;
+    println!("wrote {}/rust.json and the problems for bench/approach/reference.py", out.display());
+    Ok(())
+}

@@ -292,6 +292,17 @@ enum ApproachCli {
         #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
         demos: PathBuf,
     },
+    /// Benchmark the KDMRL solve and FMT*, and write the problems for the Python references
+    /// (`bench/approach/run.sh` runs both and prints them side by side).
+    Bench {
+        #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
+        demos: PathBuf,
+        #[arg(long, default_value = "out/bench-approach")]
+        out: PathBuf,
+        /// Seeds per FMT* sample count.
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+    },
     /// Learn the KDMRL reward from demonstrations and save it.
     Learn {
         #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
@@ -440,6 +451,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::Approach { command } => match command {
             ApproachCli::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
             ApproachCli::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
+            ApproachCli::Bench { demos, out, seeds } => approach_cli::bench(&demos, &out, seeds),
             ApproachCli::Serve { maps, demos } => {
                 let session = cli.common.open_session().await?;
                 approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
