@@ -157,8 +157,14 @@ pub fn fmt_paper_cost(reward: &ApproachReward, sample_counts: &[usize], seeds: u
         .map(|&n| {
             let (mut times, mut costs, mut lengths) = (Vec::new(), Vec::new(), Vec::new());
             for seed in 0..seeds {
-                let mut problem =
-                    ApproachProblem { person, goal: None, reward: Some(reward), free: |_, _| true, config, metric: Metric::default() };
+                let mut problem = ApproachProblem {
+                    person,
+                    goal: None,
+                    reward: Some(reward),
+                    free: |_, _| true,
+                    config,
+                    metric: Metric::default(),
+                };
                 problem.goal = choose_goal(reward, &start, |q| problem.valid(q), &config);
                 let cfg = FmtConfig { samples: n, seed, ..FmtConfig::default() };
                 let bounds = Bounds { x: (-5.5, 1.5), y: (-1.5, 4.0) };

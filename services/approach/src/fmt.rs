@@ -178,7 +178,9 @@ pub fn plan<P: Problem>(problem: &P, start: Se2, bounds: Bounds, config: &FmtCon
         }
     }
     let free_fraction = kept.max(1) as f64 / drawn.max(1) as f64;
-    let measure = wx * wy * 2.0 * PI * free_fraction;
+    // Measure of the free space under the metric: headings span 2π·w_o of it (as OMPL's
+    // weighted SE(2) space does).
+    let measure = wx * wy * 2.0 * PI * config.metric.w_o * free_fraction;
     let radius = connection_radius(nodes.len(), measure, config.radius_multiplier);
     let metric = config.metric;
     let points: Vec<[f64; 4]> = nodes.iter().map(|q| metric.embed(q)).collect();
@@ -326,7 +328,7 @@ mod tests {
         let plan =
             plan(&w, Se2::new(-5.0, 0.0, 0.0), w.bounds, &FmtConfig { samples: 3000, ..Default::default() }).unwrap();
         // Random sample headings cost w_o |Δθ| per hop, so the metric length stays above 10.
-        assert!(plan.length < 10.0 * 1.2, "{}", plan.length);
+        assert!(plan.length < 10.0 * 1.25, "{}", plan.length);
         assert_eq!(plan.path.first(), Some(&Se2::new(-5.0, 0.0, 0.0)));
         assert_eq!(plan.path.last(), Some(&w.goal));
     }
@@ -344,7 +346,7 @@ mod tests {
             lengths.push(p.length);
         }
         // Round a 1.5 m disc: at least 2·sqrt(5² − 1.5²) + arc ≈ 10.4.
-        assert!(lengths[1] > 10.3 && lengths[1] < 12.5, "{lengths:?}");
+        assert!(lengths[1] > 10.3 && lengths[1] < 13.0, "{lengths:?}");
         assert!(lengths[1] <= lengths[0] + 1e-9, "{lengths:?}");
     }
 

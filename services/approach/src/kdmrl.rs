@@ -144,6 +144,19 @@ impl KroneckerKernel {
         self.rotate(&c, false)
     }
 
+    /// `Q diag(f(μ)) Qᵀ v` and `Q diag(h(μ)) Qᵀ v`, sharing `Qᵀ v`.
+    pub fn apply_spectral_pair(
+        &self,
+        v: &[f64],
+        f: impl Fn(f64) -> f64,
+        h: impl Fn(f64) -> f64,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let c = self.rotate(v, true);
+        let cf: Vec<f64> = c.iter().zip(&self.mu).map(|(c, &mu)| c * f(mu)).collect();
+        let ch: Vec<f64> = c.iter().zip(&self.mu).map(|(c, &mu)| c * h(mu)).collect();
+        (self.rotate(&cf, false), self.rotate(&ch, false))
+    }
+
     /// The smallest eigenvalue of K_U (positive: the kernel is positive definite).
     pub fn smallest_eigenvalue(&self) -> f64 {
         self.mu.iter().cloned().fold(f64::INFINITY, f64::min)
@@ -156,27 +169,40 @@ pub fn density(grid: &StateGrid, samples: &TrainingSamples, sigma: f64, z: f64) 
     let shape = grid.shape();
     let n = samples.states.len();
     let norm: f64 = grid.axes.iter().map(|a| density_normaliser(a, sigma)).product::<f64>() / z;
-    let one_d = |axis: &Axis, value: f64| -> Vec<f64> {
-        axis.values.iter().map(|&u| (-axis.sq_dist(u, value) / (2.0 * sigma * sigma)).exp()).collect()
-    };
     let (nxy, ntv) = (shape[0] * shape[1], shape[2] * shape[3]);
+    // Per-axis kernel values, one column per grid value, samples down the column, so that
+    // the factor matrices fill column by column (contiguous in nalgebra's layout).
+    let columns = |d: usize, weight: &dyn Fn(usize) -> f64| -> Vec<Vec<f64>> {
+        let axis = &grid.axes[d];
+        axis.values
+            .iter()
+            .map(|&u| {
+                samples
+                    .states
+                    .iter()
+                    .enumerate()
+                    .map(|(k, s)| weight(k) * (-axis.sq_dist(u, s.as_array()[d]) / (2.0 * sigma * sigma)).exp())
+                    .collect()
+            })
+            .collect()
+    };
+    let ex = columns(0, &|k| samples.weights[k] * norm);
+    let ey = columns(1, &|_| 1.0);
+    let et = columns(2, &|_| 1.0);
+    let ev = columns(3, &|_| 1.0);
     let mut a = DMatrix::<f64>::zeros(n, nxy);
-    let mut b = DMatrix::<f64>::zeros(n, ntv);
-    for (k, (s, &g)) in samples.states.iter().zip(&samples.weights).enumerate() {
-        let [ex, ey, et, ev] = [
-            one_d(&grid.axes[0], s.x),
-            one_d(&grid.axes[1], s.y),
-            one_d(&grid.axes[2], s.theta),
-            one_d(&grid.axes[3], s.v),
-        ];
-        for (i, x) in ex.iter().enumerate() {
-            for (j, y) in ey.iter().enumerate() {
-                a[(k, i * shape[1] + j)] = g * norm * x * y;
+    for (i, x) in ex.iter().enumerate() {
+        for (j, y) in ey.iter().enumerate() {
+            for ((dst, x), y) in a.column_mut(i * shape[1] + j).iter_mut().zip(x).zip(y) {
+                *dst = x * y;
             }
         }
-        for (i, t) in et.iter().enumerate() {
-            for (j, v) in ev.iter().enumerate() {
-                b[(k, i * shape[3] + j)] = t * v;
+    }
+    let mut b = DMatrix::<f64>::zeros(n, ntv);
+    for (i, t) in et.iter().enumerate() {
+        for (j, v) in ev.iter().enumerate() {
+            for ((dst, t), v) in b.column_mut(i * shape[3] + j).iter_mut().zip(t).zip(v) {
+                *dst = t * v;
             }
         }
     }
@@ -195,8 +221,8 @@ pub struct Solution {
 pub fn solve(grid: &StateGrid, kernel: &KroneckerKernel, samples: &TrainingSamples, p: &KdmrlParams) -> Solution {
     let b = density(grid, samples, p.sigma_density, p.z);
     let (lambda, beta) = (p.lambda, p.beta);
-    let alpha = kernel.apply_spectral(&b, |mu| mu / (lambda * mu + beta));
-    let reward = kernel.apply_spectral(&b, |mu| mu * mu / (lambda * mu + beta));
+    let (alpha, reward) =
+        kernel.apply_spectral_pair(&b, |mu| mu / (lambda * mu + beta), |mu| mu * mu / (lambda * mu + beta));
     Solution { alpha, reward }
 }
 

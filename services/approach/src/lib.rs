@@ -14,6 +14,7 @@ pub mod fmt;
 pub mod grid;
 pub mod kd;
 pub mod kdmrl;
+pub mod record;
 pub mod reward;
 pub mod service;
 pub mod svg;

@@ -207,13 +207,116 @@ pub fn bench(demos: &Path, out: &Path, seeds: u64) -> Result<()> {
     let paper = bench::fmt_paper_cost(&reward, &counts, seeds);
     bar.finish_and_clear();
     for r in &fmt {
-        println!("FMT* path length, {} samples: {:.1} ms, length {:.3} ({}/{} solved)", r.samples, r.time_ms, r.mean_length, r.solved, r.seeds);
+        println!(
+            "FMT* path length, {} samples: {:.1} ms, length {:.3} ({}/{} solved)",
+            r.samples, r.time_ms, r.mean_length, r.solved, r.seeds
+        );
     }
     for r in &paper {
-        println!("FMT* paper cost, {} samples: {:.1} ms, cost {:.3}, length {:.2} ({} solved)", r.samples, r.time_ms, r.mean_cost, r.mean_length, r.solved);
+        println!(
+            "FMT* paper cost, {} samples: {:.1} ms, cost {:.3}, length {:.2} ({} solved)",
+            r.samples, r.time_ms, r.mean_cost, r.mean_length, r.solved
+        );
     }
     let json = serde_json::json!({ "kdmrl": kdmrl, "fmt_path_length": fmt, "fmt_paper_cost": paper });
     std::fs::write(out.join("rust.json"), serde_json::to_string_pretty(&json)?)?;
     println!("wrote {}/rust.json and the problems for bench/approach/reference.py", out.display());
+    Ok(())
+}
+
+#[derive(Debug)]
+pub struct RecordOptions {
+    pub person: socrates_proto::Pose2D,
+    pub gaze: u8,
+    pub out: PathBuf,
+    pub demonstrator: String,
+    pub teleop: bool,
+}
+
+/// Reads teleop keys from this terminal (a blocking thread) into a twist.
+fn teleop_keys(twist: tokio::sync::watch::Sender<socrates_proto::Twist2D>) {
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { return };
+            let mut t = *twist.borrow();
+            for c in line.chars() {
+                match c {
+                    'w' => t.vx = (t.vx + 0.15).min(0.65),
+                    's' => t.vx = (t.vx - 0.15).max(-0.3),
+                    'a' => t.vy = (t.vy + 0.15).min(0.4),
+                    'd' => t.vy = (t.vy - 0.15).max(-0.4),
+                    'q' => t.omega = (t.omega + 0.3).min(1.0),
+                    'e' => t.omega = (t.omega - 0.3).max(-1.0),
+                    'x' => t = socrates_proto::Twist2D::ZERO,
+                    _ => {}
+                }
+            }
+            println!("teleop: vx {:.2} vy {:.2} omega {:.2}", t.vx, t.vy, t.omega);
+            if twist.send(t).is_err() {
+                return;
+            }
+        }
+    });
+}
+
+/// `socrates approach record`.
+pub async fn record(
+    session: zenoh::Session,
+    keys: Keys,
+    opts: RecordOptions,
+    shutdown: CancellationToken,
+) -> Result<()> {
+    use socrates_proto::{RobotState, Service, VelocityCommand};
+    if opts.gaze > 1 {
+        bail!("--gaze is 0 (not looking) or 1 (looking), not {}", opts.gaze);
+    }
+    if !opts.person.is_finite() {
+        bail!("--person is not finite");
+    }
+    let mut set = if opts.out.exists() {
+        DemoSet::load(&opts.out).with_context(|| format!("appending to {}", opts.out.display()))?
+    } else {
+        DemoSet::new("recorded with socrates approach record", false, Vec::new())
+    };
+    let node = socrates_runtime::Node::new(session, keys.clone(), Service::Cli);
+    node.wait_for(Service::Robot, std::time::Duration::from_secs(10)).await.context("no robot service")?;
+    let state = node.latest::<RobotState>(keys.robot_state()).await?;
+    let (twist_tx, twist_rx) = tokio::sync::watch::channel(socrates_proto::Twist2D::ZERO);
+    let cmd = if opts.teleop {
+        teleop_keys(twist_tx);
+        println!("teleop: w/s forward/back, a/d left/right, q/e turn, x stop; Enter sends");
+        Some(node.publisher::<VelocityCommand>(keys.cmd_velocity(), socrates_runtime::Qos::Command).await?)
+    } else {
+        drop(twist_tx);
+        None
+    };
+    let mut recorder = socrates_approach::record::Recorder::new(opts.person, opts.gaze == 1, 0.22, 0.6);
+    let started = Instant::now();
+    let mut tick = tokio::time::interval(std::time::Duration::from_millis(50));
+    println!("recording: drive the robot to the person; it ends within 0.6 m of them, stopped (Ctrl-C ends it early)");
+    let complete = loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => break false,
+            _ = tick.tick() => {}
+        }
+        if let Some(cmd) = &cmd {
+            let _ = cmd.put(&VelocityCommand { twist: *twist_rx.borrow(), ttl_ms: 300 }).await;
+        }
+        if let Some(s) = state.get() {
+            if recorder.push(started.elapsed().as_secs_f64(), s.msg.pose) {
+                break true;
+            }
+        }
+    };
+    if recorder.len() < 2 {
+        bail!("nothing recorded: the robot did not move");
+    }
+    let id = format!("rec-{:02}", set.demonstrations.len());
+    let n = recorder.len();
+    set.demonstrations.push(recorder.finish(&id, &opts.demonstrator));
+    set.validate()?;
+    set.save(&opts.out)?;
+    println!("saved {id} ({n} states{}) to {}", if complete { "" } else { ", ended early" }, opts.out.display());
     Ok(())
 }

@@ -303,6 +303,24 @@ enum ApproachCli {
         #[arg(long, default_value_t = 5)]
         seeds: u64,
     },
+    /// Record a demonstration from a running robot while someone drives it to a person (this
+    /// terminal's teleop with --teleop, or any other driver), and append it to a file.
+    Record {
+        /// The person's pose `x,y,theta` (map frame; theta is where they face).
+        #[arg(long, value_parser = parse_pose)]
+        person: Pose2D,
+        /// 1 when the person looks at the robot, 0 when not.
+        #[arg(long)]
+        gaze: u8,
+        #[arg(long)]
+        out: PathBuf,
+        /// Who is driving.
+        #[arg(long, default_value = "operator")]
+        demonstrator: String,
+        /// Drive from this terminal: w/s forward/back, a/d left/right, q/e turn, x stop, then Enter.
+        #[arg(long)]
+        teleop: bool,
+    },
     /// Learn the KDMRL reward from demonstrations and save it.
     Learn {
         #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
@@ -452,6 +470,11 @@ async fn dispatch(cli: Cli) -> Result<()> {
             ApproachCli::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
             ApproachCli::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
             ApproachCli::Bench { demos, out, seeds } => approach_cli::bench(&demos, &out, seeds),
+            ApproachCli::Record { person, gaze, out, demonstrator, teleop } => {
+                let session = cli.common.open_session().await?;
+                let opts = approach_cli::RecordOptions { person, gaze, out, demonstrator, teleop };
+                approach_cli::record(session, keys, opts, socrates_runtime::shutdown_signal()).await
+            }
             ApproachCli::Serve { maps, demos } => {
                 let session = cli.common.open_session().await?;
                 approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
