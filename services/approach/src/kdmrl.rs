@@ -101,6 +101,8 @@ fn mode_product(t: &[f64], shape: [usize; 4], mode: usize, m: &DMatrix<f64>, tra
 pub struct KroneckerKernel {
     shape: [usize; 4],
     factors: Vec<Factor>,
+    /// `Q_θ ⊗ Q_v`: the last two modes applied as one small matrix product.
+    q_tv: DMatrix<f64>,
     /// Products of the factors' eigenvalues, one per grid point (flat order).
     mu: Vec<f64>,
 }
@@ -121,18 +123,24 @@ impl KroneckerKernel {
             let i = grid.unravel(k);
             mu.push((0..4).map(|d| factors[d].mu[i[d]]).product());
         }
-        Self { shape, factors, mu }
+        let q_tv = factors[2].q.kronecker(&factors[3].q);
+        Self { shape, factors, q_tv, mu }
     }
 
-    /// `Qᵀ v` (`transpose`) or `Q v`.
+    /// `Qᵀ v` (`transpose`) or `Q v`: mode products along x and y, then one (θ·v) × (θ·v)
+    /// matrix product for the last two (their inner loops would be 3 and 1 long).
     fn rotate(&self, v: &[f64], transpose: bool) -> Vec<f64> {
         let mut a = v.to_vec();
         let mut b = vec![0.0; v.len()];
-        for d in 0..4 {
+        for d in 0..2 {
             mode_product(&a, self.shape, d, &self.factors[d].q, transpose, &mut b);
             std::mem::swap(&mut a, &mut b);
         }
-        a
+        let ntv = self.shape[2] * self.shape[3];
+        // Row-major [xy][θv] data is the column-major (θv) × (xy) matrix.
+        let m = nalgebra::DMatrixView::from_slice(&a, ntv, a.len() / ntv);
+        let out = if transpose { self.q_tv.tr_mul(&m) } else { &self.q_tv * m };
+        out.as_slice().to_vec()
     }
 
     /// `Q diag(f(μ)) Qᵀ v`.
@@ -166,46 +174,79 @@ impl KroneckerKernel {
 /// `b = (1/Z) K_D g`: the leverage-weighted kernel density of the samples at every grid point.
 /// The density kernel factors over the axes, so this is one (x·y) × N_D × (θ·v) matrix product.
 pub fn density(grid: &StateGrid, samples: &TrainingSamples, sigma: f64, z: f64) -> Vec<f64> {
+    // (Two threads, each with half the samples, measured no faster on a 2-vCPU machine.)
+    density_part(grid, samples, 0..samples.states.len(), sigma, z)
+}
+
+/// The step of an evenly spaced linear axis.
+fn even_step(axis: &Axis) -> Option<f64> {
+    if axis.periodic || axis.len() < 3 {
+        return None;
+    }
+    let h = axis.values[1] - axis.values[0];
+    let even = axis.values.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-12 * h.abs().max(1.0));
+    even.then_some(h)
+}
+
+/// `exp(−s² (u₀ + i h − c)² · inv)` for every grid value i and coordinate c, with two `exp`s per
+/// coordinate instead of one per grid value: the exponent is E₀ + i·r + i²·w, so the value is
+/// exp(E₀) · exp(r)^i · exp(w i²) (the last factor shared by every coordinate).
+fn gaussian_columns(u0: f64, h: f64, count: usize, scale: f64, coords: &[f64], inv: f64) -> Vec<Vec<f64>> {
+    let (hs, k) = (h * scale, scale * scale * inv);
+    let w: Vec<f64> = (0..count).map(|i| (-(i as f64 * hs).powi(2) * inv).exp()).collect();
+    let mut out = vec![Vec::with_capacity(coords.len()); count];
+    for &c in coords {
+        let d0 = u0 - c;
+        let mut v = (-d0 * d0 * k).exp();
+        let ratio = (-2.0 * hs * scale * d0 * inv).exp();
+        for (i, col) in out.iter_mut().enumerate() {
+            col.push(v * w[i]);
+            v *= ratio;
+        }
+    }
+    out
+}
+
+/// The density of `samples[range]` alone.
+fn density_part(
+    grid: &StateGrid,
+    samples: &TrainingSamples,
+    range: std::ops::Range<usize>,
+    sigma: f64,
+    z: f64,
+) -> Vec<f64> {
     let shape = grid.shape();
-    let n = samples.states.len();
+    let n = range.len();
     let norm: f64 = grid.axes.iter().map(|a| density_normaliser(a, sigma)).product::<f64>() / z;
     let (nxy, ntv) = (shape[0] * shape[1], shape[2] * shape[3]);
-    // Per-axis kernel values, one column per grid value, samples down the column, so that
-    // the factor matrices fill column by column (contiguous in nalgebra's layout).
-    let columns = |d: usize, weight: &dyn Fn(usize) -> f64| -> Vec<Vec<f64>> {
+    let states = &samples.states[range.clone()];
+    // Per-axis kernel values: one column per grid value, samples down the column, so that the
+    // factor matrices are built column by column (nalgebra's layout) without zero-filling.
+    let inv = 1.0 / (2.0 * sigma * sigma);
+    let columns = |d: usize| -> Vec<Vec<f64>> {
         let axis = &grid.axes[d];
-        axis.values
-            .iter()
-            .map(|&u| {
-                samples
-                    .states
-                    .iter()
-                    .enumerate()
-                    .map(|(k, s)| weight(k) * (-axis.sq_dist(u, s.as_array()[d]) / (2.0 * sigma * sigma)).exp())
-                    .collect()
-            })
-            .collect()
+        let coords: Vec<f64> = states.iter().map(|s| s.as_array()[d]).collect();
+        if let Some(h) = even_step(axis) {
+            return gaussian_columns(axis.values[0], h, axis.len(), axis.scale, &coords, inv);
+        }
+        axis.values.iter().map(|&u| coords.iter().map(|&c| (-axis.sq_dist(u, c) * inv).exp()).collect()).collect()
     };
-    let ex = columns(0, &|k| samples.weights[k] * norm);
-    let ey = columns(1, &|_| 1.0);
-    let et = columns(2, &|_| 1.0);
-    let ev = columns(3, &|_| 1.0);
-    let mut a = DMatrix::<f64>::zeros(n, nxy);
-    for (i, x) in ex.iter().enumerate() {
-        for (j, y) in ey.iter().enumerate() {
-            for ((dst, x), y) in a.column_mut(i * shape[1] + j).iter_mut().zip(x).zip(y) {
-                *dst = x * y;
-            }
+    let gw: Vec<f64> = samples.weights[range].iter().map(|g| g * norm).collect();
+    let (ex, ey, et, ev) = (columns(0), columns(1), columns(2), columns(3));
+    let mut av = Vec::with_capacity(n * nxy);
+    for x in &ex {
+        for y in &ey {
+            av.extend(x.iter().zip(y).zip(&gw).map(|((x, y), g)| g * x * y));
         }
     }
-    let mut b = DMatrix::<f64>::zeros(n, ntv);
-    for (i, t) in et.iter().enumerate() {
-        for (j, v) in ev.iter().enumerate() {
-            for ((dst, t), v) in b.column_mut(i * shape[3] + j).iter_mut().zip(t).zip(v) {
-                *dst = t * v;
-            }
+    let a = DMatrix::from_vec(n, nxy, av);
+    let mut bv = Vec::with_capacity(n * ntv);
+    for t in &et {
+        for v in &ev {
+            bv.extend(t.iter().zip(v).map(|(t, v)| t * v));
         }
     }
+    let b = DMatrix::from_vec(n, ntv, bv);
     // (Bᵀ A) is (θ·v) × (x·y); column-major storage of it is exactly the row-major flat order.
     b.tr_mul(&a).as_slice().to_vec()
 }
