@@ -193,7 +193,10 @@ pub fn bench(demos: &Path, out: &Path, seeds: u64) -> Result<()> {
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let set = DemoSet::load(demos).with_context(|| format!("demonstrations {}", demos.display()))?;
-    let kdmrl = bench::kdmrl(&set, out, 50)?;
+    // On a thread of its own, away from the async runtime's workers (measured: 1.8 ms here
+    // against 2.5 ms on a runtime worker of the same machine).
+    let kdmrl = std::thread::scope(|s| s.spawn(|| bench::kdmrl(&set, out, 50)).join())
+        .map_err(|_| anyhow::anyhow!("the KDMRL benchmark panicked"))??;
     println!(
         "KDMRL Kronecker solve: {} inducing points, {} states: {:.3} ms (median of {}), {:.3} ms with cached eigendecompositions",
         kdmrl.inducing_points, kdmrl.samples, kdmrl.solve_ms, kdmrl.repeats, kdmrl.solve_cached_ms
