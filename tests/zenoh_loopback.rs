@@ -73,14 +73,20 @@ async fn malformed_and_wrong_version_samples_are_rejected_and_counted() {
     old_version[..2].copy_from_slice(&99u16.to_le_bytes());
     let mut trailing = good.payload.clone();
     trailing.push(0);
-    within(T, "a valid sample after the bad ones", async {
+    // Until routes are up, puts may go nowhere (CI once saw the valid sample of a later round
+    // arrive while no bad one had been counted yet), so repeat the round until both happened.
+    within(T, "a valid sample delivered and the bad ones counted", async {
+        let mut delivered = false;
         loop {
             a.put(keys().cmd_velocity(), vec![0xde, 0xad]).await.unwrap(); // no attachment
             a.put(keys().cmd_velocity(), good.payload.clone()).attachment(old_version.clone()).await.unwrap();
             a.put(keys().cmd_velocity(), trailing.clone()).attachment(good.attachment.clone()).await.unwrap();
             a.put(keys().cmd_velocity(), good.payload.clone()).attachment(good.attachment.clone()).await.unwrap();
-            if let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
+            while let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
                 assert_eq!(r.msg, cmd(0.5), "only the valid sample is delivered");
+                delivered = true;
+            }
+            if delivered && nb.rejected_count() >= 3 {
                 break;
             }
         }
