@@ -151,10 +151,6 @@ async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_
     );
     let r = ask(&rig.node, &rig.keys, &ApproachCommand::Cancel { mission_id: "nobody".into() }, t).await.unwrap();
     assert!(matches!(r, ApproachReply::Rejected { .. }), "{r:?}");
-    // The baseline drives straight; a table on the line is a clear failure, not a collision.
-    let r =
-        ask(&rig.node, &rig.keys, &ApproachCommand::Start(request("b4", ApproachMethod::Baseline)), t).await.unwrap();
-    assert!(matches!(&r, ApproachReply::Failed { reason } if reason.contains("blocked")), "{r:?}");
 
     // A running approach: a second start is refused, cancel ends the first as failed.
     let (node, keys) = (rig.node.clone(), rig.keys.clone());
@@ -170,5 +166,18 @@ async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_
     assert_eq!(r, ApproachReply::Ok);
     let ended = within(Duration::from_secs(5), "cancelled approach", first).await.unwrap().unwrap();
     assert!(matches!(&ended, ApproachReply::Failed { reason } if reason.contains("cancelled")), "{ended:?}");
+
+    // The baseline: the straight line from here to her is blocked by the kitchen furniture, so
+    // it takes the shortest collision-free path to the same pose in front of her.
+    let r = ask(
+        &rig.node,
+        &rig.keys,
+        &ApproachCommand::Start(request("b4", ApproachMethod::Baseline)),
+        Duration::from_secs(60),
+    )
+    .await
+    .unwrap();
+    let ApproachReply::Arrived(r) = r else { panic!("{r:?}") };
+    assert!(r.final_distance_m <= 0.65 && r.reward.contains("straight position control"), "{r:?}");
     shut_down(rig).await;
 }

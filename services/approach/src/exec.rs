@@ -203,8 +203,6 @@ pub enum ApproachError {
     AlreadyThere,
     #[error("planning failed: {0}")]
     Plan(#[from] FmtError),
-    #[error("the straight line to the person is blocked")]
-    StraightBlocked,
 }
 
 /// Densifies a path of poses to about `step` metres, interpolating headings the short way.
@@ -260,24 +258,28 @@ pub fn plan_approach(
     if start.x.hypot(start.y) <= config.stop_distance_m && problem.is_goal(&start) {
         return Err(ApproachError::AlreadyThere);
     }
+    let (lo_x, hi_x) = (start.x.min(0.0) - config.margin_m, start.x.max(0.0) + config.margin_m);
+    let (lo_y, hi_y) = (start.y.min(0.0) - config.margin_m, start.y.max(0.0) + config.margin_m);
+    let bounds = Bounds { x: (lo_x, hi_x), y: (lo_y, hi_y) };
     let Some(reward) = reward else {
-        // Baseline: straight at the person, stopping short, facing them.
-        let d = start.x.hypot(start.y);
+        // Baseline: straight at the person, stopping short, facing them; when something stands
+        // on that line, the shortest collision-free path to the same pose (FMT* on length).
         let r = (config.stop_distance_m + config.keep_out_m) / 2.0;
         let bearing = start.y.atan2(start.x);
         let end = Se2::new(r * bearing.cos(), r * bearing.sin(), wrap(bearing + PI));
         let first = Se2::new(start.x, start.y, wrap(bearing + PI));
-        if !problem.motion_valid(&first, &end) {
-            return Err(ApproachError::StraightBlocked);
-        }
-        let poses = densify(&[robot, to_map_frame(person, first), to_map_frame(person, end)], 0.1);
+        let (path, cost) = if problem.motion_valid(&first, &end) {
+            (vec![robot, to_map_frame(person, first), to_map_frame(person, end)], start.x.hypot(start.y) - r)
+        } else {
+            problem.goal = Some(end);
+            let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
+            (plan.path.iter().map(|q| to_map_frame(person, *q)).collect(), plan.cost)
+        };
+        let poses = densify(&path, 0.1);
         let mut speeds = vec![config.baseline_speed; poses.len()];
         limit_acceleration(&poses, &mut speeds, speed, config.accel);
-        return Ok(Trajectory { poses, speeds, cost: d - r });
+        return Ok(Trajectory { poses, speeds, cost });
     };
-    let (lo_x, hi_x) = (start.x.min(0.0) - config.margin_m, start.x.max(0.0) + config.margin_m);
-    let (lo_y, hi_y) = (start.y.min(0.0) - config.margin_m, start.y.max(0.0) + config.margin_m);
-    let bounds = Bounds { x: (lo_x, hi_x), y: (lo_y, hi_y) };
     problem.goal = Some(choose_goal(reward, &start, |q| problem.valid(q), config).ok_or(FmtError::NoGoal)?);
     let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
     let path: Vec<Pose2D> = plan.path.iter().map(|q| to_map_frame(person, *q)).collect();
@@ -415,9 +417,15 @@ mod tests {
         assert!(facing_error(&to_person_frame(person, end)) < 1e-9);
         assert_eq!(*t.speeds.last().unwrap(), 0.0);
         assert!(t.speeds.iter().all(|&v| v <= cfg.baseline_speed + 1e-12));
-        let blocked =
-            plan_approach(Pose2D::new(4.0, 0.0, 0.0), 0.0, person, None, |x, _| !(1.9..2.1).contains(&x), &cfg);
-        assert_eq!(blocked, Err(ApproachError::StraightBlocked));
+        // A box on the line: the baseline goes round it to the same end pose.
+        let boxed = |x: f64, y: f64| !((1.6..2.4).contains(&x) && (-0.5..0.5).contains(&y));
+        let round = plan_approach(Pose2D::new(4.0, 0.0, 0.0), 0.0, person, None, boxed, &cfg).unwrap();
+        assert!(round.poses.iter().all(|p| boxed(p.x, p.y)), "the path avoids the box");
+        let end = *round.poses.last().unwrap();
+        assert!((end.x - 0.575).abs() < 0.15 && end.y.abs() < 0.15, "same end pose: {end:?}");
+        // A wall across the whole room: no path, a typed error.
+        let wall = plan_approach(Pose2D::new(4.0, 0.0, 0.0), 0.0, person, None, |x, _| !(1.9..2.1).contains(&x), &cfg);
+        assert!(matches!(wall, Err(ApproachError::Plan(FmtError::NoPath { .. }))), "{wall:?}");
         let nan = plan_approach(Pose2D::new(f64::NAN, 0.0, 0.0), 0.0, person, None, |_, _| true, &cfg);
         assert_eq!(nan, Err(ApproachError::NotFinite));
         let there = plan_approach(Pose2D::new(0.55, 0.0, PI), 0.0, person, None, |_, _| true, &cfg);
