@@ -10,7 +10,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use socrates_proto::{Pose2D, Twist2D};
 
-use crate::exec::{facing_error, plan_approach, to_person_frame, ApproachConfig, ApproachError, Follower, Trajectory};
+use crate::exec::{facing_error, plan_approach, to_person_frame, ApproachConfig, ApproachError, Follower};
 use crate::grid::wrap;
 use crate::kd::{distil, Distilled, KdError};
 use crate::kdmrl::LearnedReward;
@@ -516,11 +516,6 @@ pub fn write_outputs(eval: &Evaluation, out: &Path, plots: bool) -> std::io::Res
         }
     }
     Ok(())
-}
-
-/// The trajectory a plan would drive, for callers that only want to look.
-pub fn planned_points(t: &Trajectory) -> Vec<(f64, f64)> {
-    t.poses.iter().map(|p| (p.x, p.y)).collect()
 }
 
 #[cfg(test)]

@@ -123,11 +123,7 @@ impl<F: Fn(f64, f64) -> bool> Problem for ApproachProblem<'_, F> {
         self.position_free(q.x, q.y)
     }
     fn motion_valid(&self, a: &Se2, b: &Se2) -> bool {
-        let steps = ((b.x - a.x).hypot(b.y - a.y) / 0.05).ceil().max(1.0) as usize;
-        (1..steps).all(|k| {
-            let t = k as f64 / steps as f64;
-            self.position_free(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
-        })
+        fmt::segment_free(a, b, 0.05, |x, y| self.position_free(x, y))
     }
     fn cost(&self, a: &Se2, b: &Se2) -> f64 {
         let d = self.metric.distance(a, b);

@@ -260,6 +260,16 @@ pub fn plan<P: Problem>(problem: &P, start: Se2, bounds: Bounds, config: &FmtCon
     Ok(Plan { path, cost: cost[z], length, samples: n, radius })
 }
 
+/// True when every point every `step` metres along the straight motion from `a` to `b` (ends
+/// excluded: the planner checks states itself) satisfies `free`.
+pub fn segment_free(a: &Se2, b: &Se2, step: f64, free: impl Fn(f64, f64) -> bool) -> bool {
+    let steps = ((b.x - a.x).hypot(b.y - a.y) / step).ceil().max(1.0) as usize;
+    (1..steps).all(|k| {
+        let t = k as f64 / steps as f64;
+        free(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
+    })
+}
+
 /// A problem on an empty or disc-cluttered box with the metric as its cost: for tests and the
 /// OMPL comparison.
 #[derive(Debug, Clone)]
@@ -290,11 +300,7 @@ impl Problem for DiscWorld {
         self.free(q.x, q.y)
     }
     fn motion_valid(&self, a: &Se2, b: &Se2) -> bool {
-        let steps = ((b.x - a.x).hypot(b.y - a.y) / self.resolution).ceil().max(1.0) as usize;
-        (1..steps).all(|k| {
-            let t = k as f64 / steps as f64;
-            self.free(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y))
-        })
+        segment_free(a, b, self.resolution, |x, y| self.free(x, y))
     }
     fn cost(&self, a: &Se2, b: &Se2) -> f64 {
         self.metric.distance(a, b)

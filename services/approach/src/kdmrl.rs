@@ -171,13 +171,6 @@ impl KroneckerKernel {
     }
 }
 
-/// `b = (1/Z) K_D g`: the leverage-weighted kernel density of the samples at every grid point.
-/// The density kernel factors over the axes, so this is one (x·y) × N_D × (θ·v) matrix product.
-pub fn density(grid: &StateGrid, samples: &TrainingSamples, sigma: f64, z: f64) -> Vec<f64> {
-    // (Two threads, each with half the samples, measured no faster on a 2-vCPU machine.)
-    density_part(grid, samples, 0..samples.states.len(), sigma, z)
-}
-
 /// The step of an evenly spaced linear axis.
 fn even_step(axis: &Axis) -> Option<f64> {
     if axis.periodic || axis.len() < 3 {
@@ -207,19 +200,15 @@ fn gaussian_columns(u0: f64, h: f64, count: usize, scale: f64, coords: &[f64], i
     out
 }
 
-/// The density of `samples[range]` alone.
-fn density_part(
-    grid: &StateGrid,
-    samples: &TrainingSamples,
-    range: std::ops::Range<usize>,
-    sigma: f64,
-    z: f64,
-) -> Vec<f64> {
+/// `b = (1/Z) K_D g`: the leverage-weighted kernel density of the samples at every grid point.
+/// The density kernel factors over the axes, so this is one (θ·v) × N_D × (x·y) matrix product.
+/// (Two threads, each with half the samples, measured no faster on a 2-vCPU machine.)
+pub fn density(grid: &StateGrid, samples: &TrainingSamples, sigma: f64, z: f64) -> Vec<f64> {
     let shape = grid.shape();
-    let n = range.len();
+    let n = samples.states.len();
     let norm: f64 = grid.axes.iter().map(|a| density_normaliser(a, sigma)).product::<f64>() / z;
     let (nxy, ntv) = (shape[0] * shape[1], shape[2] * shape[3]);
-    let states = &samples.states[range.clone()];
+    let states = &samples.states;
     // Per-axis kernel values: one column per grid value, samples down the column, so that the
     // factor matrices are built column by column (nalgebra's layout) without zero-filling.
     let inv = 1.0 / (2.0 * sigma * sigma);
@@ -231,7 +220,7 @@ fn density_part(
         }
         axis.values.iter().map(|&u| coords.iter().map(|&c| (-axis.sq_dist(u, c) * inv).exp()).collect()).collect()
     };
-    let gw: Vec<f64> = samples.weights[range].iter().map(|g| g * norm).collect();
+    let gw: Vec<f64> = samples.weights.iter().map(|g| g * norm).collect();
     let (ex, ey, et, ev) = (columns(0), columns(1), columns(2), columns(3));
     let mut av = Vec::with_capacity(n * nxy);
     for x in &ex {
