@@ -10,7 +10,7 @@ use std::time::Duration;
 use socrates_proto::{decode, encode, DecodeError, HealthState, Keys, Message, Meta, Service, ServiceHealth};
 use tokio::sync::{mpsc, watch};
 use zenoh::qos::{CongestionControl, Priority};
-use zenoh::query::QueryTarget;
+use zenoh::query::{ConsolidationMode, QueryTarget};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
@@ -216,6 +216,10 @@ impl Node {
             .payload(wire.payload)
             .attachment(wire.attachment)
             .target(target)
+            // Deliver each reply as it arrives: the default (latest-value consolidation) holds
+            // them until every queryable has answered, so the first console's answer would
+            // wait for a second console that never answers.
+            .consolidation(ConsolidationMode::None)
             .timeout(timeout)
             .await
             .map_err(|e| QueryError::Zenoh(e.to_string()))?;

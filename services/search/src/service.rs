@@ -254,14 +254,21 @@ fn start(
     let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
     let mission = async move {
         health.set(HealthState::Ready, format!("mission {} running", req.mission_id));
-        let outcome = run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, token, timeouts).await;
+        let llm_failed = std::sync::atomic::AtomicBool::new(false);
+        let outcome =
+            run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, token, timeouts, (&health, &llm_failed)).await;
         match outcome {
             Ok(o) => {
                 tracing::info!(result = ?o.result.as_ref().map(|_| ()), path = o.path_length_m, fd = o.false_detections, "mission ended");
             }
             Err(e) => tracing::warn!("mission could not run: {e}"),
         }
-        health.set(HealthState::Ready, "idle");
+        if llm_failed.load(std::sync::atomic::Ordering::Relaxed) {
+            health
+                .set(HealthState::Degraded, "idle; the LLM was unreachable in the last mission (embedding prior used)");
+        } else {
+            health.set(HealthState::Ready, "idle");
+        }
     };
     let done = tokio::spawn(tracing::Instrument::instrument(mission, span));
     Ok(Running { mission_id, cancel, control, done })
@@ -278,6 +285,7 @@ async fn run_one(
     control: watch::Receiver<Control>,
     cancel: CancellationToken,
     timeouts: ZenohTimeouts,
+    (health, llm_failed): (&socrates_runtime::HealthReporter, &std::sync::atomic::AtomicBool),
 ) -> Result<mission::MissionOutcome, String> {
     let status_pub =
         node.publisher::<MissionStatus>(keys.mission_status(), Qos::Reliable).await.map_err(|e| e.to_string())?;
@@ -314,6 +322,14 @@ async fn run_one(
     };
     for n in &report.notes {
         let _ = event_pub.put(&event(Severity::Info, "prior_source", n.clone())).await;
+    }
+    if priors.llm.is_some() && !report.warnings.is_empty() {
+        // The console shows this as "search degraded": the LLM is unreachable or unusable.
+        llm_failed.store(true, std::sync::atomic::Ordering::Relaxed);
+        health.set(
+            HealthState::Degraded,
+            format!("LLM unavailable, embedding prior used: {}", report.warnings.join("; ")),
+        );
     }
     for w in &report.warnings {
         tracing::warn!("{w}");

@@ -60,6 +60,20 @@ struct WhoArgs {
     clue: Option<String>,
 }
 
+/// The operator password, as an Argon2id hash (never the password itself). Without one, a
+/// random password is made and printed once.
+#[derive(Debug, Clone, clap::Args)]
+struct ConsoleAuthArgs {
+    /// Argon2id PHC string (`socrates console --hash-password` makes one).
+    #[arg(long, env = "SOCRATES_CONSOLE_PASSWORD_HASH", hide_env_values = true)]
+    password_hash: Option<String>,
+    /// A file holding that PHC string.
+    #[arg(long, env = "SOCRATES_CONSOLE_PASSWORD_HASH_FILE", conflicts_with = "password_hash")]
+    password_hash_file: Option<PathBuf>,
+}
+
+// Parsed once per process: the size of the largest variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run the whole system in this process on the simulator (in-process Zenoh, no router):
@@ -96,6 +110,37 @@ enum Command {
         /// Give up after this many seconds.
         #[arg(long, default_value_t = 900)]
         timeout_s: u64,
+        /// Serve the operator console at this address instead of starting a mission: log in at
+        /// the printed URL, start missions and answer "is this the person?" with the mouse
+        /// (`--console` alone: 127.0.0.1:8080). Runs until Ctrl-C.
+        #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
+        console: Option<std::net::SocketAddr>,
+        #[command(flatten)]
+        console_auth: ConsoleAuthArgs,
+    },
+    /// Serve the operator console alone (a Zenoh client of a running system).
+    Console {
+        /// Address to listen on. Loopback by default: put it behind a TLS proxy, or give
+        /// 0.0.0.0:8080 on a trusted network, to reach it from elsewhere.
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        listen: std::net::SocketAddr,
+        /// Folder of map folders.
+        #[arg(long, env = "SOCRATES_MAPS", default_value = "maps")]
+        maps: PathBuf,
+        /// Map preselected on the page.
+        #[arg(long)]
+        map: Option<String>,
+        /// Demonstrations recorded from the page are appended to this file.
+        #[arg(long, default_value = "out/recorded-demonstrations.json")]
+        demos_out: PathBuf,
+        /// Mark the session cookie `Secure` (the console is served over HTTPS by a proxy).
+        #[arg(long)]
+        secure_cookie: bool,
+        /// Read a password on stdin, print its Argon2id hash (for --password-hash) and exit.
+        #[arg(long)]
+        hash_password: bool,
+        #[command(flatten)]
+        auth: ConsoleAuthArgs,
     },
     /// The approach phase's tools: demonstrations, reward learning, evaluation.
     Approach {
@@ -453,7 +498,24 @@ async fn main() -> std::process::ExitCode {
 async fn dispatch(cli: Cli) -> Result<()> {
     let keys = Keys::new(&cli.common.robot).context("--robot")?;
     match cli.command {
-        Command::Run { sim, who, method, approach, demos, perception, models, operator, out, timeout_s } => {
+        Command::Run {
+            sim,
+            who,
+            method,
+            approach,
+            demos,
+            perception,
+            models,
+            operator,
+            out,
+            timeout_s,
+            console,
+            console_auth,
+        } => {
+            let console = match console {
+                Some(addr) => Some((addr, console_password(&console_auth)?)),
+                None => None,
+            };
             let opts = RunOptions {
                 method,
                 approach,
@@ -463,8 +525,28 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 operator,
                 out,
                 timeout: Duration::from_secs(timeout_s),
+                console,
             };
             run_mission(&cli.common, keys, &sim, who, opts).await
+        }
+        Command::Console { hash_password: true, .. } => {
+            let mut line = String::new();
+            std::io::stdin().read_line(&mut line).context("reading the password from stdin")?;
+            println!("{}", socrates_console::hash_password(line.trim_end_matches(['\r', '\n']))?);
+            Ok(())
+        }
+        Command::Console { listen, maps, map, demos_out, secure_cookie, hash_password: false, auth } => {
+            let (hash, generated) = console_password(&auth)?;
+            let mut cfg = socrates_console::ConsoleConfig::new(hash, maps);
+            cfg.default_map = map;
+            cfg.demos_out = demos_out;
+            cfg.secure_cookie = secure_cookie;
+            let listener =
+                tokio::net::TcpListener::bind(listen).await.with_context(|| format!("listening on {listen}"))?;
+            print_console_url(&listener, generated.as_deref())?;
+            let session = cli.common.open_session().await?;
+            socrates_console::run(listener, session, keys, cfg, socrates_runtime::shutdown_signal()).await?;
+            Ok(())
         }
         Command::Approach { command } => match command {
             ApproachCli::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
@@ -683,6 +765,31 @@ async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) ->
     bail!("the robot did not confirm within 2 s")
 }
 
+/// The console's password hash, and the password itself when it was made here.
+fn console_password(args: &ConsoleAuthArgs) -> Result<(String, Option<String>)> {
+    if let Some(h) = &args.password_hash {
+        return Ok((h.trim().to_owned(), None));
+    }
+    if let Some(f) = &args.password_hash_file {
+        let h = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        return Ok((h.trim().to_owned(), None));
+    }
+    let password = socrates_console::random_password();
+    Ok((socrates_console::hash_password(&password)?, Some(password)))
+}
+
+fn print_console_url(listener: &tokio::net::TcpListener, generated: Option<&str>) -> Result<()> {
+    let addr = listener.local_addr()?;
+    println!("console: open http://{addr}/");
+    match generated {
+        Some(p) => {
+            println!("console: log in with the password {p} (made for this run; give --password-hash to choose one)")
+        }
+        None => println!("console: log in with the configured password"),
+    }
+    Ok(())
+}
+
 /// Options of `socrates run`.
 #[derive(Debug)]
 struct RunOptions {
@@ -694,6 +801,9 @@ struct RunOptions {
     operator: String,
     out: PathBuf,
     timeout: Duration,
+    /// Serve the console here (with this password hash, and the password if made here)
+    /// instead of starting a mission.
+    console: Option<(std::net::SocketAddr, (String, Option<String>))>,
 }
 
 /// The embedded default: nothing outside this machine can join unless asked to.
@@ -716,22 +826,28 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
         "offline" | "onnx" => Arc::new(perceive::load_backend(opts.models.as_deref())?),
         other => bail!("unknown perception {other:?} (sim, offline)"),
     };
-    let answerer = search_cli::answerer(&opts.operator, &map, target.person.clone())?;
+    // With the console, the person at the page answers.
+    let operator = if opts.console.is_some() { "none" } else { opts.operator.as_str() };
+    let answerer = search_cli::answerer(operator, &map, target.person.clone())?;
     let backend = SimRobot::new(&cfg)?;
     let maps_dir = cfg.map_dir.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-    println!(
-        "map {} | looking for \"{}\" ({}) | method {} | perception {} | {}",
-        map.name,
-        target.appearance,
-        target.clue,
-        opts.method,
-        perception.name(),
-        if std::env::var_os("SOCRATES_LLM_URL").is_some() {
-            "LLM prior"
-        } else {
-            "embedding prior (no LLM configured)"
-        }
-    );
+    let prior = if std::env::var_os("SOCRATES_LLM_URL").is_some() {
+        "LLM prior"
+    } else {
+        "embedding prior (no LLM configured)"
+    };
+    if opts.console.is_some() {
+        println!("map {} | missions from the console | perception {} | {prior}", map.name, perception.name());
+    } else {
+        println!(
+            "map {} | looking for \"{}\" ({}) | method {} | perception {} | {prior}",
+            map.name,
+            target.appearance,
+            target.clue,
+            opts.method,
+            perception.name(),
+        );
+    }
     let session = local_common(common).open_session().await?;
     let shutdown = socrates_runtime::shutdown_signal();
     let services = CancellationToken::new();
@@ -750,9 +866,26 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
         let learned = approach_cli::learn_from(&demos)?;
         tasks.push(approach_cli::spawn(&session, &keys, maps_dir.clone(), learned, &services)?);
     }
-    tasks.push(search_cli::spawn_search(&session, &keys, maps_dir, &services));
+    // A person at the console takes longer to answer than the sim operator.
+    let operator_timeout = if opts.console.is_some() { Duration::from_secs(300) } else { Duration::from_secs(60) };
+    tasks.push(search_cli::spawn_search(&session, &keys, maps_dir.clone(), operator_timeout, &services));
     if let Some(a) = answerer {
         tasks.push(search_cli::spawn_operator(&session, &keys, a, &services));
+    }
+    if let Some((addr, (hash, generated))) = opts.console {
+        let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("listening on {addr}"))?;
+        let mut cfg = socrates_console::ConsoleConfig::new(hash, maps_dir);
+        cfg.default_map = Some(map.name.clone());
+        cfg.demos_out = opts.out.join("recorded-demonstrations.json");
+        print_console_url(&listener, generated.as_deref())?;
+        println!("console: the robot, perception, search and approach run here; Ctrl-C ends");
+        let result = socrates_console::run(listener, session.clone(), keys.clone(), cfg, shutdown.clone()).await;
+        services.cancel();
+        for t in tasks {
+            let _ = t.await;
+        }
+        let _ = robot.await;
+        return result.map_err(Into::into);
     }
     let node = Node::new(session.clone(), keys.clone(), Service::Cli);
     let result = async {

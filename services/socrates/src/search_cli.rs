@@ -220,10 +220,12 @@ pub fn spawn_search(
     session: &zenoh::Session,
     keys: &Keys,
     maps_dir: PathBuf,
+    operator_timeout: Duration,
     shutdown: &CancellationToken,
 ) -> tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>> {
     let priors = PriorEngine::from_env();
-    let cfg = SearchServiceConfig::new(maps_dir);
+    let mut cfg = SearchServiceConfig::new(maps_dir);
+    cfg.operator_timeout = operator_timeout;
     tokio::spawn(socrates_search::service::run(session.clone(), keys.clone(), cfg, priors, shutdown.clone()))
 }
 

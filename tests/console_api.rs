@@ -1,0 +1,395 @@
+//! The console's HTTP API over a real socket, talking to real Zenoh sessions: nothing about
+//! the mission is readable without a session; writes need the CSRF token and a same origin;
+//! the E-stop reaches the simulated robot with no mission service running; bad mission starts
+//! are refused with reasons; live updates arrive as server-sent events; and when two pages
+//! (or two console servers) answer the same question, exactly one answer counts.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use reqwest::{header, StatusCode};
+use serde_json::{json, Value};
+use socrates_console::ConsoleConfig;
+use socrates_proto::{
+    Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer, OperatorQuestion, Pose2D, RobotState, Service, Severity,
+};
+use socrates_robot::sim::{SimConfig, SimRobot};
+use socrates_robot::RobotConfig;
+use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_tests::{session_pair, within};
+use zenoh::query::QueryTarget;
+
+const PASSWORD: &str = "correct horse battery staple";
+
+fn maps() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps")
+}
+
+/// A console on a free loopback port; returns its base URL and task.
+/// An HTTP client (reqwest is built here without a default TLS provider; the URLs are plain
+/// HTTP, but the client still wants one).
+fn http() -> reqwest::Client {
+    // The same provider the services install (deprecated only for lacking post-quantum suites).
+    #[allow(deprecated)]
+    let _ = rustls::crypto::ring::default_provider().install_default();
+    reqwest::Client::new()
+}
+
+async fn spawn_console(
+    session: &zenoh::Session,
+    keys: &Keys,
+    hash: &str,
+    stop: &CancellationToken,
+) -> (String, tokio::task::JoinHandle<Result<(), socrates_console::ConsoleError>>) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("http://{}", listener.local_addr().unwrap());
+    let mut cfg = ConsoleConfig::new(hash.to_owned(), maps());
+    cfg.default_map = Some("house".into());
+    cfg.demos_out = std::env::temp_dir().join(format!("socrates-console-demos-{}.json", std::process::id()));
+    let task = tokio::spawn(socrates_console::run(listener, session.clone(), keys.clone(), cfg, stop.clone()));
+    let client = http();
+    within(Duration::from_secs(10), "the console listening", async {
+        while client.get(format!("{url}/healthz")).send().await.is_err() {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    (url, task)
+}
+
+/// A logged-in page: its cookie and CSRF token.
+#[derive(Clone)]
+struct Page {
+    url: String,
+    cookie: String,
+    csrf: String,
+    http: reqwest::Client,
+}
+
+async fn login(url: &str, user: &str) -> Page {
+    let http = http();
+    let res = http
+        .post(format!("{url}/api/login"))
+        .json(&json!({ "password": PASSWORD, "user": user }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), StatusCode::OK);
+    let set_cookie = res.headers().get(header::SET_COOKIE).unwrap().to_str().unwrap().to_owned();
+    assert!(set_cookie.contains("HttpOnly") && set_cookie.contains("SameSite=Strict"), "{set_cookie}");
+    let cookie = set_cookie.split(';').next().unwrap().to_owned();
+    let body: Value = res.json().await.unwrap();
+    Page { url: url.to_owned(), cookie, csrf: body["csrf"].as_str().unwrap().to_owned(), http }
+}
+
+impl Page {
+    async fn get(&self, path: &str) -> reqwest::Response {
+        self.http.get(format!("{}{path}", self.url)).header(header::COOKIE, &self.cookie).send().await.unwrap()
+    }
+    async fn post(&self, path: &str, body: Value) -> (StatusCode, Value) {
+        let res = self
+            .http
+            .post(format!("{}{path}", self.url))
+            .header(header::COOKIE, &self.cookie)
+            .header("x-csrf-token", &self.csrf)
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        let status = res.status();
+        (status, res.json().await.unwrap_or(Value::Null))
+    }
+}
+
+fn house_robot() -> SimRobot {
+    let mut cfg = SimConfig::new(maps().join("house"));
+    cfg.start = Some(Pose2D::new(3.5, 2.5, -1.5));
+    SimRobot::new(&cfg).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() {
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("console-api").unwrap();
+    let stop = CancellationToken::new();
+    let robot =
+        tokio::spawn(socrates_robot::run(b.clone(), keys.clone(), house_robot(), RobotConfig::default(), stop.clone()));
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let (url, console) = spawn_console(&a, &keys, &hash, &stop).await;
+    let http = http();
+
+    // The page itself is public and holds no mission data; it runs only its own script.
+    let res = http.get(format!("{url}/")).send().await.unwrap();
+    assert_eq!(res.status(), StatusCode::OK);
+    let csp = res.headers().get(header::CONTENT_SECURITY_POLICY).unwrap().to_str().unwrap().to_owned();
+    assert!(csp.contains("script-src 'self'") && csp.contains("frame-ancestors 'none'"), "{csp}");
+    assert!(res.text().await.unwrap().contains("socrates console"));
+
+    // No session: every API route is refused, reads and writes alike.
+    for path in ["/api/state", "/api/events", "/api/maps", "/api/maps/house", "/api/camera.jpg", "/api/session"] {
+        let res = http.get(format!("{url}{path}")).send().await.unwrap();
+        assert_eq!(res.status(), StatusCode::UNAUTHORIZED, "GET {path}");
+    }
+    for path in ["/api/robot/estop", "/api/robot/teleop", "/api/mission/start", "/api/questions/q1/answer"] {
+        let res = http.post(format!("{url}{path}")).json(&json!({})).send().await.unwrap();
+        assert_eq!(res.status(), StatusCode::UNAUTHORIZED, "POST {path}");
+    }
+    // A forged cookie is no session.
+    let res =
+        http.get(format!("{url}/api/state")).header(header::COOKIE, "socrates_session=0000").send().await.unwrap();
+    assert_eq!(res.status(), StatusCode::UNAUTHORIZED);
+
+    // Wrong password; a login posted from a foreign page.
+    let res = http.post(format!("{url}/api/login")).json(&json!({ "password": "guess" })).send().await.unwrap();
+    assert_eq!(res.status(), StatusCode::UNAUTHORIZED);
+    let res = http
+        .post(format!("{url}/api/login"))
+        .header(header::ORIGIN, "http://evil.example")
+        .json(&json!({ "password": PASSWORD }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), StatusCode::FORBIDDEN);
+
+    let page = login(&url, "ada").await;
+    let state: Value = page.get("/api/state").await.json().await.unwrap();
+    assert!(state.get("health").is_some(), "{state}");
+
+    // With the cookie but without the token, or from a foreign origin: refused, robot untouched.
+    let res = http
+        .post(format!("{url}/api/robot/estop"))
+        .header(header::COOKIE, &page.cookie)
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), StatusCode::FORBIDDEN);
+    let res = http
+        .post(format!("{url}/api/robot/estop"))
+        .header(header::COOKIE, &page.cookie)
+        .header("x-csrf-token", &page.csrf)
+        .header(header::ORIGIN, "http://evil.example")
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), StatusCode::FORBIDDEN);
+    // Same-origin pages send their Origin: accepted.
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    let state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
+    within(Duration::from_secs(10), "robot state", async {
+        while state.get().is_none() {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert!(!state.get().unwrap().msg.estopped);
+
+    // The E-stop needs no mission service: only the robot is running.
+    let (status, body) = page.post("/api/robot/estop", json!({})).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    assert_eq!(body["confirmed"], true, "{body}");
+    assert!(state.get().unwrap().msg.estopped);
+    let (status, body) = page.post("/api/robot/reset", json!({})).await;
+    assert_eq!((status, body["confirmed"].as_bool()), (StatusCode::OK, Some(true)), "{body}");
+
+    // Teleop speeds are clamped to the console's limits.
+    let (status, body) = page.post("/api/robot/teleop", json!({ "vx": 5.0, "omega": -9.0 })).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    assert_eq!(body["twist"]["vx"], 0.8);
+    assert_eq!(body["twist"]["omega"], -1.2);
+    let (status, _) = page.post("/api/robot/teleop", json!({ "vx": "fast" })).await;
+    assert!(status.is_client_error(), "{status}");
+
+    // Mission starts: typed refusals.
+    let start =
+        |appearance: &str, map: &str| json!({ "appearance": appearance, "clue": "mom and cooking", "map": map });
+    let (status, body) = page.post("/api/mission/start", start("blue shirt", "house")).await;
+    assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{body}");
+    assert!(body["error"].as_str().unwrap().contains("search service is not running"), "{body}");
+    let (status, body) = page.post("/api/mission/start", start("   ", "house")).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST, "{body}");
+    let (status, _) = page.post("/api/mission/start", start(&"x".repeat(10_000), "house")).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    for map in ["atlantis", "../house", "house/../../etc"] {
+        let (status, body) = page.post("/api/mission/start", start("blue shirt", map)).await;
+        assert_eq!(status, StatusCode::NOT_FOUND, "{map}: {body}");
+    }
+
+    // Maps: names, geometry, the occupancy image, and (the robot is the simulator) people.
+    let m: Value = page.get("/api/maps").await.json().await.unwrap();
+    assert_eq!(m["default"], "house");
+    assert!(m["maps"].as_array().unwrap().iter().any(|n| n == "office"), "{m}");
+    let house: Value = page.get("/api/maps/house").await.json().await.unwrap();
+    assert_eq!(house["sim"], true);
+    let areas = socrates_map::AnnotatedMap::load(maps().join("house")).unwrap().areas.len();
+    assert_eq!(house["areas"].as_array().unwrap().len(), areas);
+    assert!(house["people"].as_array().unwrap().iter().any(|p| p["id"] == "mom"), "{house}");
+    let png = page.get("/api/maps/house/image.png").await.bytes().await.unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+    assert_eq!(page.get("/api/maps/atlantis").await.status(), StatusCode::NOT_FOUND);
+    // The camera frame comes through as JPEG.
+    let jpeg = within(Duration::from_secs(10), "a camera frame", async {
+        loop {
+            let res = page.get("/api/camera.jpg").await;
+            if res.status() == StatusCode::OK {
+                return res.bytes().await.unwrap();
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await;
+    assert!(jpeg.starts_with(&[0xFF, 0xD8]));
+
+    // Live updates: a snapshot first, then a mission event published on Zenoh.
+    let mut sse = page.get("/api/events").await;
+    assert_eq!(sse.status(), StatusCode::OK);
+    let first = String::from_utf8(sse.chunk().await.unwrap().unwrap().to_vec()).unwrap();
+    assert!(first.starts_with("data: {\"data\"") || first.contains("\"type\":\"snapshot\""), "{first}");
+    let events = node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.unwrap();
+    let event = MissionEvent {
+        mission_id: "m-sse".into(),
+        severity: Severity::Info,
+        kind: "area_selected".into(),
+        message: "kitchen (sse test)".into(),
+        pose: None,
+        stamp_ns: socrates_proto::now_ns(),
+    };
+    within(Duration::from_secs(10), "the event on the stream", async {
+        loop {
+            events.put(&event).await.unwrap();
+            let chunk = tokio::time::timeout(Duration::from_millis(300), sse.chunk()).await;
+            if let Ok(Ok(Some(c))) = chunk {
+                if String::from_utf8_lossy(&c).contains("kitchen (sse test)") {
+                    return;
+                }
+            }
+        }
+    })
+    .await;
+
+    // Logging out ends the session.
+    let (status, _) = page.post("/api/logout", json!({})).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(page.get("/api/state").await.status(), StatusCode::UNAUTHORIZED);
+
+    stop.cancel();
+    within(Duration::from_secs(10), "console shutdown", console).await.unwrap().unwrap();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+}
+
+fn question(id: &str) -> OperatorQuestion {
+    OperatorQuestion {
+        question_id: id.into(),
+        mission_id: "m-q".into(),
+        appearance: "wearing a blue shirt with white hair".into(),
+        crop: Image { encoding: ImageEncoding::Rgb8, width: 4, height: 8, data: vec![90; 4 * 8 * 3] },
+        score: 0.74,
+        evidence: vec![],
+        candidate_pose: Some(Pose2D::new(2.0, 1.0, 0.0)),
+    }
+}
+
+async fn pending(page: &Page) -> Vec<String> {
+    let s: Value = page.get("/api/state").await.json().await.unwrap();
+    s["questions"].as_array().unwrap().iter().map(|q| q["question_id"].as_str().unwrap().to_owned()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_consoles_answering_at_once_count_once() {
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("console-answers").unwrap();
+    let stop = CancellationToken::new();
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    // Two console servers (two machines' consoles), and two pages open on the first.
+    let (url1, c1) = spawn_console(&a, &keys, &hash, &stop).await;
+    let (url2, c2) = spawn_console(&b, &keys, &hash, &stop).await;
+    let (ada, bob) = (login(&url1, "ada").await, login(&url1, "bob").await);
+    let cyd = login(&url2, "cyd").await;
+
+    // The search's side: ask every operator, take the first answer.
+    let asker = Node::new(a.clone(), keys.clone(), Service::Search);
+    // The second console's queryable is declared on the other session: give the declaration a
+    // moment to cross the link before the question goes out.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let ask = {
+        let asker = asker.clone();
+        let keys = keys.clone();
+        tokio::spawn(async move {
+            asker
+                .query_with_target::<OperatorQuestion, OperatorAnswer>(
+                    keys.svc_operator(),
+                    &question("m-q-q1"),
+                    Duration::from_secs(20),
+                    QueryTarget::All,
+                )
+                .await
+        })
+    };
+    within(Duration::from_secs(10), "the question on both consoles", async {
+        while pending(&ada).await.is_empty() || pending(&cyd).await.is_empty() {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let crop = ada.get("/api/questions/m-q-q1/crop.png").await.bytes().await.unwrap();
+    assert!(crop.starts_with(b"\x89PNG"));
+
+    // Two pages of one console answer at the same moment, differently.
+    let (r1, r2) = tokio::join!(
+        ada.post("/api/questions/m-q-q1/answer", json!({ "is_target": true })),
+        bob.post("/api/questions/m-q-q1/answer", json!({ "is_target": false })),
+    );
+    let statuses = [r1.0, r2.0];
+    assert_eq!(statuses.iter().filter(|s| **s == StatusCode::OK).count(), 1, "{r1:?} {r2:?}");
+    assert_eq!(statuses.iter().filter(|s| **s == StatusCode::CONFLICT).count(), 1, "{r1:?} {r2:?}");
+    let winner_said_yes = r1.0 == StatusCode::OK;
+    let loser = if winner_said_yes { &r2.1 } else { &r1.1 };
+    assert!(loser["error"].as_str().unwrap().contains("already answered"), "{loser}");
+
+    // The asker got exactly that answer, from that page.
+    let got = within(Duration::from_secs(10), "the answer", ask).await.unwrap().unwrap();
+    assert_eq!(got.msg.is_target, winner_said_yes);
+    assert_eq!(got.msg.operator, if winner_said_yes { "console (ada)" } else { "console (bob)" });
+    assert!(pending(&ada).await.is_empty());
+
+    // The other console learns from the search's event that the question is settled: it stops
+    // asking, and a late answer there does not count.
+    let events = asker.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.unwrap();
+    within(Duration::from_secs(10), "the second console withdrawing", async {
+        while !pending(&cyd).await.is_empty() {
+            events
+                .put(&MissionEvent {
+                    mission_id: "m-q".into(),
+                    severity: Severity::Info,
+                    kind: "operator_answer".into(),
+                    message: "console (ada): yes".into(),
+                    pose: None,
+                    stamp_ns: socrates_proto::now_ns(),
+                })
+                .await
+                .unwrap();
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await;
+    let (status, body) = cyd.post("/api/questions/m-q-q1/answer", json!({ "is_target": false })).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+    assert!(body["error"].as_str().unwrap().contains("answered elsewhere"), "{body}");
+
+    // An unknown question is not found; an answer without the token is refused.
+    let (status, _) = ada.post("/api/questions/nope/answer", json!({ "is_target": true })).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let forged = Page { csrf: "0".repeat(64), ..ada.clone() };
+    let (status, _) = forged.post("/api/questions/m-q-q1/answer", json!({ "is_target": true })).await;
+    assert_eq!(status, StatusCode::FORBIDDEN);
+
+    stop.cancel();
+    for c in [c1, c2] {
+        within(Duration::from_secs(10), "console shutdown", c).await.unwrap().unwrap();
+    }
+}
