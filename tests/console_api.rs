@@ -13,7 +13,8 @@ use reqwest::{header, StatusCode};
 use serde_json::{json, Value};
 use socrates_console::ConsoleConfig;
 use socrates_proto::{
-    Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer, OperatorQuestion, Pose2D, RobotState, Service, Severity,
+    Image, ImageEncoding, Keys, MissionEvent, MissionPhase, MissionStatus, OperatorAnswer, OperatorQuestion, Pose2D,
+    RobotState, Service, Severity,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
@@ -203,6 +204,67 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
     assert_eq!(body["twist"]["omega"], -1.2);
     let (status, _) = page.post("/api/robot/teleop", json!({ "vx": "fast" })).await;
     assert!(status.is_client_error(), "{status}");
+
+    // Record a demonstration: drive forward by teleop, then stop and save.
+    let (status, body) =
+        page.post("/api/record/start", json!({ "person": { "x": 3.5, "y": 0.9, "theta": 1.57 }, "gaze": true })).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    let (status, _) =
+        page.post("/api/record/start", json!({ "person": { "x": 0, "y": 0, "theta": 0 }, "gaze": false })).await;
+    assert_eq!(status, StatusCode::CONFLICT, "a second recording at once");
+    let before = state.get().unwrap().msg.pose;
+    for _ in 0..15 {
+        let (status, body) = page.post("/api/robot/teleop", json!({ "vx": 0.5 })).await;
+        assert_eq!(status, StatusCode::OK, "{body}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let moved = state.get().unwrap().msg.pose.distance(&before);
+    assert!(moved > 0.3, "teleop moved the robot {moved:.2} m");
+    let (status, body) = page.post("/api/record/stop", json!({})).await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    assert!(body["states"].as_u64().unwrap() >= 2, "{body}");
+    let saved = socrates_approach::demo::DemoSet::load(Path::new(body["file"].as_str().unwrap())).unwrap();
+    let demo = saved.demonstrations.last().unwrap();
+    assert_eq!(demo.demonstrator, "ada");
+    let (status, _) = page.post("/api/record/stop", json!({})).await;
+    assert_eq!(status, StatusCode::CONFLICT, "nothing to stop");
+
+    // While a mission drives, teleop is refused (two drivers); paused, it is allowed.
+    let mission = node.publisher::<MissionStatus>(keys.mission_status(), Qos::Reliable).await.unwrap();
+    let mut status_msg = MissionStatus {
+        mission_id: "m-drive".into(),
+        phase: MissionPhase::GlobalSearch { area: "kitchen".into() },
+        prior_source: None,
+        prior: vec![],
+        path_length_m: 0.0,
+        false_detections: 0,
+        waypoints: vec![],
+        plan: vec![],
+        stamp_ns: 0,
+    };
+    within(Duration::from_secs(10), "teleop refused during a mission", async {
+        loop {
+            mission.put(&status_msg).await.unwrap();
+            let (status, body) = page.post("/api/robot/teleop", json!({ "vx": 0.2 })).await;
+            if status == StatusCode::CONFLICT {
+                assert!(body["error"].as_str().unwrap().contains("pause it first"), "{body}");
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    status_msg.phase = MissionPhase::Paused;
+    within(Duration::from_secs(10), "teleop allowed while paused", async {
+        loop {
+            mission.put(&status_msg).await.unwrap();
+            if page.post("/api/robot/teleop", json!({ "vx": 0.0 })).await.0 == StatusCode::OK {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
 
     // Mission starts: typed refusals.
     let start =

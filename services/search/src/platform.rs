@@ -597,7 +597,13 @@ impl Platform for ZenohPlatform {
 
     async fn ask(&mut self, q: OperatorQuestion, timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
         self.gate().await?;
-        let query = self.node.query::<OperatorQuestion, OperatorAnswer>(self.keys.svc_operator(), &q, timeout);
+        // Every console (and any other operator) gets the question; the first answer counts.
+        let query = self.node.query_with_target::<OperatorQuestion, OperatorAnswer>(
+            self.keys.svc_operator(),
+            &q,
+            timeout,
+            zenoh::query::QueryTarget::All,
+        );
         tokio::select! {
             _ = self.cancel.cancelled() => Err(PlatformError::Cancelled),
             r = query => match r {
