@@ -22,6 +22,16 @@ impl Mode {
     }
 }
 
+/// A password: kept out of `Debug` output and logs.
+#[derive(Clone, Default, PartialEq, Eq)]
+pub struct Secret(pub String);
+
+impl std::fmt::Debug for Secret {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("<redacted>")
+    }
+}
+
 /// How to reach the Zenoh network, which robot to serve, and where to send traces.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct CommonArgs {
@@ -46,6 +56,20 @@ pub struct CommonArgs {
     /// `--cfg 'transport/link/tx/lease:3000'` (repeatable; applied last).
     #[arg(long = "cfg", value_name = "KEY:VALUE", global = true)]
     pub cfg: Vec<String>,
+    /// User name for Zenoh authentication (a role of `deploy/make-secrets.sh`: robot,
+    /// perception, search, approach, console, cli). The password comes from
+    /// `SOCRATES_ZENOH_PASSWORD` or `--zenoh-password-file`, never the command line.
+    #[arg(long, env = "SOCRATES_ZENOH_USER", global = true)]
+    pub zenoh_user: Option<String>,
+    /// A file holding the Zenoh password (first line).
+    #[arg(long, env = "SOCRATES_ZENOH_PASSWORD_FILE", global = true)]
+    pub zenoh_password_file: Option<PathBuf>,
+    /// The Zenoh password (environment only, so it never shows in a process list).
+    #[arg(skip = std::env::var("SOCRATES_ZENOH_PASSWORD").ok().map(Secret))]
+    pub zenoh_password: Option<Secret>,
+    /// CA certificate that signed the router's TLS certificate (for `tls/` endpoints).
+    #[arg(long, env = "SOCRATES_ZENOH_TLS_CA", global = true)]
+    pub tls_ca: Option<PathBuf>,
     /// Name of the robot whose keys to use (`socrates/<robot>/...`).
     #[arg(long, env = "SOCRATES_ROBOT", default_value = "sim", global = true)]
     pub robot: String,
@@ -80,6 +104,27 @@ impl CommonArgs {
         } else if self.config.is_none() {
             set("scouting/multicast/enabled", "false".into())?;
         }
+        if let Some(user) = &self.zenoh_user {
+            let password = match (&self.zenoh_password_file, &self.zenoh_password) {
+                (Some(f), _) => std::fs::read_to_string(f)
+                    .map_err(|e| RuntimeError::Config(format!("{}: {e}", f.display())))?
+                    .lines()
+                    .next()
+                    .unwrap_or_default()
+                    .to_owned(),
+                (None, Some(p)) => p.0.clone(),
+                (None, None) => {
+                    return Err(RuntimeError::Config(format!(
+                        "Zenoh user {user:?} has no password: set SOCRATES_ZENOH_PASSWORD or --zenoh-password-file"
+                    )))
+                }
+            };
+            set("transport/auth/usrpwd/user", json_string(user))?;
+            set("transport/auth/usrpwd/password", json_string(&password))?;
+        }
+        if let Some(ca) = &self.tls_ca {
+            set("transport/link/tls/root_ca_certificate", json_string(&ca.display().to_string()))?;
+        }
         for kv in &self.cfg {
             let (key, value) =
                 kv.split_once(':').ok_or_else(|| RuntimeError::Config(format!("--cfg {kv:?} is not KEY:VALUE")))?;
@@ -93,6 +138,10 @@ impl CommonArgs {
         let config = self.zenoh_config()?;
         zenoh::open(config).await.map_err(|e| RuntimeError::Zenoh(format!("opening the session: {e}")))
     }
+}
+
+fn json_string(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into())
 }
 
 fn json_list(items: &[String]) -> String {

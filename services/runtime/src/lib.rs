@@ -14,7 +14,7 @@ mod args;
 mod node;
 pub mod telemetry;
 
-pub use args::{CommonArgs, Mode};
+pub use args::{CommonArgs, Mode, Secret};
 pub use node::{
     AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError, Queryable, Received,
     Subscriber,
