@@ -11,7 +11,6 @@ use std::time::Duration;
 
 use reqwest::{header, StatusCode};
 use serde_json::{json, Value};
-use socrates_console::ConsoleConfig;
 use socrates_proto::{
     Image, ImageEncoding, Keys, MissionEvent, MissionPhase, MissionStatus, OperatorAnswer, OperatorQuestion, Pose2D,
     RobotState, Service, Severity,
@@ -19,91 +18,15 @@ use socrates_proto::{
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_tests::console::{http, login, spawn_console, Page, PASSWORD};
 use socrates_tests::{session_pair, within};
 use zenoh::query::QueryTarget;
-
-const PASSWORD: &str = "correct horse battery staple";
 
 fn maps() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps")
 }
 
 /// A console on a free loopback port; returns its base URL and task.
-/// An HTTP client (reqwest is built here without a default TLS provider; the URLs are plain
-/// HTTP, but the client still wants one).
-fn http() -> reqwest::Client {
-    // The same provider the services install (deprecated only for lacking post-quantum suites).
-    #[allow(deprecated)]
-    let _ = rustls::crypto::ring::default_provider().install_default();
-    reqwest::Client::new()
-}
-
-async fn spawn_console(
-    session: &zenoh::Session,
-    keys: &Keys,
-    hash: &str,
-    stop: &CancellationToken,
-) -> (String, tokio::task::JoinHandle<Result<(), socrates_console::ConsoleError>>) {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let mut cfg = ConsoleConfig::new(hash.to_owned(), maps());
-    cfg.default_map = Some("house".into());
-    cfg.demos_out = std::env::temp_dir().join(format!("socrates-console-demos-{}.json", std::process::id()));
-    let task = tokio::spawn(socrates_console::run(listener, session.clone(), keys.clone(), cfg, stop.clone()));
-    let client = http();
-    within(Duration::from_secs(10), "the console listening", async {
-        while client.get(format!("{url}/healthz")).send().await.is_err() {
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    })
-    .await;
-    (url, task)
-}
-
-/// A logged-in page: its cookie and CSRF token.
-#[derive(Clone)]
-struct Page {
-    url: String,
-    cookie: String,
-    csrf: String,
-    http: reqwest::Client,
-}
-
-async fn login(url: &str, user: &str) -> Page {
-    let http = http();
-    let res = http
-        .post(format!("{url}/api/login"))
-        .json(&json!({ "password": PASSWORD, "user": user }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), StatusCode::OK);
-    let set_cookie = res.headers().get(header::SET_COOKIE).unwrap().to_str().unwrap().to_owned();
-    assert!(set_cookie.contains("HttpOnly") && set_cookie.contains("SameSite=Strict"), "{set_cookie}");
-    let cookie = set_cookie.split(';').next().unwrap().to_owned();
-    let body: Value = res.json().await.unwrap();
-    Page { url: url.to_owned(), cookie, csrf: body["csrf"].as_str().unwrap().to_owned(), http }
-}
-
-impl Page {
-    async fn get(&self, path: &str) -> reqwest::Response {
-        self.http.get(format!("{}{path}", self.url)).header(header::COOKIE, &self.cookie).send().await.unwrap()
-    }
-    async fn post(&self, path: &str, body: Value) -> (StatusCode, Value) {
-        let res = self
-            .http
-            .post(format!("{}{path}", self.url))
-            .header(header::COOKIE, &self.cookie)
-            .header("x-csrf-token", &self.csrf)
-            .json(&body)
-            .send()
-            .await
-            .unwrap();
-        let status = res.status();
-        (status, res.json().await.unwrap_or(Value::Null))
-    }
-}
-
 fn house_robot() -> SimRobot {
     let mut cfg = SimConfig::new(maps().join("house"));
     cfg.start = Some(Pose2D::new(3.5, 2.5, -1.5));

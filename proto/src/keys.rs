@@ -49,14 +49,16 @@ pub enum Service {
     Search,
     Approach,
     Console,
+    /// An operator that is not a console: `socrates operator` (terminal or sim).
+    Operator,
     /// A command-line tool (teleop, goto).
     Cli,
 }
 
 impl Service {
     /// Every service, in start-up order.
-    pub const ALL: [Service; 6] =
-        [Self::Robot, Self::Perception, Self::Search, Self::Approach, Self::Console, Self::Cli];
+    pub const ALL: [Service; 7] =
+        [Self::Robot, Self::Perception, Self::Search, Self::Approach, Self::Console, Self::Operator, Self::Cli];
 
     /// The key chunk and log name.
     pub fn name(self) -> &'static str {
@@ -66,6 +68,7 @@ impl Service {
             Self::Search => "search",
             Self::Approach => "approach",
             Self::Console => "console",
+            Self::Operator => "operator",
             Self::Cli => "cli",
         }
     }

@@ -105,8 +105,10 @@ pub async fn serve(
     answerer: std::sync::Arc<dyn Answerer>,
     shutdown: CancellationToken,
 ) -> Result<(), RuntimeError> {
-    let node = Node::new(session, keys.clone(), Service::Console);
+    let node = Node::new(session, keys.clone(), Service::Operator);
     let mut q = node.queryable::<OperatorQuestion, OperatorAnswer>(keys.svc_operator(), 8).await?;
+    // The search waits for an operator's token before it asks again a question nobody got.
+    let _alive = node.declare_alive().await?;
     loop {
         let incoming = tokio::select! {
             _ = shutdown.cancelled() => return Ok(()),

@@ -597,27 +597,70 @@ impl Platform for ZenohPlatform {
 
     async fn ask(&mut self, q: OperatorQuestion, timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
         self.gate().await?;
-        // Every console (and any other operator) gets the question; the first answer counts.
-        let query = self.node.query_with_target::<OperatorQuestion, OperatorAnswer>(
-            self.keys.svc_operator(),
-            &q,
-            timeout,
-            zenoh::query::QueryTarget::All,
-        );
-        tokio::select! {
-            _ = self.cancel.cancelled() => Err(PlatformError::Cancelled),
-            r = query => match r {
-                Ok(a) if a.msg.question_id == q.question_id => Ok(Some(a.msg)),
+        let deadline = tokio::time::Instant::now() + timeout;
+        let operators = self.node.watch_alive().await.ok();
+        let mut announced = false;
+        loop {
+            let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
+            if remaining.is_zero() {
+                return Ok(None);
+            }
+            // Every console (and any other operator) gets the question; the first answer counts.
+            let query = self.node.query_with_target::<OperatorQuestion, OperatorAnswer>(
+                self.keys.svc_operator(),
+                &q,
+                remaining,
+                zenoh::query::QueryTarget::All,
+            );
+            let r = tokio::select! {
+                _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                r = query => r,
+            };
+            match r {
+                Ok(a) if a.msg.question_id == q.question_id => return Ok(Some(a.msg)),
                 Ok(a) => {
                     tracing::warn!(got = %a.msg.question_id, want = %q.question_id, "answer to another question ignored");
-                    Ok(None)
+                    return Ok(None);
                 }
-                Err(QueryError::NoReply) => Ok(None),
+                // Nobody got the question (no operator connected), or the one that had it went
+                // away (a console lost, or shut down): ask again when an operator is there.
+                Err(QueryError::NoReply) | Err(QueryError::Remote(_)) => {}
                 Err(e) => {
                     tracing::warn!("operator query failed: {e}");
-                    Ok(None)
+                    return Ok(None);
                 }
             }
+            let Some(operators) = &operators else { return Ok(None) };
+            if !announced {
+                announced = true;
+                let message = "no operator answered (none connected, or one went away): asking again when one connects";
+                self.warn("operator_lost", message.into()).await;
+            }
+            let is_operator = |s: &Service| matches!(s, Service::Console | Service::Operator);
+            let mut changes = operators.changes();
+            // An operator still there (it replied with an error) must leave and come back, or
+            // a second pass: never a busy loop.
+            let present = changes.borrow_and_update().iter().any(is_operator);
+            let wait = async {
+                if present {
+                    tokio::time::sleep(Duration::from_secs(1)).await;
+                }
+                loop {
+                    if changes.borrow_and_update().iter().any(is_operator) {
+                        return;
+                    }
+                    if changes.changed().await.is_err() {
+                        return;
+                    }
+                }
+            };
+            tokio::select! {
+                _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
+                _ = tokio::time::sleep_until(deadline) => return Ok(None),
+                _ = wait => tracing::info!(question = %q.question_id, "an operator is there: asking again"),
+            }
+            // Its queryable is declared a moment after its token.
+            tokio::time::sleep(Duration::from_millis(200)).await;
         }
     }
 

@@ -622,7 +622,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::Router => {
             let mut common = cli.common.clone();
             common.mode = Some(socrates_runtime::Mode::Router);
-            if common.listen.is_empty() {
+            // A configuration file says where to listen (the secured one: TLS only).
+            if common.listen.is_empty() && common.config.is_none() {
                 common.listen = vec!["tcp/0.0.0.0:7447".into()];
             }
             let session = common.open_session().await?;

@@ -1,0 +1,397 @@
+//! The fast fault-injection suite: real Zenoh sessions in one process, faults injected by a
+//! user-space link ([`ChaosLink`]) or by a raw session. Each scenario reads Setup → Fault →
+//! Expected recovery → Invariant. The first proves the injector works.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use reqwest::StatusCode;
+use serde_json::{json, Value};
+use socrates_perception::SimOracle;
+use socrates_proto::{
+    encode, ApproachMethod, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest,
+    MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D, VelocityCommand,
+};
+use socrates_robot::sim::{SimConfig, SimRobot};
+use socrates_robot::RobotConfig;
+use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_tests::console::{login, spawn_console};
+use socrates_tests::{fast_failure_detection, free_port, maps, peer_args, session_pair, within, ChaosLink};
+
+fn robot_near_mom() -> SimRobot {
+    let mut cfg = SimConfig::new(maps().join("house"));
+    cfg.start = Some(Pose2D::new(3.5, 2.5, -1.5));
+    SimRobot::new(&cfg).unwrap()
+}
+
+/// Two peers joined through a [`ChaosLink`]: (robot side, far side, link).
+async fn linked_pair() -> (zenoh::Session, zenoh::Session, ChaosLink) {
+    let port = free_port();
+    let mut near = peer_args(Some(port), None);
+    fast_failure_detection(&mut near);
+    let a = near.open_session().await.unwrap();
+    let link = ChaosLink::start(port).await;
+    let mut far = peer_args(None, Some(link.port));
+    fast_failure_detection(&mut far);
+    let b = far.open_session().await.unwrap();
+    let zid = a.zid();
+    within(Duration::from_secs(10), "the peers to connect through the link", async {
+        while !b.info().peers_zid().await.any(|z| z == zid) {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    })
+    .await;
+    (a, b, link)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_injector_cuts_and_heals_a_link() {
+    // Setup: a publisher and a subscriber on two peers joined by the link.
+    let (a, b, link) = linked_pair().await;
+    let keys = Keys::new("faults").unwrap();
+    let sub_node = Node::new(a, keys.clone(), Service::Cli);
+    let pub_node = Node::new(b, keys.clone(), Service::Cli);
+    let mut sub = sub_node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 1024).await.unwrap();
+    let publisher = pub_node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let cmd = VelocityCommand { twist: Twist2D::ZERO, ttl_ms: 300 };
+    within(Duration::from_secs(10), "a sample through the link", async {
+        loop {
+            publisher.put(&cmd).await.unwrap();
+            if tokio::time::timeout(Duration::from_millis(100), sub.recv()).await.is_ok() {
+                return;
+            }
+        }
+    })
+    .await;
+    // Fault: cut. Expected: nothing arrives while cut.
+    link.cut();
+    let cut_at = Instant::now();
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    while sub.try_recv().is_some() {}
+    for _ in 0..10 {
+        publisher.put(&cmd).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(sub.try_recv().is_none(), "a sample crossed a cut link");
+    // Past the lease, the peers drop each other.
+    let zid = sub_node.session().zid();
+    within(Duration::from_secs(10), "the session to expire", async {
+        while pub_node.session().info().peers_zid().await.any(|z| z == zid) {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    eprintln!("cut noticed after {:.2} s (lease 3 s)", cut_at.elapsed().as_secs_f64());
+    // Heal. Expected: samples flow again.
+    link.heal();
+    let healed = Instant::now();
+    within(Duration::from_secs(15), "samples after the heal", async {
+        loop {
+            publisher.put(&cmd).await.unwrap();
+            if tokio::time::timeout(Duration::from_millis(100), sub.recv()).await.is_ok() {
+                return;
+            }
+        }
+    })
+    .await;
+    eprintln!("link healed: samples again after {:.2} s", healed.elapsed().as_secs_f64());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_after_the_heal() {
+    // Setup: the robot on one side; a commander driving it at 10 Hz on the other.
+    let (a, b, link) = linked_pair().await;
+    let keys = Keys::new("faults").unwrap();
+    let stop = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        a.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let local = Node::new(a, keys.clone(), Service::Cli);
+    let mut states = local.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
+    let commander = Node::new(b, keys.clone(), Service::Search);
+    let publisher = commander.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let drive = {
+        let stop = stop.clone();
+        tokio::spawn(async move {
+            let slow = VelocityCommand { twist: Twist2D { vx: 0.0, vy: 0.0, omega: 0.3 }, ttl_ms: 300 };
+            while !stop.is_cancelled() {
+                let _ = publisher.put(&slow).await;
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        })
+    };
+    let fresh = |s: &RobotState| s.command_fresh && s.velocity.omega.abs() > 0.01;
+    within(Duration::from_secs(10), "the robot turning under command", async {
+        while !fresh(&states.recv().await.unwrap().msg) {}
+    })
+    .await;
+
+    // Fault: partition.
+    link.cut();
+    let cut = Instant::now();
+    // Expected: the robot stops within 0.5 s of its last fresh command (its deadman).
+    let (last_fresh, stopped) = within(Duration::from_secs(5), "the robot to stop", async {
+        let mut last_fresh = cut;
+        loop {
+            let s = states.recv().await.unwrap();
+            if fresh(&s.msg) {
+                last_fresh = Instant::now();
+            } else if s.msg.velocity.omega.abs() < 1e-9 && !s.msg.command_fresh {
+                return (last_fresh, Instant::now());
+            }
+        }
+    })
+    .await;
+    let stop_after = stopped - last_fresh;
+    assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the last fresh command");
+    // Invariant: it stays stopped while cut, past the 3 s lease (the peers drop the session
+    // and must reconnect after the heal).
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    while let Some(s) = states.try_recv() {
+        assert!(!fresh(&s.msg), "the robot moved during the partition");
+    }
+
+    // Heal. Expected: commands reach it again.
+    link.heal();
+    let healed = Instant::now();
+    within(Duration::from_secs(15), "commands after the heal", async {
+        while !fresh(&states.recv().await.unwrap().msg) {}
+    })
+    .await;
+    eprintln!(
+        "partition: stopped {:.0} ms after the last fresh command ({:.0} ms after the cut); driving again {:.2} s after the heal",
+        stop_after.as_secs_f64() * 1e3,
+        (stopped - cut).as_secs_f64() * 1e3,
+        healed.elapsed().as_secs_f64()
+    );
+    stop.cancel();
+    drive.await.unwrap();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_counted() {
+    // Setup: robot, perception and search services; a raw Zenoh session as the attacker.
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("faults").unwrap();
+    let stop = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        a.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let oracle: Arc<dyn socrates_perception::PerceptionBackend> = Arc::new(SimOracle::default());
+    let perception = tokio::spawn(socrates_perception::service::run(a.clone(), keys.clone(), oracle, stop.clone()));
+    let search = tokio::spawn(socrates_search::service::run(
+        a.clone(),
+        keys.clone(),
+        SearchServiceConfig::new(maps()),
+        PriorEngine::default(),
+        stop.clone(),
+    ));
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    for s in [Service::Robot, Service::Perception, Service::Search] {
+        node.wait_for(s, Duration::from_secs(10)).await.unwrap();
+    }
+    let mut robot_health = node.subscriber::<ServiceHealth>(keys.health(Service::Robot), 64).await.unwrap();
+
+    // Fault: on every key, garbage without an attachment, a valid message from a future wire
+    // version, a message of the wrong kind, and truncated bytes.
+    let pubsub = [
+        keys.robot_state(),
+        keys.camera(),
+        keys.scan(),
+        keys.cmd_velocity(),
+        keys.cmd_control(),
+        keys.cmd_nav_goal(),
+        keys.mission_status(),
+        keys.mission_events(),
+        keys.health(Service::Robot),
+    ];
+    let estop = RobotControl::EStop { reason: "attack".into() };
+    let wire = encode(&estop, &Meta::new::<RobotControl>("attacker/1", 0)).unwrap();
+    let mut future = wire.attachment.clone();
+    future[0] = 0xFF;
+    future[1] = 0xFF;
+    let vel = encode(
+        &VelocityCommand { twist: Twist2D { vx: 1.0, vy: 0.0, omega: 0.0 }, ttl_ms: 300 },
+        &Meta::new::<VelocityCommand>("attacker/1", 0),
+    )
+    .unwrap();
+    for _ in 0..3 {
+        for key in &pubsub {
+            b.put(key.as_str(), vec![0xde, 0xad, 0xbe, 0xef]).await.unwrap();
+            b.put(key.as_str(), wire.payload.clone()).attachment(future.clone()).await.unwrap();
+            // A velocity command where an E-stop is expected, and the other way round.
+            b.put(key.as_str(), vel.payload.clone()).attachment(wire.attachment.clone()).await.unwrap();
+            b.put(key.as_str(), wire.payload[..1].to_vec()).attachment(wire.attachment.clone()).await.unwrap();
+        }
+        for key in [keys.svc_mission(), keys.svc_perception(), keys.svc_operator(), keys.svc_approach()] {
+            let replies = b.get(key.as_str()).payload(vec![1u8, 2, 3]).timeout(Duration::from_secs(2)).await.unwrap();
+            while let Ok(r) = replies.recv_async().await {
+                // Whoever answers, answers with an error, never a value.
+                assert!(r.result().is_err(), "{key}: a garbage query got a value");
+            }
+        }
+    }
+
+    // Expected: counted as rejected in the robot's health...
+    let counted = within(Duration::from_secs(10), "the robot's rejection count", async {
+        loop {
+            let h = robot_health.recv().await.unwrap();
+            if h.msg.rejected_messages >= 12 {
+                return h.msg.rejected_messages;
+            }
+        }
+    })
+    .await;
+    eprintln!("robot rejected {counted} messages");
+    // ...and the robot was neither stopped nor moved by any of it.
+    let state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
+    let s = within(Duration::from_secs(5), "a robot state", async {
+        loop {
+            if let Some(s) = state.get() {
+                return s.msg.clone();
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert!(!s.estopped && s.odometer_m < 0.01, "{s:?}");
+
+    // Invariant: every service still serves valid requests.
+    let bad_map = MissionRequest {
+        mission_id: "after-attack".into(),
+        appearance: "a blue shirt".into(),
+        clue: "cooking".into(),
+        map: "atlantis".into(),
+        search: SearchMethod::Socrates,
+        approach: ApproachMethod::Baseline,
+    };
+    let r = node
+        .query::<MissionCommand, MissionReply>(
+            keys.svc_mission(),
+            &MissionCommand::Start(bad_map),
+            Duration::from_secs(5),
+        )
+        .await;
+    assert!(matches!(r, Ok(ref m) if matches!(m.msg, MissionReply::Rejected { .. })), "{r:?}");
+    let control = node.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await.unwrap();
+    let mut state = state;
+    within(Duration::from_secs(5), "a real E-stop after the attack", async {
+        loop {
+            control.put(&RobotControl::EStop { reason: "real".into() }).await.unwrap();
+            if let Ok(Some(s)) = tokio::time::timeout(Duration::from_millis(100), state.next()).await {
+                if s.msg.estopped {
+                    return;
+                }
+            }
+        }
+    })
+    .await;
+    for s in [Service::Robot, Service::Perception, Service::Search] {
+        assert!(node.is_alive(s, Duration::from_secs(1)).await, "{s} died");
+    }
+    stop.cancel();
+    for t in [perception, search] {
+        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
+    }
+    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_console_returns() {
+    // Setup: the robot near the mom, perception, search; a console on the other session.
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("faults").unwrap();
+    let stop = CancellationToken::new();
+    let robot = tokio::spawn(socrates_robot::run(
+        a.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let oracle: Arc<dyn socrates_perception::PerceptionBackend> =
+        Arc::new(SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } });
+    let perception = tokio::spawn(socrates_perception::service::run(a.clone(), keys.clone(), oracle, stop.clone()));
+    let mut cfg = SearchServiceConfig::new(maps());
+    cfg.operator_timeout = Duration::from_secs(60);
+    let search =
+        tokio::spawn(socrates_search::service::run(a.clone(), keys.clone(), cfg, PriorEngine::default(), stop.clone()));
+    let hash = socrates_console::hash_password(socrates_tests::console::PASSWORD).unwrap();
+    let first_stop = CancellationToken::new();
+    let (url1, first) = spawn_console(&b, &keys, &hash, &first_stop).await;
+    let page = login(&url1, "ada").await;
+    let node = Node::new(b.clone(), keys.clone(), Service::Cli);
+    let mut events = node.subscriber::<MissionEvent>(keys.mission_events(), 1024).await.unwrap();
+    let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 1024).await.unwrap();
+    node.wait_for(Service::Search, Duration::from_secs(10)).await.unwrap();
+    let (code, body) = page
+        .post(
+            "/api/mission/start",
+            json!({ "appearance": "wearing a blue shirt with white hair", "clue": "mom and cooking for dinner", "map": "house", "approach": "baseline" }),
+        )
+        .await;
+    assert_eq!(code, StatusCode::OK, "{body}");
+    let pending = |page: socrates_tests::console::Page| async move {
+        loop {
+            let s: Value = page.get("/api/state").await.json().await.unwrap();
+            if let Some(q) = s["questions"].as_array().and_then(|q| q.first()) {
+                return q["question_id"].as_str().unwrap().to_owned();
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    };
+    let asked = within(Duration::from_secs(60), "the question on the first console", pending(page.clone())).await;
+
+    // Fault: the console goes away with the question pending.
+    first_stop.cancel();
+    within(Duration::from_secs(10), "the first console stopping", first).await.unwrap().unwrap();
+    let lost = Instant::now();
+    within(Duration::from_secs(10), "the search noticing", async {
+        loop {
+            if events.recv().await.unwrap().msg.kind == "operator_lost" {
+                return;
+            }
+        }
+    })
+    .await;
+    // Expected: a console that comes back gets the same question, and its answer counts.
+    let second_stop = CancellationToken::new();
+    let (url2, second) = spawn_console(&b, &keys, &hash, &second_stop).await;
+    let page2 = login(&url2, "bob").await;
+    let again = within(Duration::from_secs(20), "the question again on the new console", pending(page2.clone())).await;
+    assert_eq!(again, asked, "a different question was asked");
+    eprintln!("console lost: the question was asked again {:.2} s after the loss", lost.elapsed().as_secs_f64());
+    let (code, body) = page2.post(&format!("/api/questions/{again}/answer"), json!({ "is_target": true })).await;
+    assert_eq!(code, StatusCode::OK, "{body}");
+    // Invariant: the mission goes on from where it was and succeeds, nothing counted twice.
+    let done = within(Duration::from_secs(30), "the mission's end", async {
+        loop {
+            let s = status.recv().await.unwrap().msg;
+            if matches!(s.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled) {
+                return s;
+            }
+        }
+    })
+    .await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
+    assert_eq!(done.false_detections, 0);
+    stop.cancel();
+    second_stop.cancel();
+    within(Duration::from_secs(10), "console shutdown", second).await.unwrap().unwrap();
+    for t in [perception, search] {
+        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
+    }
+    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+}
