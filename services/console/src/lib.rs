@@ -76,7 +76,7 @@ impl ConsoleConfig {
 /// Why the console could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum ConsoleError {
-    #[error("console configuration: {0}")]
+    #[error("console configuration")]
     Auth(#[from] auth::AuthError),
     #[error(transparent)]
     Runtime(#[from] RuntimeError),

@@ -120,10 +120,10 @@ enum Command {
     },
     /// Serve the operator console alone (a Zenoh client of a running system).
     Console {
-        /// Address to listen on. Loopback by default: put it behind a TLS proxy, or give
-        /// 0.0.0.0:8080 on a trusted network, to reach it from elsewhere.
+        /// HTTP address to serve on (`--listen` is Zenoh's). Loopback by default: put it behind
+        /// a TLS proxy, or give 0.0.0.0:8080 on a trusted network, to reach it from elsewhere.
         #[arg(long, default_value = "127.0.0.1:8080")]
-        listen: std::net::SocketAddr,
+        bind: std::net::SocketAddr,
         /// Folder of map folders.
         #[arg(long, env = "SOCRATES_MAPS", default_value = "maps")]
         maps: PathBuf,
@@ -224,6 +224,17 @@ enum Command {
     },
     /// Run a Zenoh router (for deployments across machines; give `--listen tcp/0.0.0.0:7447`).
     Router,
+    /// For container health checks: exit 0 when SERVICE's liveliness token is visible (with
+    /// `--any`: when the Zenoh network can be reached at all), 1 when not, within the timeout.
+    Alive {
+        /// robot, perception, search, approach, console, operator.
+        #[arg(required_unless_present = "any")]
+        service: Option<String>,
+        #[arg(long)]
+        any: bool,
+        #[arg(long, default_value_t = 3)]
+        timeout_s: u64,
+    },
     /// Drive a running robot to `x y` on its map.
     Goto {
         x: f64,
@@ -490,9 +501,37 @@ async fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            std::process::ExitCode::from(exit_code(&e))
         }
     }
+}
+
+/// Exit codes by failure class, so supervisors (compose restart policies, systemd) and scripts
+/// can tell them apart: 2 configuration, 3 network (Zenoh unreachable or refused, timeouts),
+/// 4 a missing model or data file, 1 anything else (clap uses 2 for bad arguments too).
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use socrates_runtime::RuntimeError;
+    for cause in e.chain() {
+        if let Some(r) = cause.downcast_ref::<RuntimeError>() {
+            return match r {
+                RuntimeError::Config(_) => 2,
+                RuntimeError::Zenoh(_) | RuntimeError::Timeout(_) => 3,
+                _ => 1,
+            };
+        }
+        if let Some(m) = cause.downcast_ref::<socrates_perception::onnx::ModelError>() {
+            use socrates_perception::onnx::ModelError;
+            if matches!(m, ModelError::NoRuntime | ModelError::NoModelDir | ModelError::MissingModel(_)) {
+                return 4;
+            }
+        }
+        if let Some(io) = cause.downcast_ref::<std::io::Error>() {
+            if io.kind() == std::io::ErrorKind::NotFound {
+                return 4;
+            }
+        }
+    }
+    1
 }
 
 async fn dispatch(cli: Cli) -> Result<()> {
@@ -535,14 +574,13 @@ async fn dispatch(cli: Cli) -> Result<()> {
             println!("{}", socrates_console::hash_password(line.trim_end_matches(['\r', '\n']))?);
             Ok(())
         }
-        Command::Console { listen, maps, map, demos_out, secure_cookie, hash_password: false, auth } => {
+        Command::Console { bind, maps, map, demos_out, secure_cookie, hash_password: false, auth } => {
             let (hash, generated) = console_password(&auth)?;
             let mut cfg = socrates_console::ConsoleConfig::new(hash, maps);
             cfg.default_map = map;
             cfg.demos_out = demos_out;
             cfg.secure_cookie = secure_cookie;
-            let listener =
-                tokio::net::TcpListener::bind(listen).await.with_context(|| format!("listening on {listen}"))?;
+            let listener = tokio::net::TcpListener::bind(bind).await.with_context(|| format!("listening on {bind}"))?;
             print_console_url(&listener, generated.as_deref())?;
             let session = cli.common.open_session().await?;
             socrates_console::run(listener, session, keys, cfg, socrates_runtime::shutdown_signal()).await?;
@@ -631,6 +669,29 @@ async fn dispatch(cli: Cli) -> Result<()> {
             socrates_runtime::shutdown_signal().cancelled().await;
             session.close().await.map_err(|e| anyhow::anyhow!("closing the router: {e}"))?;
             Ok(())
+        }
+        Command::Alive { service, any, timeout_s } => {
+            let mut common = cli.common.clone();
+            // Never wait longer than the check may take.
+            common.cfg.push(format!("connect/timeout_ms:{}", timeout_s * 1000));
+            common.cfg.push("connect/exit_on_failure:true".into());
+            let session = tokio::time::timeout(Duration::from_secs(timeout_s), common.open_session())
+                .await
+                .map_err(|_| socrates_runtime::RuntimeError::Timeout("reaching the Zenoh network".into()))??;
+            if any {
+                return Ok(());
+            }
+            let name = service.unwrap_or_default();
+            let service = Service::ALL
+                .into_iter()
+                .find(|s| s.name() == name)
+                .with_context(|| format!("unknown service {name:?}"))?;
+            let node = Node::new(session, keys, Service::Cli);
+            if node.is_alive(service, Duration::from_secs(timeout_s)).await {
+                Ok(())
+            } else {
+                bail!("{service} is not alive")
+            }
         }
         Command::Goto { x, y, map, timeout_s } => {
             let map = Arc::new(AnnotatedMap::load(resolve_map(&map)?)?);
@@ -768,8 +829,9 @@ async fn send_control(common: &CommonArgs, keys: Keys, control: RobotControl) ->
 
 /// The console's password hash, and the password itself when it was made here.
 fn console_password(args: &ConsoleAuthArgs) -> Result<(String, Option<String>)> {
-    if let Some(h) = &args.password_hash {
-        return Ok((h.trim().to_owned(), None));
+    // An empty value (compose passes unset variables as "") means none was given.
+    if let Some(h) = args.password_hash.as_deref().map(str::trim).filter(|h| !h.is_empty()) {
+        return Ok((h.to_owned(), None));
     }
     if let Some(f) = &args.password_hash_file {
         let h = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;

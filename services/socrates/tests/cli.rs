@@ -177,6 +177,41 @@ fn bad_arguments_fail_with_a_clear_message() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a valid name"));
 }
 
+/// The console's command line parses (its HTTP address must not collide with Zenoh's global
+/// `--listen`), and its password hasher prints an Argon2id hash, never the password.
+#[test]
+fn console_hash_password_prints_a_hash() {
+    use std::io::Write;
+    let mut child = socrates()
+        .args(["console", "--hash-password"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(b"hunter2\n").unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let hash = String::from_utf8_lossy(&o.stdout);
+    assert!(hash.starts_with("$argon2id$") && !hash.contains("hunter2"), "{hash}");
+    let o = socrates().args(["console", "--bind", "not-an-address"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Container health checks: a service that is not there fails, with the network class of exit
+/// code when the router cannot be reached at all.
+#[test]
+fn alive_fails_when_nothing_is_there() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let o = socrates()
+        .args(["alive", "--any", "--timeout-s", "1", "--mode", "client", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = socrates().args(["alive", "robot", "--timeout-s", "1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 #[test]
 fn sim_snapshot_reports_who_is_in_view() {
     let out = tempfile::tempdir().unwrap();
