@@ -21,7 +21,19 @@ fn repo() -> PathBuf {
 #[test]
 fn run_finds_the_person_and_writes_a_trajectory_plot() {
     let out = tempfile::tempdir().unwrap();
-    let o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
+    // The simulated perception misreads a colour now and then (its documented noise), and in real
+    // time which frames it sees varies from run to run; a misread of the person sends the robot
+    // round the house, and one such run in CI ran out of its 60 m budget on the second pass. One
+    // retry, and the failed attempt is printed: a second failure fails the test.
+    let mut o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
+    if !o.status.success() {
+        eprintln!(
+            "first attempt failed (retrying once):\n{}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
+    }
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("looking for \"wearing a white shirt with black hair\""), "{stdout}");
