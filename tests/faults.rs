@@ -27,6 +27,51 @@ fn robot_near_mom() -> SimRobot {
     SimRobot::new(&cfg).unwrap()
 }
 
+type Task<E> = tokio::task::JoinHandle<Result<(), E>>;
+
+/// Robot (near the mom), perception with `oracle` and the search on `session`.
+fn spawn_services(
+    session: &zenoh::Session,
+    keys: &Keys,
+    oracle: SimOracle,
+    cfg: SearchServiceConfig,
+    stop: &CancellationToken,
+) -> (Task<socrates_robot::RobotError>, Task<socrates_runtime::RuntimeError>, Task<socrates_runtime::RuntimeError>) {
+    let robot = tokio::spawn(socrates_robot::run(
+        session.clone(),
+        keys.clone(),
+        robot_near_mom(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let perception =
+        tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
+    let search = tokio::spawn(socrates_search::service::run(
+        session.clone(),
+        keys.clone(),
+        cfg,
+        PriorEngine::default(),
+        stop.clone(),
+    ));
+    (robot, perception, search)
+}
+
+/// Stops them and checks each returned cleanly.
+async fn shut_down(
+    stop: &CancellationToken,
+    (robot, perception, search): (
+        Task<socrates_robot::RobotError>,
+        Task<socrates_runtime::RuntimeError>,
+        Task<socrates_runtime::RuntimeError>,
+    ),
+) {
+    stop.cancel();
+    for t in [perception, search] {
+        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
+    }
+    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+}
+
 /// Two peers joined through a [`ChaosLink`]: (robot side, far side, link).
 async fn linked_pair() -> (zenoh::Session, zenoh::Session, ChaosLink) {
     let port = free_port();
@@ -182,22 +227,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     let (a, b) = session_pair().await;
     let keys = Keys::new("faults").unwrap();
     let stop = CancellationToken::new();
-    let robot = tokio::spawn(socrates_robot::run(
-        a.clone(),
-        keys.clone(),
-        robot_near_mom(),
-        RobotConfig::default(),
-        stop.clone(),
-    ));
-    let oracle: Arc<dyn socrates_perception::PerceptionBackend> = Arc::new(SimOracle::default());
-    let perception = tokio::spawn(socrates_perception::service::run(a.clone(), keys.clone(), oracle, stop.clone()));
-    let search = tokio::spawn(socrates_search::service::run(
-        a.clone(),
-        keys.clone(),
-        SearchServiceConfig::new(maps()),
-        PriorEngine::default(),
-        stop.clone(),
-    ));
+    let services = spawn_services(&a, &keys, SimOracle::default(), SearchServiceConfig::new(maps()), &stop);
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);
     for s in [Service::Robot, Service::Perception, Service::Search] {
         node.wait_for(s, Duration::from_secs(10)).await.unwrap();
@@ -301,11 +331,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     for s in [Service::Robot, Service::Perception, Service::Search] {
         assert!(node.is_alive(s, Duration::from_secs(1)).await, "{s} died");
     }
-    stop.cancel();
-    for t in [perception, search] {
-        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
-    }
-    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+    shut_down(&stop, services).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -314,20 +340,10 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     let (a, b) = session_pair().await;
     let keys = Keys::new("faults").unwrap();
     let stop = CancellationToken::new();
-    let robot = tokio::spawn(socrates_robot::run(
-        a.clone(),
-        keys.clone(),
-        robot_near_mom(),
-        RobotConfig::default(),
-        stop.clone(),
-    ));
-    let oracle: Arc<dyn socrates_perception::PerceptionBackend> =
-        Arc::new(SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } });
-    let perception = tokio::spawn(socrates_perception::service::run(a.clone(), keys.clone(), oracle, stop.clone()));
+    let oracle = SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } };
     let mut cfg = SearchServiceConfig::new(maps());
     cfg.operator_timeout = Duration::from_secs(60);
-    let search =
-        tokio::spawn(socrates_search::service::run(a.clone(), keys.clone(), cfg, PriorEngine::default(), stop.clone()));
+    let services = spawn_services(&a, &keys, oracle, cfg, &stop);
     let hash = socrates_console::hash_password(socrates_tests::console::PASSWORD).unwrap();
     let first_stop = CancellationToken::new();
     let (url1, first) = spawn_console(&b, &keys, &hash, &first_stop).await;
@@ -387,11 +403,7 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     .await;
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
     assert_eq!(done.false_detections, 0);
-    stop.cancel();
     second_stop.cancel();
     within(Duration::from_secs(10), "console shutdown", second).await.unwrap().unwrap();
-    for t in [perception, search] {
-        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
-    }
-    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+    shut_down(&stop, services).await;
 }
