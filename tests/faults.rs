@@ -407,3 +407,418 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     within(Duration::from_secs(10), "console shutdown", second).await.unwrap().unwrap();
     shut_down(&stop, services).await;
 }
+
+// ------------------------------------------------------------------ whole missions under faults
+
+/// A mission's observer: starts it and follows its status and events.
+struct Observer {
+    node: Node,
+    status: socrates_runtime::Subscriber<MissionStatus>,
+    events: socrates_runtime::Subscriber<MissionEvent>,
+    /// Every event seen, in order, with when it arrived.
+    seen: Vec<(Instant, MissionEvent)>,
+}
+
+impl Observer {
+    async fn new(session: &zenoh::Session, keys: &Keys) -> Self {
+        let node = Node::new(session.clone(), keys.clone(), Service::Cli);
+        let status = node.subscriber::<MissionStatus>(keys.mission_status(), 4096).await.unwrap();
+        let events = node.subscriber::<MissionEvent>(keys.mission_events(), 4096).await.unwrap();
+        Self { node, status, events, seen: Vec::new() }
+    }
+
+    /// Starts the mom's mission (no approach service: it ends when she is confirmed).
+    async fn start(&self, id: &str) {
+        self.node.wait_for(Service::Search, Duration::from_secs(20)).await.unwrap();
+        let req = MissionRequest {
+            mission_id: id.into(),
+            appearance: "wearing a blue shirt with white hair".into(),
+            clue: "mom and cooking for dinner".into(),
+            map: "house".into(),
+            search: SearchMethod::Socrates,
+            approach: ApproachMethod::Baseline,
+        };
+        let reply = self
+            .node
+            .query::<MissionCommand, MissionReply>(self.node.keys().svc_mission(), &MissionCommand::Start(req), Duration::from_secs(10))
+            .await
+            .unwrap();
+        assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    }
+
+    /// Waits for an event of `kind` (recording every event on the way).
+    async fn event(&mut self, kind: &str, limit: Duration) -> MissionEvent {
+        within(limit, kind, async {
+            loop {
+                let e = self.events.recv().await.unwrap().msg;
+                self.seen.push((Instant::now(), e.clone()));
+                if e.kind == kind {
+                    return e;
+                }
+            }
+        })
+        .await
+    }
+
+    /// Waits for the mission's end; returns the final status.
+    async fn end(&mut self, limit: Duration) -> MissionStatus {
+        let deadline = tokio::time::Instant::now() + limit;
+        let mut last = None;
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep_until(deadline) => {
+                    let log: Vec<String> = self.seen.iter().map(|(_, e)| format!("{} {}", e.kind, e.message)).collect();
+                    panic!("the mission did not end within {limit:?}; last status {last:?}; events:\n{}", log.join("\n"));
+                }
+                e = self.events.recv() => {
+                    if let Some(e) = e { self.seen.push((Instant::now(), e.msg)); }
+                }
+                s = self.status.recv() => {
+                    let s = s.unwrap().msg;
+                    if matches!(s.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled) {
+                        while let Some(e) = self.events.try_recv() {
+                            self.seen.push((Instant::now(), e.msg));
+                        }
+                        return s;
+                    }
+                    last = Some((s.phase, s.path_length_m));
+                }
+            }
+        }
+    }
+
+    fn kinds_since(&self, since: Instant) -> Vec<String> {
+        self.seen.iter().filter(|(t, _)| *t >= since).map(|(_, e)| e.kind.clone()).collect()
+    }
+}
+
+fn house() -> socrates_map::AnnotatedMap {
+    socrates_map::AnnotatedMap::load(maps().join("house")).unwrap()
+}
+
+/// Where the mission tests start: the living room, facing away from the kitchen, so the search
+/// drives (and the faults land mid-search) before it can see the mom.
+fn robot_in_the_living_room() -> SimRobot {
+    let mut cfg = SimConfig::new(maps().join("house"));
+    cfg.start = Some(Pose2D::new(12.0, 3.0, 0.0));
+    SimRobot::new(&cfg).unwrap()
+}
+
+/// The laptop's services on `session`: the robot in the living room, the search with `priors`,
+/// and a simulated operator who confirms only the mom.
+fn spawn_laptop(
+    session: &zenoh::Session,
+    keys: &Keys,
+    priors: PriorEngine,
+    stop: &CancellationToken,
+) -> Vec<tokio::task::JoinHandle<()>> {
+    let robot = tokio::spawn(socrates_robot::run(
+        session.clone(),
+        keys.clone(),
+        robot_in_the_living_room(),
+        RobotConfig::default(),
+        stop.clone(),
+    ));
+    let search = tokio::spawn(socrates_search::service::run(
+        session.clone(),
+        keys.clone(),
+        SearchServiceConfig::new(maps()),
+        priors,
+        stop.clone(),
+    ));
+    let operator = tokio::spawn(socrates_search::operator::serve(
+        session.clone(),
+        keys.clone(),
+        Arc::new(socrates_search::operator::SimOperator::new(&house(), Some("mom".into()))),
+        stop.clone(),
+    ));
+    vec![
+        tokio::spawn(async move { robot.await.unwrap().unwrap() }),
+        tokio::spawn(async move { search.await.unwrap().unwrap() }),
+        tokio::spawn(async move { operator.await.unwrap().unwrap() }),
+    ]
+}
+
+/// Perception with an exact oracle (no misreads: these tests are about the network).
+fn spawn_perception(session: &zenoh::Session, keys: &Keys, stop: &CancellationToken) -> tokio::task::JoinHandle<()> {
+    let oracle = SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } };
+    let t = tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
+    tokio::spawn(async move { t.await.unwrap().unwrap() })
+}
+
+async fn join_all(stop: &CancellationToken, tasks: Vec<tokio::task::JoinHandle<()>>) {
+    stop.cancel();
+    for t in tasks {
+        within(Duration::from_secs(10), "service shutdown", t).await.unwrap();
+    }
+}
+
+/// Events that need perception's answers: none may appear while it is down.
+const PERCEIVED: [&str; 4] = ["person_seen", "appearance", "operator_answer", "found"];
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succeeds() {
+    // Setup: robot, search and operator on the laptop; perception on the workstation.
+    let (laptop, workstation) = session_pair().await;
+    let keys = Keys::new("faults-perception").unwrap();
+    let stop = CancellationToken::new();
+    let tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
+    let perception_stop = CancellationToken::new();
+    let perception = spawn_perception(&workstation, &keys, &perception_stop);
+    let mut obs = Observer::new(&laptop, &keys).await;
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    obs.start("perception-killed").await;
+    obs.event("area_selected", Duration::from_secs(30)).await;
+
+    // Fault: perception dies mid-search.
+    perception_stop.cancel();
+    within(Duration::from_secs(10), "perception stopping", perception).await.unwrap();
+    let killed = Instant::now();
+    // Expected: the search notices and waits, and invents nothing meanwhile.
+    obs.event("perception_down", Duration::from_secs(30)).await;
+    let noticed = killed.elapsed();
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    while let Some(e) = obs.events.try_recv() {
+        obs.seen.push((Instant::now(), e.msg));
+    }
+    let during: Vec<String> = obs.kinds_since(killed);
+    assert!(during.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events while perception was down: {during:?}");
+    assert!(
+        obs.status.try_recv().is_none_or(|s| !matches!(s.msg.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. })),
+        "the mission ended while perception was down"
+    );
+
+    // Recovery: perception returns; the mission carries on and succeeds.
+    let perception_stop = CancellationToken::new();
+    let perception = spawn_perception(&workstation, &keys, &perception_stop);
+    let back = Instant::now();
+    let seen = obs.event("person_seen", Duration::from_secs(60)).await;
+    let resumed = back.elapsed();
+    let done = obs.end(Duration::from_secs(90)).await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
+    // Invariant: nothing lost or counted twice.
+    assert_eq!(done.false_detections, 0, "{done:?}");
+    assert!(done.path_length_m > 0.0);
+    eprintln!(
+        "perception killed: noticed {:.2} s after the kill; a person seen again {:.2} s after it returned ({}); mission Succeeded, {:.1} m, 0 false detections",
+        noticed.as_secs_f64(),
+        resumed.as_secs_f64(),
+        seen.message,
+        done.path_length_m
+    );
+    join_all(&perception_stop, vec![perception]).await;
+    join_all(&stop, tasks).await;
+}
+
+/// An LLM endpoint that accepts connections and never answers.
+async fn hanging_llm() -> (u16, tokio::task::JoinHandle<()>) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let task = tokio::spawn(async move {
+        let mut held = Vec::new();
+        while let Ok((s, _)) = listener.accept().await {
+            held.push(s);
+        }
+    });
+    (port, task)
+}
+
+/// A search whose LLM is at `port` (1 s per request, one retry), with the MiniLM embeddings.
+fn priors_with_llm(port: u16) -> PriorEngine {
+    let embedder = socrates_search::embed::SentenceEmbedder::from_env()
+        .expect("the LLM fallback needs the embedding prior: set SOCRATES_EMBEDDINGS and ORT_DYLIB_PATH (deploy/fetch-models.sh)");
+    let mut cfg = socrates_search::llm::LlmConfig::new(format!("http://127.0.0.1:{port}/v1"), "test-model");
+    cfg.timeout = Duration::from_secs(1);
+    cfg.retries = 1;
+    cfg.backoff = Duration::from_millis(50);
+    cfg.cache_dir = None;
+    PriorEngine { embedder: Some(Arc::new(embedder)), llm: Some(socrates_search::llm::ChatClient::new(cfg).unwrap()) }
+}
+
+/// Setup → the LLM at `port` is down or hangs → Expected: the embedding prior, named in the
+/// prior event, within a few seconds → Invariant: the mission succeeds.
+async fn mission_with_a_broken_llm(port: u16, what: &str) {
+    let (laptop, workstation) = session_pair().await;
+    let keys = Keys::new(&format!("faults-llm-{what}")).unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = spawn_laptop(&laptop, &keys, priors_with_llm(port), &stop);
+    tasks.push(spawn_perception(&workstation, &keys, &stop));
+    let mut obs = Observer::new(&laptop, &keys).await;
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    let started = Instant::now();
+    obs.start(&format!("llm-{what}")).await;
+    let fallback = obs.event("prior_fallback", Duration::from_secs(20)).await;
+    let decided = started.elapsed();
+    assert!(
+        fallback.message.contains("LLM failed") && fallback.message.contains("embedding prior instead"),
+        "{what}: {}",
+        fallback.message
+    );
+    // Two 1 s attempts and a backoff, not a stalled mission.
+    assert!(decided < Duration::from_secs(8), "{what}: the prior took {decided:?}");
+    let prior = obs.event("prior", Duration::from_secs(10)).await;
+    assert!(prior.message.starts_with("Embedding prior"), "{what}: {}", prior.message);
+    let area = obs.event("area_selected", Duration::from_secs(10)).await;
+    assert!(area.message.contains("kitchen"), "{what}: {}", area.message);
+    let done = obs.end(Duration::from_secs(90)).await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{what}: {done:?}");
+    assert_eq!(done.prior_source, Some(socrates_proto::PriorSource::Embedding), "{what}: {done:?}");
+    eprintln!(
+        "LLM {what}: embedding prior after {:.2} s ({}; {}); mission Succeeded in {:.1} s",
+        decided.as_secs_f64(),
+        fallback.message,
+        prior.message,
+        started.elapsed().as_secs_f64()
+    );
+    join_all(&stop, tasks).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_llm_that_is_down_falls_back_to_the_embedding_prior_and_the_mission_succeeds() {
+    // Nothing listens on a port just freed.
+    mission_with_a_broken_llm(free_port(), "down").await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_llm_that_hangs_falls_back_to_the_embedding_prior_and_the_mission_succeeds() {
+    let (port, server) = hanging_llm().await;
+    mission_with_a_broken_llm(port, "hanging").await;
+    server.abort();
+}
+
+fn client_of(router: u16) -> socrates_runtime::CommonArgs {
+    let mut args = socrates_runtime::CommonArgs {
+        mode: Some(socrates_runtime::Mode::Client),
+        connect: vec![format!("tcp/127.0.0.1:{router}")],
+        robot: "test".into(),
+        ..Default::default()
+    };
+    fast_failure_detection(&mut args);
+    args
+}
+
+async fn open_router(port: u16) -> zenoh::Session {
+    let args = socrates_runtime::CommonArgs {
+        mode: Some(socrates_runtime::Mode::Router),
+        listen: vec![format!("tcp/127.0.0.1:{port}")],
+        robot: "test".into(),
+        ..Default::default()
+    };
+    // The old router's socket may linger a moment.
+    within(Duration::from_secs(10), "the router opening", async {
+        loop {
+            match args.open_session().await {
+                Ok(s) => return s,
+                Err(e) => {
+                    eprintln!("router not open yet: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+        }
+    })
+    .await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_router_restart_mid_mission_reconnects_every_service_and_the_mission_continues() {
+    // Setup: a router; the laptop's services, perception and an observer are its clients.
+    let port = free_port();
+    let router = open_router(port).await;
+    let keys = Keys::new("faults-router").unwrap();
+    let laptop = client_of(port).open_session().await.unwrap();
+    let workstation = client_of(port).open_session().await.unwrap();
+    let watcher = client_of(port).open_session().await.unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
+    tasks.push(spawn_perception(&workstation, &keys, &stop));
+    let mut obs = Observer::new(&watcher, &keys).await;
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    obs.start("router-restart").await;
+    obs.event("area_selected", Duration::from_secs(30)).await;
+
+    // Fault: the router goes away for a second and comes back on the same port.
+    router.close().await.unwrap();
+    let down = Instant::now();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let router = open_router(port).await;
+    let up = Instant::now();
+    // Expected: every service's token is visible again through the new router.
+    within(Duration::from_secs(20), "every service back", async {
+        loop {
+            let mut all = true;
+            for s in [Service::Robot, Service::Perception, Service::Search, Service::Operator] {
+                all &= obs.node.is_alive(s, Duration::from_millis(300)).await;
+            }
+            if all {
+                return;
+            }
+        }
+    })
+    .await;
+    let reconnected = up.elapsed();
+    // Invariant: the mission was not lost: it goes on and succeeds, nothing counted twice.
+    let done = obs.end(Duration::from_secs(120)).await;
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?} after {:?}", obs.kinds_since(down));
+    assert_eq!(done.false_detections, 0, "{done:?}");
+    eprintln!(
+        "router restart: down {:.2} s; every service visible again {:.2} s after it came back; mission Succeeded ({:.1} m, events after the restart: {:?})",
+        (up - down).as_secs_f64(),
+        reconnected.as_secs_f64(),
+        done.path_length_m,
+        obs.kinds_since(down)
+    );
+    join_all(&stop, tasks).await;
+    router.close().await.unwrap();
+}
+
+/// One mom mission with perception across a [`ChaosLink`]; `faults` adds 150 ± 50 ms delay each
+/// way and 5 % packet loss on the link. Returns the mission's duration and final status.
+async fn mission_across_the_workstation_link(faults: bool) -> (Duration, MissionStatus) {
+    let (laptop, workstation, link) = linked_pair().await;
+    let name = if faults { "slow" } else { "clean" };
+    let keys = Keys::new(&format!("faults-link-{name}")).unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
+    tasks.push(spawn_perception(&workstation, &keys, &stop));
+    let mut obs = Observer::new(&laptop, &keys).await;
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    let _loss = if faults {
+        link.set_delay(Duration::from_millis(150), Duration::from_millis(50));
+        match socrates_tests::PacketLoss::on_port(link.port, 5) {
+            Ok(l) => Some(l),
+            Err(e) if std::env::var_os("SOCRATES_REQUIRE_NETFAULTS").is_none() => {
+                eprintln!("SKIPPED the 5 % loss (delay only): {e}");
+                None
+            }
+            Err(e) => panic!("SOCRATES_REQUIRE_NETFAULTS is set but the loss rule failed: {e}"),
+        }
+    } else {
+        None
+    };
+    let started = Instant::now();
+    obs.start(&format!("link-{name}")).await;
+    let done = obs.end(Duration::from_secs(150)).await;
+    let took = started.elapsed();
+    join_all(&stop, tasks).await;
+    (took, done)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn delay_and_loss_on_the_workstation_link_slow_a_mission_but_it_still_succeeds() {
+    // Setup: the same mission on a clean link, for reference.
+    let (clean, reference) = mission_across_the_workstation_link(false).await;
+    assert_eq!(reference.phase, MissionPhase::Succeeded, "{reference:?}");
+    // Fault: 150 ± 50 ms each way and 5 % loss between the laptop and the workstation.
+    let (slow, done) = mission_across_the_workstation_link(true).await;
+    // Expected: it still succeeds; Invariant: no false detection from a late or lost reply.
+    assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
+    assert_eq!(done.false_detections, 0, "{done:?}");
+    eprintln!(
+        "delay 150 ± 50 ms + 5 % loss: mission {:.1} s ({:.1} m) vs {:.1} s ({:.1} m) on a clean link: {:+.1} s",
+        slow.as_secs_f64(),
+        done.path_length_m,
+        clean.as_secs_f64(),
+        reference.path_length_m,
+        slow.as_secs_f64() - clean.as_secs_f64()
+    );
+}

@@ -165,14 +165,17 @@ pub fn maps() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps")
 }
 
-/// A TCP link a test can cut: forwards `127.0.0.1:port` to `127.0.0.1:target`. While cut, it
-/// stops moving bytes both ways and keeps the sockets open, as a partition does (the peers
-/// notice only when their lease expires); healed, bytes flow again and new connections go
-/// through.
+/// A TCP link a test can cut or slow: forwards `127.0.0.1:port` to `127.0.0.1:target`. While
+/// cut, it stops moving bytes both ways and keeps the sockets open, as a partition does (the
+/// peers notice only when their lease expires); healed, bytes flow again and new connections go
+/// through. With a delay set, every chunk is held `mean ± jitter` (uniform) before it is
+/// written, in order, as a slow link delivers a TCP stream.
 #[derive(Debug)]
 pub struct ChaosLink {
     pub port: u16,
     cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// (mean, jitter) in microseconds.
+    delay: std::sync::Arc<std::sync::Mutex<(u64, u64)>>,
     task: tokio::task::JoinHandle<()>,
 }
 
@@ -182,7 +185,8 @@ impl ChaosLink {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind the link");
         let port = listener.local_addr().expect("link address").port();
         let cut = std::sync::Arc::new(AtomicBool::new(false));
-        let flag = cut.clone();
+        let delay = std::sync::Arc::new(std::sync::Mutex::new((0u64, 0u64)));
+        let (flag, delay_setting) = (cut.clone(), delay.clone());
         let task = tokio::spawn(async move {
             while let Ok((inbound, _)) = listener.accept().await {
                 let Ok(outbound) = tokio::net::TcpStream::connect(("127.0.0.1", target)).await else { continue };
@@ -195,24 +199,43 @@ impl ChaosLink {
                         Box::new(w) as Box<dyn tokio::io::AsyncWrite + Send + Unpin>,
                     )
                 }) {
-                    let flag = flag.clone();
+                    let (reader_flag, delay) = (flag.clone(), delay_setting.clone());
+                    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(tokio::time::Instant, Vec<u8>)>();
+                    // Reader: stamps each chunk with its delivery time (never before the previous
+                    // chunk's: a stream stays in order).
                     tokio::spawn(async move {
-                        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+                        use tokio::io::AsyncReadExt;
                         let mut buf = vec![0u8; 64 * 1024];
+                        let mut last = tokio::time::Instant::now();
+                        let mut rng = Jitter::seeded(port);
                         loop {
-                            while flag.load(Ordering::Relaxed) {
+                            while reader_flag.load(Ordering::Relaxed) {
                                 tokio::time::sleep(Duration::from_millis(5)).await;
                             }
                             let n = match r.read(&mut buf).await {
                                 Ok(0) | Err(_) => return,
                                 Ok(n) => n,
                             };
+                            let (mean, jitter) = delay.lock().map(|d| *d).unwrap_or_default();
+                            let hold = rng.around(mean, jitter);
+                            let at = (tokio::time::Instant::now() + Duration::from_micros(hold)).max(last);
+                            last = at;
+                            if tx.send((at, buf[..n].to_vec())).is_err() {
+                                return;
+                            }
+                        }
+                    });
+                    let flag = flag.clone();
+                    tokio::spawn(async move {
+                        use tokio::io::AsyncWriteExt;
+                        while let Some((at, bytes)) = rx.recv().await {
+                            tokio::time::sleep_until(at).await;
                             // Bytes read just before a cut are held until the heal, as a
                             // network holds (and retransmits) them.
                             while flag.load(Ordering::Relaxed) {
                                 tokio::time::sleep(Duration::from_millis(5)).await;
                             }
-                            if w.write_all(&buf[..n]).await.is_err() {
+                            if w.write_all(&bytes).await.is_err() {
                                 return;
                             }
                         }
@@ -220,7 +243,7 @@ impl ChaosLink {
                 }
             }
         });
-        Self { port, cut, task }
+        Self { port, cut, delay, task }
     }
 
     pub fn cut(&self) {
@@ -230,6 +253,13 @@ impl ChaosLink {
     pub fn heal(&self) {
         self.cut.store(false, std::sync::atomic::Ordering::Relaxed);
     }
+
+    /// Holds every chunk `mean ± jitter` (uniform) from now on, each way.
+    pub fn set_delay(&self, mean: Duration, jitter: Duration) {
+        if let Ok(mut d) = self.delay.lock() {
+            *d = (mean.as_micros() as u64, jitter.as_micros() as u64);
+        }
+    }
 }
 
 impl Drop for ChaosLink {
@@ -238,9 +268,158 @@ impl Drop for ChaosLink {
     }
 }
 
+/// A small xorshift generator for link jitter (reproducible per link, no dependency).
+#[derive(Debug)]
+struct Jitter(u64);
+
+impl Jitter {
+    fn seeded(seed: u16) -> Self {
+        Self(0x9E37_79B9_7F4A_7C15 ^ u64::from(seed))
+    }
+
+    /// Uniform in [mean - jitter, mean + jitter] (not below zero).
+    fn around(&mut self, mean: u64, jitter: u64) -> u64 {
+        if jitter == 0 {
+            return mean;
+        }
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        let offset = self.0 % (2 * jitter + 1);
+        (mean + offset).saturating_sub(jitter)
+    }
+}
+
+/// Random packet loss on one TCP port of the loopback interface, by an nftables rule (real
+/// drops: the kernel retransmits, as on a lossy radio link). Needs root and `nft`; removed on
+/// drop. The kernels here have no `netem` qdisc, so delay comes from [`ChaosLink`] instead.
+#[derive(Debug)]
+pub struct PacketLoss {
+    table: String,
+}
+
+impl PacketLoss {
+    /// Drops `percent` % of the packets to and from `port`, each way.
+    pub fn on_port(port: u16, percent: u32) -> Result<Self, String> {
+        let table = format!("socrates_chaos_{port}");
+        let nft = |args: &[&str]| -> Result<(), String> {
+            let out = std::process::Command::new("nft").args(args).output().map_err(|e| format!("nft: {e}"))?;
+            if out.status.success() {
+                Ok(())
+            } else {
+                Err(format!("nft {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim()))
+            }
+        };
+        nft(&["add", "table", "inet", &table])?;
+        let loss = Self { table: table.clone() };
+        nft(&["add", "chain", "inet", &table, "out", "{ type filter hook output priority 0; policy accept; }"])?;
+        let (p, pct) = (port.to_string(), percent.to_string());
+        for dir in ["dport", "sport"] {
+            nft(&["add", "rule", "inet", &table, "out", "tcp", dir, &p, "numgen", "random", "mod", "100", "lt", &pct, "drop"])?;
+        }
+        Ok(loss)
+    }
+}
+
+impl Drop for PacketLoss {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("nft").args(["delete", "table", "inet", &self.table]).output();
+    }
+}
+
 /// Zenoh settings for links that must notice a partition quickly: a 3 s lease and a reconnect
 /// retry capped at 500 ms (set as one object: the keys inside cannot be set one by one).
 pub fn fast_failure_detection(args: &mut CommonArgs) {
     args.cfg.push("transport/link/tx/lease:3000".into());
     args.cfg.push(r#"connect/retry:{"period_init_ms":250,"period_max_ms":500}"#.into());
+}
+
+/// A small OTLP/HTTP trace receiver (protobuf `POST /v1/traces`), standing in for a
+/// collector: no collector package exists on this machine.
+pub mod otlp {
+    use std::sync::{Arc, Mutex};
+
+    use axum::body::Bytes;
+    use axum::extract::State;
+    use axum::http::{header, StatusCode};
+    use axum::response::IntoResponse;
+    use axum::routing::post;
+    use opentelemetry_proto::tonic::collector::trace::v1::{ExportTraceServiceRequest, ExportTraceServiceResponse};
+    use opentelemetry_proto::tonic::common::v1::any_value::Value;
+    use prost::Message;
+
+    /// One received span, flattened.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    pub struct Span {
+        /// `service.name` of the exporting process.
+        pub service: String,
+        pub name: String,
+        pub trace_id: String,
+        pub span_id: String,
+        /// Empty for a root span.
+        pub parent_span_id: String,
+    }
+
+    /// The spans received so far.
+    #[derive(Debug, Clone, Default)]
+    pub struct Received(Arc<Mutex<Vec<Span>>>);
+
+    impl Received {
+        pub fn spans(&self) -> Vec<Span> {
+            self.0.lock().map(|v| v.clone()).unwrap_or_default()
+        }
+    }
+
+    /// Serves on `127.0.0.1:0`; returns the endpoint to give `--otlp-endpoint` and the spans.
+    pub async fn start() -> (String, Received) {
+        let received = Received::default();
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let url = format!("http://{}", listener.local_addr().unwrap());
+        let app = axum::Router::new().route("/v1/traces", post(export)).with_state(received.clone());
+        tokio::spawn(async move { axum::serve(listener, app).await });
+        (url, received)
+    }
+
+    async fn export(State(received): State<Received>, body: Bytes) -> impl IntoResponse {
+        let Ok(req) = ExportTraceServiceRequest::decode(body) else {
+            return (StatusCode::BAD_REQUEST, [(header::CONTENT_TYPE, "text/plain")], Vec::new());
+        };
+        let mut spans = Vec::new();
+        for rs in req.resource_spans {
+            let service = rs
+                .resource
+                .iter()
+                .flat_map(|r| r.attributes.iter())
+                .find(|kv| kv.key == "service.name")
+                .and_then(|kv| kv.value.as_ref()?.value.as_ref())
+                .map(|v| match v {
+                    Value::StringValue(s) => s.clone(),
+                    other => format!("{other:?}"),
+                })
+                .unwrap_or_default();
+            for ss in rs.scope_spans {
+                for s in ss.spans {
+                    spans.push(Span {
+                        service: service.clone(),
+                        name: s.name,
+                        trace_id: hex(&s.trace_id),
+                        span_id: hex(&s.span_id),
+                        parent_span_id: hex(&s.parent_span_id),
+                    });
+                }
+            }
+        }
+        if let Ok(mut all) = received.0.lock() {
+            all.extend(spans);
+        }
+        (
+            StatusCode::OK,
+            [(header::CONTENT_TYPE, "application/x-protobuf")],
+            ExportTraceServiceResponse::default().encode_to_vec(),
+        )
+    }
+
+    fn hex(bytes: &[u8]) -> String {
+        bytes.iter().map(|b| format!("{b:02x}")).collect()
+    }
 }

@@ -15,6 +15,7 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::json;
+use tracing::Instrument;
 use socrates_approach::demo::DemoSet;
 use socrates_approach::record::Recorder;
 use socrates_map::AnnotatedMap;
@@ -465,7 +466,9 @@ async fn start_mission(
         approach: approach_method(&body.approach)?,
     };
     let id = request.mission_id.clone();
-    match mission_query(&app, MissionCommand::Start(request)).await? {
+    // The root of the mission's trace: the search, perception, approach and robot spans follow it.
+    let span = tracing::info_span!("console_start_mission", mission = %id, user = %s.user, map = %map.name);
+    match mission_query(&app, MissionCommand::Start(request)).instrument(span).await? {
         MissionReply::Accepted { mission_id } => {
             tracing::info!(mission = %mission_id, user = %s.user, "mission started from the console");
             Ok(Json(json!({ "mission_id": mission_id })))
@@ -486,7 +489,8 @@ async fn mission_action(
         "resume" => MissionCommand::Resume { mission_id },
         other => return Err(ApiError::NotFound(format!("no mission action {other:?}"))),
     };
-    match mission_query(&app, command).await? {
+    let span = tracing::info_span!("console_mission_action", action = %action, user = %s.user);
+    match mission_query(&app, command).instrument(span).await? {
         MissionReply::Accepted { mission_id } => {
             tracing::info!(mission = %mission_id, user = %s.user, action, "mission command");
             Ok(Json(json!({ "mission_id": mission_id, "action": action })))
@@ -519,12 +523,14 @@ async fn send_control(app: &App, control: RobotControl) -> Result<Json<serde_jso
 
 async fn estop(State(app): State<Arc<App>>, Writer(s): Writer) -> Result<Json<serde_json::Value>, ApiError> {
     tracing::warn!(user = %s.user, "E-stop from the console");
-    send_control(&app, RobotControl::EStop { reason: format!("console E-stop by {}", s.user) }).await
+    let span = tracing::info_span!("console_estop", user = %s.user);
+    send_control(&app, RobotControl::EStop { reason: format!("console E-stop by {}", s.user) }).instrument(span).await
 }
 
 async fn reset(State(app): State<Arc<App>>, Writer(s): Writer) -> Result<Json<serde_json::Value>, ApiError> {
     tracing::info!(user = %s.user, "E-stop reset from the console");
-    send_control(&app, RobotControl::Reset).await
+    let span = tracing::info_span!("console_reset", user = %s.user);
+    send_control(&app, RobotControl::Reset).instrument(span).await
 }
 
 #[derive(Deserialize)]

@@ -240,10 +240,13 @@ async fn operator_loop(
             q = queries.recv() => match q { Some(q) => q, None => return },
         };
         let question_id = incoming.msg.question_id.clone();
-        tracing::info!(question = %question_id, "operator question");
+        // The question waits for a person in the asker's trace.
+        let span = tracing::info_span!("console_question", question = %question_id);
+        incoming.follow(&span);
+        span.in_scope(|| tracing::info!(question = %question_id, "operator question"));
         let answer = hub.ask(&incoming.msg);
         let (hub, stop) = (hub.clone(), stop.clone());
-        tokio::spawn(async move {
+        let task = async move {
             let result = tokio::select! {
                 _ = stop.cancelled() => Err("the console is shutting down"),
                 _ = tokio::time::sleep(timeout) => Err("nobody answered"),
@@ -259,6 +262,7 @@ async fn operator_loop(
             if let Err(e) = sent {
                 tracing::warn!("replying to the operator question: {e}");
             }
-        });
+        };
+        tokio::spawn(tracing::Instrument::instrument(task, span));
     }
 }

@@ -125,6 +125,7 @@ pub async fn run<B: RobotBackend>(
     let mut last_step = start;
     let mut odometer = 0.0;
     let mut last_out = None;
+    let mut last_traceparent: Option<String> = None;
     loop {
         tokio::select! {
             _ = shutdown.cancelled() => break,
@@ -133,6 +134,10 @@ pub async fn run<B: RobotBackend>(
         let now = Instant::now();
         // Control before velocity: an E-stop in the same tick wins.
         while let Some(c) = control.try_recv() {
+            // Each control command is its own span in the sender's trace.
+            let span = tracing::info_span!("robot_control", from = %c.meta.source_id);
+            c.follow(&span);
+            let _entered = span.enter();
             match c.msg {
                 RobotControl::EStop { reason } => {
                     tracing::warn!(from = %c.meta.source_id, "E-STOP: {reason}");
@@ -147,6 +152,14 @@ pub async fn run<B: RobotBackend>(
             }
         }
         while let Some(v) = velocity.try_recv() {
+            // Velocity commands arrive at 10-20 Hz: one span per sender span they come from
+            // (a nav leg, an approach), not one per message.
+            if v.meta.traceparent.is_some() && v.meta.traceparent != last_traceparent {
+                let span = tracing::info_span!("robot_drive", from = %v.meta.source_id);
+                v.follow(&span);
+                span.in_scope(|| tracing::debug!(twist = ?v.msg.twist, "driving for a new sender span"));
+                last_traceparent.clone_from(&v.meta.traceparent);
+            }
             gate.command(v.msg.twist, Duration::from_millis(u64::from(v.msg.ttl_ms)), now - start);
         }
         let out = gate.output(now - start);

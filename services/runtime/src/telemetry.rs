@@ -48,7 +48,12 @@ pub fn init_tracing_with_default(
 ) -> Result<TelemetryGuard, RuntimeError> {
     let resource = opentelemetry_sdk::Resource::builder().with_service_name(service.to_owned()).build();
     let mut builder = SdkTracerProvider::builder().with_resource(resource);
+    let mut exporter_error = None;
     if let Some(endpoint) = otlp_endpoint {
+        // reqwest is built without a crypto provider (every HTTP client here shares ring); an
+        // `https` collector needs one installed before the client is built.
+        #[allow(deprecated)]
+        let _ = rustls::crypto::ring::default_provider().install_default();
         use opentelemetry_otlp::WithExportConfig;
         let endpoint = if endpoint.ends_with("/v1/traces") {
             endpoint.to_owned()
@@ -57,13 +62,16 @@ pub fn init_tracing_with_default(
         };
         let exporter = opentelemetry_otlp::SpanExporter::builder()
             .with_http()
-            .with_endpoint(endpoint)
+            .with_endpoint(endpoint.clone())
             .with_timeout(std::time::Duration::from_secs(2))
-            .build()
-            .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
-        // The batch processor exports from its own thread: a slow or dead collector never
-        // blocks a service.
-        builder = builder.with_batch_exporter(exporter);
+            .build();
+        match exporter {
+            // The batch processor exports from its own thread: a slow or dead collector never
+            // blocks a service.
+            Ok(exporter) => builder = builder.with_batch_exporter(exporter),
+            // No exporter is no reason to lose the logs: carry on without it, and say so below.
+            Err(e) => exporter_error = Some(format!("no trace export to {endpoint}: {e}")),
+        }
     }
     let provider = builder.build();
     let tracer = provider.tracer("socrates");
@@ -77,6 +85,9 @@ pub fn init_tracing_with_default(
         .with(otel_layer)
         .try_init()
         .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
+    if let Some(e) = exporter_error {
+        tracing::warn!("{e}");
+    }
     Ok(TelemetryGuard { provider })
 }
 

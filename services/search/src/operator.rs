@@ -116,11 +116,16 @@ pub async fn serve(
         };
         let answerer = answerer.clone();
         let question = incoming.msg.clone();
-        let answer = tokio::task::spawn_blocking(move || answerer.answer(&question)).await.ok().flatten();
-        let r = match answer {
-            Some(a) => incoming.reply(&a).await,
-            None => incoming.reply_err("no answer").await,
+        let span = tracing::info_span!("operator_question", question = %question.question_id);
+        incoming.follow(&span);
+        let reply = async {
+            let answer = tokio::task::spawn_blocking(move || answerer.answer(&question)).await.ok().flatten();
+            match answer {
+                Some(a) => incoming.reply(&a).await,
+                None => incoming.reply_err("no answer").await,
+            }
         };
+        let r = tracing::Instrument::instrument(reply, span).await;
         if let Err(e) = r {
             tracing::warn!("answering the operator question: {e}");
         }

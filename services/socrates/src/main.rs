@@ -315,6 +315,11 @@ enum Command {
         /// CLIP model folder for `--backend clip` (see docs/perception.md).
         #[arg(long, env = "SOCRATES_CLIP_MODELS")]
         clip_models: Option<PathBuf>,
+        /// With `--backend sim`: the probability that the oracle reports a similar colour
+        /// instead of the true one (its noise model, docs/perception.md; default 0.12). 0 makes
+        /// it exact, for tests about something else (the compose fault suite).
+        #[arg(long, value_parser = parse_probability)]
+        sim_confusion: Option<f64>,
     },
     /// Map tools.
     Map {
@@ -469,6 +474,13 @@ fn resolve_map(arg: &str) -> Result<PathBuf> {
     bail!("no map at {arg:?} (a folder with map.yaml, or a name under $SOCRATES_MAPS)")
 }
 
+fn parse_probability(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
+        _ => Err(format!("{s:?} is not a probability in [0, 1]")),
+    }
+}
+
 fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     let mut cfg = SimConfig::new(resolve_map(&args.map)?);
     cfg.start = args.start;
@@ -490,7 +502,8 @@ async fn main() -> std::process::ExitCode {
     );
     let default_filter = if quiet { "warn" } else { "info" };
     let otlp = cli.common.otlp_endpoint.as_deref();
-    let _telemetry = match socrates_runtime::telemetry::init_tracing_with_default("socrates", otlp, default_filter) {
+    let service = trace_service_name(&cli.command);
+    let _telemetry = match socrates_runtime::telemetry::init_tracing_with_default(service, otlp, default_filter) {
         Ok(g) => Some(g),
         Err(e) => {
             eprintln!("warning: tracing not initialised: {e}");
@@ -503,6 +516,22 @@ async fn main() -> std::process::ExitCode {
             eprintln!("error: {e:#}");
             std::process::ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+/// The `service.name` a process exports its spans under: the service it runs, so a trace
+/// viewer shows which process did what.
+fn trace_service_name(command: &Command) -> &'static str {
+    match command {
+        Command::Robot { .. } => "robot",
+        Command::Perception { .. } => "perception",
+        Command::Search { .. } => "search",
+        Command::Approach { .. } => "approach",
+        Command::Console { .. } => "console",
+        Command::Operator { .. } => "operator",
+        Command::Router => "router",
+        Command::Mission { .. } => "mission",
+        _ => "socrates",
     }
 }
 
@@ -716,10 +745,14 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::BenchPerception { photos, iterations, python, models, threads } => {
             perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads)
         }
-        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models } => {
+        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models, sim_confusion } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
-                "sim" => Arc::new(socrates_perception::SimOracle::default()),
+                "sim" => {
+                    let mut noise = socrates_perception::OracleNoise::default();
+                    noise.confusion = sim_confusion.unwrap_or(noise.confusion);
+                    Arc::new(socrates_perception::SimOracle { noise })
+                }
                 "vlm" => {
                     let base_url = vlm_url.context("--backend vlm needs --vlm-url (or SOCRATES_VLM_URL)")?;
                     let offline = match perceive::load_backend(models.as_deref()) {

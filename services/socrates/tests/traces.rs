@@ -1,0 +1,243 @@
+//! One mission as separate processes through a router, each exporting OpenTelemetry spans over
+//! OTLP/HTTP to a local receiver: the mission's trace must span console → search → perception →
+//! approach → robot, joined by the trace context the services carry in Zenoh attachments.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::json;
+use socrates_tests::console::{login, PASSWORD};
+use socrates_tests::otlp::{self, Span};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// The service processes; killed (not flushed) if the test panics.
+struct Fleet(Vec<(&'static str, Child)>);
+
+impl Fleet {
+    fn spawn(&mut self, name: &'static str, args: &[String], env: &[(&str, &str)]) {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_socrates"));
+        c.current_dir(repo())
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .env("SOCRATES_MAPS", repo().join("maps"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit());
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        self.0.push((name, c.spawn().unwrap()));
+    }
+
+    /// SIGTERM every process (a graceful stop flushes its span exporter) and waits for it.
+    fn stop(&mut self) {
+        for (_, child) in &self.0 {
+            let _ = Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+        }
+        let deadline = Instant::now() + Duration::from_secs(15);
+        for (name, child) in &mut self.0 {
+            loop {
+                match child.try_wait().unwrap() {
+                    Some(status) => {
+                        assert!(status.success(), "{name} exited with {status} after SIGTERM");
+                        break;
+                    }
+                    None if Instant::now() > deadline => panic!("{name} did not stop within 15 s of SIGTERM"),
+                    None => std::thread::sleep(Duration::from_millis(50)),
+                }
+            }
+        }
+        self.0.clear();
+    }
+}
+
+impl Drop for Fleet {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// The services a span's name shows, walking up from `span` to the root of its trace.
+fn ancestry<'a>(span: &'a Span, by_id: &HashMap<&str, &'a Span>) -> Vec<&'a Span> {
+    let mut chain = vec![span];
+    let mut at = span;
+    while let Some(parent) = by_id.get(at.parent_span_id.as_str()) {
+        chain.push(parent);
+        at = parent;
+        assert!(chain.len() < 64, "a cycle in the span tree at {}", at.name);
+    }
+    chain
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_mission_is_one_trace_from_the_console_to_the_robot() {
+    let (endpoint, received) = otlp::start().await;
+    let port = socrates_tests::free_port().to_string();
+    let router = format!("tcp/127.0.0.1:{port}");
+    let console_addr = format!("127.0.0.1:{}", socrates_tests::free_port());
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let client = ["--mode", "client", "--connect", router.as_str(), "--otlp-endpoint", endpoint.as_str()];
+    let with = |args: &[&str]| -> Vec<String> { client.iter().chain(args).map(|s| (*s).to_owned()).collect() };
+
+    let mut fleet = Fleet(Vec::new());
+    fleet.spawn("router", &["router".to_owned(), "--listen".to_owned(), router.clone()], &[]);
+    // Near the mom (kitchen), so the mission is short.
+    fleet.spawn("robot", &with(&["robot", "--map", "maps/house", "--start", "3.5,2.5,-1.5"]), &[]);
+    fleet.spawn("perception", &with(&["perception", "--backend", "sim"]), &[]);
+    fleet.spawn("search", &with(&["search", "--maps", "maps"]), &[]);
+    fleet.spawn("approach", &with(&["approach", "serve", "--maps", "maps"]), &[]);
+    fleet.spawn("operator", &with(&["operator", "--sim", "house", "--target", "mom"]), &[]);
+    fleet.spawn(
+        "console",
+        &with(&["console", "--maps", "maps", "--map", "house", "--bind", console_addr.as_str()]),
+        &[("SOCRATES_CONSOLE_PASSWORD_HASH", hash.as_str())],
+    );
+
+    let url = format!("http://{console_addr}");
+    let http = socrates_tests::console::http();
+    socrates_tests::within(Duration::from_secs(20), "the console listening", async {
+        while http.get(format!("{url}/healthz")).send().await.is_err() {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await;
+    let page = login(&url, "tracer").await;
+    // Every service's liveliness reaches the console before the mission starts.
+    socrates_tests::within(Duration::from_secs(20), "every service alive on the console", async {
+        loop {
+            let state: serde_json::Value = page.get("/api/state").await.json().await.unwrap();
+            let alive: Vec<&str> = state["health"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter(|h| h["alive"] == json!(true))
+                .filter_map(|h| h["service"].as_str())
+                .collect();
+            if ["robot", "perception", "search", "approach", "operator"].iter().all(|s| alive.contains(s)) {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+    })
+    .await;
+    let (status, body) = page
+        .post(
+            "/api/mission/start",
+            json!({ "appearance": "wearing a blue shirt with white hair", "clue": "mom and cooking for dinner", "map": "house" }),
+        )
+        .await;
+    assert!(status.is_success(), "{status} {body}");
+    let phase = socrates_tests::within(Duration::from_secs(150), "the mission ending", async {
+        loop {
+            let state: serde_json::Value = page.get("/api/state").await.json().await.unwrap();
+            let phase = state["mission"]["phase"].clone();
+            let text = phase.to_string();
+            if ["Succeeded", "Failed", "Cancelled"].iter().any(|p| text.contains(p)) {
+                break phase;
+            }
+            tokio::time::sleep(Duration::from_millis(250)).await;
+        }
+    })
+    .await;
+    assert_eq!(phase, json!("Succeeded"));
+    // Graceful stops flush every exporter.
+    tokio::task::spawn_blocking(move || fleet.stop()).await.unwrap();
+
+    let spans = received.spans();
+    let root = spans
+        .iter()
+        .find(|s| s.name == "console_start_mission")
+        .unwrap_or_else(|| panic!("no console_start_mission span among {} received", spans.len()));
+    assert_eq!(root.service, "console");
+    let trace: Vec<&Span> = spans.iter().filter(|s| s.trace_id == root.trace_id).collect();
+    let services: HashSet<&str> = trace.iter().map(|s| s.service.as_str()).collect();
+    let by_id: HashMap<&str, &Span> = trace.iter().map(|s| (s.span_id.as_str(), *s)).collect();
+    let names: Vec<String> = trace.iter().map(|s| format!("{}:{}", s.service, s.name)).collect();
+    eprintln!("the mission's trace: {} spans from {services:?}", trace.len());
+    for service in ["console", "search", "perception", "approach", "robot", "operator"] {
+        assert!(services.contains(service), "no {service} span in the trace: {names:?}");
+    }
+    // Not only the same trace id: each span's parents lead to the console's, across processes.
+    for span in &trace {
+        let chain = ancestry(span, &by_id);
+        let top = chain.last().unwrap();
+        assert_eq!(top.span_id, root.span_id, "{}:{} does not lead to the console: {chain:?}", span.service, span.name);
+    }
+    // The approach drove the robot: a robot span whose parent is an approach span.
+    let robot_under_approach = trace.iter().any(|s| {
+        s.service == "robot"
+            && s.name == "robot_drive"
+            && by_id.get(s.parent_span_id.as_str()).is_some_and(|p| p.service == "approach")
+    });
+    assert!(robot_under_approach, "no robot_drive span under an approach span: {names:?}");
+}
+
+/// Drives the robot process 3 m down the hall (to (11, 6.75)) with `socrates goto`, both exporting to `endpoint` (none:
+/// no exporter); returns how long the drive took and how long the robot took to stop.
+fn drive_with_collector(endpoint: Option<&str>) -> (Duration, Duration) {
+    let port = socrates_tests::free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let otlp: Vec<String> = endpoint.map(|e| vec!["--otlp-endpoint".to_owned(), e.to_owned()]).unwrap_or_default();
+    let mut fleet = Fleet(Vec::new());
+    let robot: Vec<String> = ["robot", "--map", "maps/house", "--mode", "peer", "--listen", listen.as_str()]
+        .iter()
+        .map(|s| (*s).to_owned())
+        .chain(otlp.clone())
+        .collect();
+    fleet.spawn("robot", &robot, &[]);
+    let started = Instant::now();
+    let goto = Command::new(env!("CARGO_BIN_EXE_socrates"))
+        .current_dir(repo())
+        .env("RUST_LOG", "warn")
+        .args(["goto", "11", "6.75", "--map", "maps/house", "--timeout-s", "90", "--mode", "peer", "--connect", listen.as_str()])
+        .args(&otlp)
+        .output()
+        .unwrap();
+    let drove = started.elapsed();
+    assert!(
+        goto.status.success(),
+        "goto with collector {endpoint:?}: {}\n{}",
+        String::from_utf8_lossy(&goto.stdout),
+        String::from_utf8_lossy(&goto.stderr)
+    );
+    let stopping = Instant::now();
+    fleet.stop();
+    (drove, stopping.elapsed())
+}
+
+#[test]
+fn a_dead_or_hanging_collector_neither_slows_nor_breaks_a_service() {
+    // A collector that accepts connections and never answers.
+    let hanging = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let hanging_url = format!("http://{}", hanging.local_addr().unwrap());
+    std::thread::spawn(move || {
+        let mut held = Vec::new();
+        for s in hanging.incoming() {
+            held.push(s);
+        }
+    });
+    let dead_url = format!("http://127.0.0.1:{}", socrates_tests::free_port());
+    let (reference, _) = drive_with_collector(None);
+    for (what, url) in [("dead", dead_url.as_str()), ("hanging", hanging_url.as_str())] {
+        let (drove, stopped) = drive_with_collector(Some(url));
+        eprintln!(
+            "{what} collector: drive {:.1} s (no exporter: {:.1} s); robot stopped {:.2} s after SIGTERM",
+            drove.as_secs_f64(),
+            reference.as_secs_f64(),
+            stopped.as_secs_f64()
+        );
+        // The exporter works on its own thread with a 2 s timeout: neither the drive nor the
+        // shutdown waits on it for long.
+        assert!(drove < reference.mul_f64(1.5) + Duration::from_secs(3), "{what}: {drove:?} vs {reference:?}");
+        assert!(stopped < Duration::from_secs(8), "{what}: stopping took {stopped:?}");
+    }
+}

@@ -1,0 +1,12 @@
+# The compose fault suite's changes to compose.yaml: the robot starts in the living room facing
+# away from the kitchen (missions of about half a minute, so the faults land mid-search), the
+# simulated perception is exact (the suite is about the network, not about misreads), missions
+# give up after 4 minutes, and perception is not restarted by Docker (the suite starts it).
+services:
+  robot:
+    command: ["robot", "--map", "maps/house", "--start", "12.0,3.0,0.0"]
+  perception:
+    command: ["perception", "--backend", "sim", "--sim-confusion", "0"]
+    restart: "no"
+  mission:
+    command: ["mission", "--map", "maps/house", "--person", "mom", "--out", "/tmp/out", "--timeout-s", "240"]
