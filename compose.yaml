@@ -18,6 +18,8 @@ x-service: &service
     SOCRATES_CONNECT: ${SOCRATES_ROUTER:-tcp/router:7447}
     SOCRATES_ROBOT: ${SOCRATES_ROBOT_NAME:-sim}
     RUST_LOG: ${RUST_LOG:-info}
+    # An OTLP/HTTP collector for traces (e.g. http://collector:4318); empty: no export.
+    OTEL_EXPORTER_OTLP_ENDPOINT: ${OTEL_EXPORTER_OTLP_ENDPOINT:-}
 
 services:
   # ---------------------------------------------------------------- robot laptop

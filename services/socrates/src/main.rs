@@ -501,7 +501,8 @@ async fn main() -> std::process::ExitCode {
         Command::Run { .. } | Command::Mission { .. } | Command::Eval { .. } | Command::Tour { .. }
     );
     let default_filter = if quiet { "warn" } else { "info" };
-    let otlp = cli.common.otlp_endpoint.as_deref();
+    // Compose passes an unset variable as "": no collector.
+    let otlp = cli.common.otlp_endpoint.as_deref().map(str::trim).filter(|e| !e.is_empty());
     let service = trace_service_name(&cli.command);
     let _telemetry = match socrates_runtime::telemetry::init_tracing_with_default(service, otlp, default_filter) {
         Ok(g) => Some(g),
@@ -729,7 +730,13 @@ async fn dispatch(cli: Cli) -> Result<()> {
             node.wait_for(Service::Robot, Duration::from_secs(10)).await.context("robot service")?;
             let mut nav = Navigator::new(&node, &keys, map).await?;
             let shutdown = socrates_runtime::shutdown_signal();
-            let outcome = nav.go_to((x, y), Duration::from_secs(timeout_s), &shutdown, |_| {}).await?;
+            // One span for the drive: the robot's spans for these commands follow it.
+            let span = tracing::info_span!("goto", x, y);
+            let outcome = tracing::Instrument::instrument(
+                nav.go_to((x, y), Duration::from_secs(timeout_s), &shutdown, |_| {}),
+                span,
+            )
+            .await?;
             println!(
                 "arrived at ({:.2}, {:.2}) after {:.1} m planned",
                 outcome.final_pose.x, outcome.final_pose.y, outcome.planned_m

@@ -181,9 +181,12 @@ async fn one_mission_is_one_trace_from_the_console_to_the_robot() {
     assert!(robot_under_approach, "no robot_drive span under an approach span: {names:?}");
 }
 
-/// Drives the robot process 3 m down the hall (to (11, 6.75)) with `socrates goto`, both exporting to `endpoint` (none:
-/// no exporter); returns how long the drive took and how long the robot took to stop.
-fn drive_with_collector(endpoint: Option<&str>) -> (Duration, Duration) {
+/// Drives the robot process 3 m down the hall (to (11, 6.75)) with `socrates goto`, both
+/// exporting to `endpoint` (none: no exporter). Returns how long until goto reported arrival,
+/// how long goto then took to exit (its exporter's last flush), and how long the robot took to
+/// stop after SIGTERM.
+fn drive_with_collector(endpoint: Option<&str>) -> (Duration, Duration, Duration) {
+    use std::io::BufRead;
     let port = socrates_tests::free_port();
     let listen = format!("tcp/127.0.0.1:{port}");
     let otlp: Vec<String> = endpoint.map(|e| vec!["--otlp-endpoint".to_owned(), e.to_owned()]).unwrap_or_default();
@@ -195,23 +198,31 @@ fn drive_with_collector(endpoint: Option<&str>) -> (Duration, Duration) {
         .collect();
     fleet.spawn("robot", &robot, &[]);
     let started = Instant::now();
-    let goto = Command::new(env!("CARGO_BIN_EXE_socrates"))
+    let mut goto = Command::new(env!("CARGO_BIN_EXE_socrates"))
         .current_dir(repo())
         .env("RUST_LOG", "warn")
         .args(["goto", "11", "6.75", "--map", "maps/house", "--timeout-s", "90", "--mode", "peer", "--connect", listen.as_str()])
         .args(&otlp)
-        .output()
+        .stdout(Stdio::piped())
+        .spawn()
         .unwrap();
-    let drove = started.elapsed();
-    assert!(
-        goto.status.success(),
-        "goto with collector {endpoint:?}: {}\n{}",
-        String::from_utf8_lossy(&goto.stdout),
-        String::from_utf8_lossy(&goto.stderr)
-    );
+    let stdout = goto.stdout.take().unwrap();
+    let mut arrived = None;
+    let mut printed = Vec::new();
+    for line in std::io::BufReader::new(stdout).lines() {
+        let line = line.unwrap();
+        if line.contains("arrived at") && arrived.is_none() {
+            arrived = Some(started.elapsed());
+        }
+        printed.push(line);
+    }
+    let status = goto.wait().unwrap();
+    let exited = started.elapsed();
+    let arrived = arrived.unwrap_or_else(|| panic!("goto with collector {endpoint:?} did not arrive: {printed:?}"));
+    assert!(status.success(), "goto with collector {endpoint:?}: {status} {printed:?}");
     let stopping = Instant::now();
     fleet.stop();
-    (drove, stopping.elapsed())
+    (arrived, exited - arrived, stopping.elapsed())
 }
 
 #[test]
@@ -226,18 +237,20 @@ fn a_dead_or_hanging_collector_neither_slows_nor_breaks_a_service() {
         }
     });
     let dead_url = format!("http://127.0.0.1:{}", socrates_tests::free_port());
-    let (reference, _) = drive_with_collector(None);
+    let (reference, _, _) = drive_with_collector(None);
     for (what, url) in [("dead", dead_url.as_str()), ("hanging", hanging_url.as_str())] {
-        let (drove, stopped) = drive_with_collector(Some(url));
+        let (drove, exit, stopped) = drive_with_collector(Some(url));
         eprintln!(
-            "{what} collector: drive {:.1} s (no exporter: {:.1} s); robot stopped {:.2} s after SIGTERM",
+            "{what} collector: arrived after {:.1} s (no exporter: {:.1} s); goto exited {:.2} s later, the robot {:.2} s after SIGTERM",
             drove.as_secs_f64(),
             reference.as_secs_f64(),
+            exit.as_secs_f64(),
             stopped.as_secs_f64()
         );
-        // The exporter works on its own thread with a 2 s timeout: neither the drive nor the
-        // shutdown waits on it for long.
-        assert!(drove < reference.mul_f64(1.5) + Duration::from_secs(3), "{what}: {drove:?} vs {reference:?}");
-        assert!(stopped < Duration::from_secs(8), "{what}: stopping took {stopped:?}");
+        // The exporter works on its own thread with a 2 s timeout: the drive does not wait on
+        // it, and a shutdown's last flush waits at most about that long.
+        assert!(drove < reference.mul_f64(1.3) + Duration::from_secs(1), "{what}: {drove:?} vs {reference:?}");
+        assert!(exit < Duration::from_secs(4), "{what}: goto took {exit:?} to exit after arriving");
+        assert!(stopped < Duration::from_secs(4), "{what}: the robot took {stopped:?} to stop");
     }
 }
