@@ -61,6 +61,9 @@ pub struct SearchConfig {
     /// An approach follows the search: a confirmed person ends the search in
     /// [`MissionPhase::Approaching`] instead of `Succeeded`.
     pub hand_off: bool,
+    /// Before leaving an area, look again (from where the robot then is) at the people in it
+    /// who nearly matched.
+    pub second_looks: bool,
 }
 
 impl SearchConfig {
@@ -83,6 +86,7 @@ impl SearchConfig {
             glance_every_m: 2.0,
             passes: 2,
             hand_off: false,
+            second_looks: true,
         }
     }
 }
@@ -192,6 +196,9 @@ struct Search<'a, P: Platform> {
     history: Vec<(f64, f64)>,
     rejected: Vec<(f64, f64)>,
     checked: Vec<Checked>,
+    /// People whose appearance nearly matched (some of the description did, some did not:
+    /// what one misread colour looks like), and whether they had their second look.
+    near_misses: Vec<((f64, f64), bool)>,
     questions: u32,
     areas_visited: Vec<String>,
     /// The area being searched (for the phase after a verification).
@@ -237,6 +244,7 @@ pub async fn run<P: Platform>(
         history: Vec::new(),
         rejected: Vec::new(),
         checked: Vec::new(),
+        near_misses: Vec::new(),
         questions: 0,
         areas_visited: Vec::new(),
         area: String::new(),
@@ -470,7 +478,7 @@ impl<P: Platform> Search<'_, P> {
                 &self.history,
                 self.cfg.t_g,
             ) else {
-                return Ok(Step::Continue);
+                return self.second_looks(area).await;
             };
             self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
             match self.travel(goal).await? {
@@ -479,6 +487,44 @@ impl<P: Platform> Search<'_, P> {
                 // Never try it again.
                 Travel::Unreachable => self.history.push(goal),
             }
+        }
+    }
+
+    /// Before leaving an area searched in vain: a second look, from where the robot is now, at
+    /// each person in it who nearly matched, nearest first. A model misreads a colour now and
+    /// then, and the same view gives it the same answer; a new view an independent one. Costs
+    /// path only when the area did not give the target up.
+    async fn second_looks(&mut self, area: usize) -> Result<Step, Failure> {
+        if !self.cfg.second_looks {
+            return Ok(Step::Continue);
+        }
+        let label = self.map.areas[area].label.clone();
+        loop {
+            let here = self.pose().await?;
+            let next = self
+                .near_misses
+                .iter()
+                .enumerate()
+                .filter(|(_, (p, looked))| {
+                    !looked && !self.is_rejected(*p) && self.map.area_at(p.0, p.1).is_some_and(|a| a.label == label)
+                })
+                .min_by(|a, b| {
+                    let d = |p: (f64, f64)| (p.0 - here.x).hypot(p.1 - here.y);
+                    d(a.1 .0).total_cmp(&d(b.1 .0))
+                })
+                .map(|(i, (p, _))| (i, *p));
+            let Some((i, person)) = next else { return Ok(Step::Continue) };
+            self.near_misses[i].1 = true;
+            self.event(
+                Severity::Info,
+                "second_look",
+                format!("the person at ({:.1}, {:.1}) nearly matched: looking again", person.0, person.1),
+            )
+            .await;
+            if let Step::Found(f) = self.verify(person).await? {
+                return Ok(Step::Found(f));
+            }
+            self.check_budget().await?;
         }
     }
 
@@ -631,6 +677,14 @@ impl<P: Platform> Search<'_, P> {
         let person = locate(&frame, &bbox).unwrap_or(person);
         if answer.score < cfg.t_c {
             mark_checked(self);
+            let near_miss = answer.evidence.iter().any(|e| e.score >= cfg.t_c);
+            let known = self
+                .near_misses
+                .iter()
+                .any(|(p, _)| (p.0 - person.0).hypot(p.1 - person.1) < cfg.same_person_m);
+            if near_miss && !known {
+                self.near_misses.push((person, false));
+            }
             return Ok(Step::Continue);
         }
         self.ask(&frame, bbox, answer.score, answer.evidence, person).await

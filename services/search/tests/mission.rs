@@ -180,3 +180,105 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
     let csv = eval::csv(&episodes);
     assert_eq!(csv.lines().count(), 1 + episodes.len());
 }
+
+/// The fast simulator, except that the person near `misread` comes back a near miss (the shirt
+/// misread, the hair right: what one confused colour does) until the search announces a
+/// second look. `done` = they were checked at least once.
+struct MisreadOnce<'w> {
+    inner: FastSim<'w>,
+    misread: (f64, f64),
+    done: bool,
+}
+
+impl socrates_search::platform::Platform for MisreadOnce<'_> {
+    async fn state(&mut self) -> Result<socrates_proto::RobotState, socrates_search::platform::PlatformError> {
+        self.inner.state().await
+    }
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+        self.inner.go_to(goal).await
+    }
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+        self.inner.turn_to(heading).await
+    }
+    async fn capture(&mut self) -> Result<socrates_proto::CameraFrame, socrates_search::platform::PlatformError> {
+        self.inner.capture().await
+    }
+    async fn detect(
+        &mut self,
+        frame: &socrates_proto::CameraFrame,
+    ) -> Result<Vec<socrates_proto::PersonDetection>, socrates_search::platform::PlatformError> {
+        self.inner.detect(frame).await
+    }
+    async fn appearance(
+        &mut self,
+        frame: &socrates_proto::CameraFrame,
+        person: Option<socrates_proto::BoundingBox>,
+        text: &str,
+    ) -> Result<socrates_proto::AppearanceAnswer, socrates_search::platform::PlatformError> {
+        let mut a = self.inner.appearance(frame, person, text).await?;
+        let here = person.and_then(|b| locate(frame, &b));
+        let second_look = self.inner.events.iter().any(|e| e.kind == "second_look");
+        if !second_look && here.is_some_and(|p| (p.0 - self.misread.0).hypot(p.1 - self.misread.1) < 1.0) {
+            self.done = true;
+            a.matches = false;
+            a.score = 0.1;
+            if let Some(e) = a.evidence.iter_mut().find(|e| e.attribute == "upper_colour") {
+                e.measured = "gray".into();
+                e.score = 0.1;
+            }
+        }
+        Ok(a)
+    }
+    async fn ask(
+        &mut self,
+        q: socrates_proto::OperatorQuestion,
+        timeout: std::time::Duration,
+    ) -> Result<Option<socrates_proto::OperatorAnswer>, socrates_search::platform::PlatformError> {
+        self.inner.ask(q, timeout).await
+    }
+    async fn status(&mut self, status: &socrates_proto::MissionStatus) {
+        self.inner.status(status).await;
+    }
+    async fn event(&mut self, event: socrates_proto::MissionEvent) {
+        self.inner.event(event).await;
+    }
+}
+
+#[test]
+fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let dad = m.map.scenario.person("dad").unwrap().pose();
+    let start = m.map.scenario.person("dad").unwrap().starts()[1];
+    let run = |second_looks: bool| {
+        let operator = SimOperator::new(&m.map, Some("dad".into()));
+        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+        let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
+        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false };
+        let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
+        cfg.second_looks = second_looks;
+        let req = request(&m, "dad", SearchMethod::Socrates);
+        let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+        assert!(platform.done, "the dad was never checked");
+        let kinds: Vec<String> = platform.inner.events.iter().map(|e| e.kind.clone()).collect();
+        (out, kinds)
+    };
+    // With second looks: found in the kitchen, after a second look, without visiting another area.
+    let (out, kinds) = run(true);
+    assert!(out.result.is_ok(), "{kinds:?}");
+    let second = kinds.iter().position(|k| k == "second_look").unwrap_or_else(|| panic!("no second look: {kinds:?}"));
+    assert!(second < kinds.iter().position(|k| k == "found").unwrap(), "{kinds:?}");
+    assert_eq!(kinds.iter().filter(|k| *k == "area_selected").count(), 1, "{kinds:?}");
+    // Without: the robot leaves the kitchen with the dad unconfirmed (here the misread never
+    // clears, so it searches the whole house, twice, and fails).
+    let (without, kinds_without) = run(false);
+    assert!(kinds_without.iter().filter(|k| *k == "area_selected").count() > 1, "{kinds_without:?}");
+    assert!(without.result.is_err() || without.path_length_m > out.path_length_m);
+    eprintln!(
+        "misread once: found after {:.1} m with a second look, {:.1} m without ({:?})",
+        out.path_length_m,
+        without.path_length_m,
+        without.result.as_ref().map(|_| ())
+    );
+}
