@@ -440,7 +440,11 @@ impl Observer {
         };
         let reply = self
             .node
-            .query::<MissionCommand, MissionReply>(self.node.keys().svc_mission(), &MissionCommand::Start(req), Duration::from_secs(10))
+            .query::<MissionCommand, MissionReply>(
+                self.node.keys().svc_mission(),
+                &MissionCommand::Start(req),
+                Duration::from_secs(10),
+            )
             .await
             .unwrap();
         assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
@@ -542,7 +546,8 @@ fn spawn_laptop(
 /// Perception with an exact oracle (no misreads: these tests are about the network).
 fn spawn_perception(session: &zenoh::Session, keys: &Keys, stop: &CancellationToken) -> tokio::task::JoinHandle<()> {
     let oracle = SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } };
-    let t = tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
+    let t =
+        tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
     tokio::spawn(async move { t.await.unwrap().unwrap() })
 }
 
@@ -584,7 +589,9 @@ async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succee
     let during: Vec<String> = obs.kinds_since(killed);
     assert!(during.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events while perception was down: {during:?}");
     assert!(
-        obs.status.try_recv().is_none_or(|s| !matches!(s.msg.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. })),
+        obs.status
+            .try_recv()
+            .is_none_or(|s| !matches!(s.msg.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. })),
         "the mission ended while perception was down"
     );
 

@@ -315,7 +315,10 @@ impl PacketLoss {
         nft(&["add", "chain", "inet", &table, "out", "{ type filter hook output priority 0; policy accept; }"])?;
         let (p, pct) = (port.to_string(), percent.to_string());
         for dir in ["dport", "sport"] {
-            nft(&["add", "rule", "inet", &table, "out", "tcp", dir, &p, "numgen", "random", "mod", "100", "lt", &pct, "drop"])?;
+            nft(&[
+                "add", "rule", "inet", &table, "out", "tcp", dir, &p, "numgen", "random", "mod", "100", "lt", &pct,
+                "drop",
+            ])?;
         }
         Ok(loss)
     }

@@ -15,7 +15,6 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::json;
-use tracing::Instrument;
 use socrates_approach::demo::DemoSet;
 use socrates_approach::record::Recorder;
 use socrates_map::AnnotatedMap;
@@ -24,6 +23,7 @@ use socrates_proto::{
     SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
 };
 use socrates_runtime::{Node, Publisher, Qos, QueryError, RuntimeError};
+use tracing::Instrument;
 
 use crate::auth::{self, Auth, CrossSite, LoginError, SessionInfo};
 use crate::hub::{AnswerError, Hub};

@@ -678,10 +678,8 @@ impl<P: Platform> Search<'_, P> {
         if answer.score < cfg.t_c {
             mark_checked(self);
             let near_miss = answer.evidence.iter().any(|e| e.score >= cfg.t_c);
-            let known = self
-                .near_misses
-                .iter()
-                .any(|(p, _)| (p.0 - person.0).hypot(p.1 - person.1) < cfg.same_person_m);
+            let known =
+                self.near_misses.iter().any(|(p, _)| (p.0 - person.0).hypot(p.1 - person.1) < cfg.same_person_m);
             if near_miss && !known {
                 self.near_misses.push((person, false));
             }

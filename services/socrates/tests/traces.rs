@@ -201,7 +201,19 @@ fn drive_with_collector(endpoint: Option<&str>) -> (Duration, Duration, Duration
     let mut goto = Command::new(env!("CARGO_BIN_EXE_socrates"))
         .current_dir(repo())
         .env("RUST_LOG", "warn")
-        .args(["goto", "11", "6.75", "--map", "maps/house", "--timeout-s", "90", "--mode", "peer", "--connect", listen.as_str()])
+        .args([
+            "goto",
+            "11",
+            "6.75",
+            "--map",
+            "maps/house",
+            "--timeout-s",
+            "90",
+            "--mode",
+            "peer",
+            "--connect",
+            listen.as_str(),
+        ])
         .args(&otlp)
         .stdout(Stdio::piped())
         .spawn()
