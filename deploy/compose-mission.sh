@@ -7,6 +7,7 @@
 #   SOCRATES_PERSON=dad bash deploy/compose-mission.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source deploy/compose-lib.sh
 bash deploy/build-image.sh
 export COMPOSE_PROJECT_NAME="${COMPOSE_PROJECT_NAME:-socrates}"
 compose() { docker-compose --profile robot --profile workstation --profile sim-operator "$@"; }
@@ -14,18 +15,6 @@ compose up -d --no-build
 trap 'compose logs --no-color --tail 40 > target/compose-mission.log 2>&1 || true; compose down -t 5 >/dev/null 2>&1 || true' EXIT
 
 started=$(date +%s)
-for service in router robot search approach console perception operator-sim; do
-  while true; do
-    id="$(compose ps -q "$service")"
-    status="$(docker inspect -f '{{.State.Health.Status}}' "$id" 2>/dev/null || echo missing)"
-    [ "$status" = healthy ] && break
-    if [ $(( $(date +%s) - started )) -gt 120 ]; then
-      echo "$service is not healthy after 120 s ($status)" >&2
-      compose logs --tail 20 "$service" >&2
-      exit 3
-    fi
-    sleep 1
-  done
-done
+wait_healthy router robot search approach console perception operator-sim || exit 3
 echo "all services healthy after $(( $(date +%s) - started )) s"
 docker-compose --profile mission run --rm mission

@@ -13,6 +13,7 @@
 # target/compose-faults/summary.md.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+source deploy/compose-lib.sh
 
 export COMPOSE_PROJECT_NAME="${COMPOSE_PROJECT_NAME:-socrates-faults}"
 out=target/compose-faults
@@ -46,23 +47,6 @@ alive() { docker exec "$(cid router)" socrates alive "$1" --connect tcp/127.0.0.
 # Waits up to $2 s until SERVICE is alive (await_alive) or gone (await_gone).
 await_alive() { local d=$(( $(date +%s) + $2 )); until alive "$1"; do [ "$(date +%s)" -lt "$d" ] || return 1; sleep 0.2; done; }
 await_gone() { local d=$(( $(date +%s) + $2 )); while alive "$1"; do [ "$(date +%s)" -lt "$d" ] || return 1; sleep 0.2; done; }
-
-wait_healthy() {
-  local started service id status
-  started=$(date +%s)
-  for service in router robot search approach console perception operator-sim; do
-    while true; do
-      id="$(cid "$service")"
-      status="$(docker inspect -f '{{.State.Health.Status}}' "$id" 2>/dev/null || echo missing)"
-      [ "$status" = healthy ] && break
-      if [ $(( $(date +%s) - started )) -gt 120 ]; then
-        echo "$service is not healthy after 120 s ($status)" >&2
-        return 1
-      fi
-      sleep 1
-    done
-  done
-}
 
 # Starts a mission in the background from the robot's start pose (the robot is restarted
 # first); its log in $out/$1.log, its pid in $mission_pid.
@@ -101,7 +85,7 @@ in_perception_netns() { nsenter -t "$(docker inspect -f '{{.State.Pid}}' "$(cid 
 
 echo "starting both profiles (project $COMPOSE_PROJECT_NAME)"
 compose up -d --no-build
-wait_healthy
+wait_healthy router robot search approach console perception operator-sim
 echo "all services healthy"
 
 # ---------------------------------------------------------------------------------------------
