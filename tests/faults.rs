@@ -92,6 +92,20 @@ async fn linked_pair() -> (zenoh::Session, zenoh::Session, ChaosLink) {
     (a, b, link)
 }
 
+/// Publishes `cmd` every 100 ms until one reaches `sub`.
+async fn until_one_crosses(
+    publisher: &socrates_runtime::Publisher<VelocityCommand>,
+    sub: &mut socrates_runtime::Subscriber<VelocityCommand>,
+    cmd: &VelocityCommand,
+) {
+    loop {
+        publisher.put(cmd).await.unwrap();
+        if tokio::time::timeout(Duration::from_millis(100), sub.recv()).await.is_ok() {
+            return;
+        }
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_injector_cuts_and_heals_a_link() {
     // Setup: a publisher and a subscriber on two peers joined by the link.
@@ -102,15 +116,7 @@ async fn the_injector_cuts_and_heals_a_link() {
     let mut sub = sub_node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 1024).await.unwrap();
     let publisher = pub_node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
     let cmd = VelocityCommand { twist: Twist2D::ZERO, ttl_ms: 300 };
-    within(Duration::from_secs(10), "a sample through the link", async {
-        loop {
-            publisher.put(&cmd).await.unwrap();
-            if tokio::time::timeout(Duration::from_millis(100), sub.recv()).await.is_ok() {
-                return;
-            }
-        }
-    })
-    .await;
+    within(Duration::from_secs(10), "a sample through the link", until_one_crosses(&publisher, &mut sub, &cmd)).await;
     // Fault: cut. Expected: nothing arrives while cut.
     link.cut();
     let cut_at = Instant::now();
@@ -133,15 +139,7 @@ async fn the_injector_cuts_and_heals_a_link() {
     // Heal. Expected: samples flow again.
     link.heal();
     let healed = Instant::now();
-    within(Duration::from_secs(15), "samples after the heal", async {
-        loop {
-            publisher.put(&cmd).await.unwrap();
-            if tokio::time::timeout(Duration::from_millis(100), sub.recv()).await.is_ok() {
-                return;
-            }
-        }
-    })
-    .await;
+    within(Duration::from_secs(15), "samples after the heal", until_one_crosses(&publisher, &mut sub, &cmd)).await;
     eprintln!("link healed: samples again after {:.2} s", healed.elapsed().as_secs_f64());
 }
 
@@ -340,7 +338,7 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     let (a, b) = session_pair().await;
     let keys = Keys::new("faults").unwrap();
     let stop = CancellationToken::new();
-    let oracle = SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } };
+    let oracle = socrates_tests::exact_oracle();
     let mut cfg = SearchServiceConfig::new(maps());
     cfg.operator_timeout = Duration::from_secs(60);
     let services = spawn_services(&a, &keys, oracle, cfg, &stop);
@@ -430,14 +428,7 @@ impl Observer {
     /// Starts the mom's mission (no approach service: it ends when she is confirmed).
     async fn start(&self, id: &str) {
         self.node.wait_for(Service::Search, Duration::from_secs(20)).await.unwrap();
-        let req = MissionRequest {
-            mission_id: id.into(),
-            appearance: "wearing a blue shirt with white hair".into(),
-            clue: "mom and cooking for dinner".into(),
-            map: "house".into(),
-            search: SearchMethod::Socrates,
-            approach: ApproachMethod::Baseline,
-        };
+        let req = socrates_tests::mom_request(id);
         let reply = self
             .node
             .query::<MissionCommand, MissionReply>(
@@ -545,7 +536,7 @@ fn spawn_laptop(
 
 /// Perception with an exact oracle (no misreads: these tests are about the network).
 fn spawn_perception(session: &zenoh::Session, keys: &Keys, stop: &CancellationToken) -> tokio::task::JoinHandle<()> {
-    let oracle = SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } };
+    let oracle = socrates_tests::exact_oracle();
     let t =
         tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
     tokio::spawn(async move { t.await.unwrap().unwrap() })

@@ -11,7 +11,6 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use socrates_map::AnnotatedMap;
-use socrates_perception::SimOracle;
 use socrates_proto::{
     ApproachMethod, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
     Pose2D, SearchMethod, Service,
@@ -21,7 +20,7 @@ use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, QueryError, Subscriber};
 use socrates_search::operator::SimOperator;
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
-use socrates_tests::{session_pair, within};
+use socrates_tests::{mom_request, session_pair, within};
 
 fn maps() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps")
@@ -34,21 +33,8 @@ fn robot_near_mom() -> SimRobot {
     SimRobot::new(&cfg).unwrap()
 }
 
-fn mom_request(id: &str) -> MissionRequest {
-    MissionRequest {
-        mission_id: id.into(),
-        appearance: "wearing a blue shirt with white hair".into(),
-        clue: "mom and cooking for dinner".into(),
-        map: "house".into(),
-        search: SearchMethod::Socrates,
-        approach: ApproachMethod::Baseline,
-    }
-}
-
-/// The sim oracle without misreads: these tests are about the services, not perception noise
-/// (a misread would send a real-time mission on a long tour of the house).
 fn exact_oracle() -> Arc<dyn socrates_perception::PerceptionBackend> {
-    Arc::new(SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } })
+    Arc::new(socrates_tests::exact_oracle())
 }
 
 type Task = tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>;

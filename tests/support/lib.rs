@@ -87,9 +87,7 @@ pub mod console {
     /// An HTTP client (reqwest is built here without a default TLS provider; the URLs are plain
     /// HTTP, but the client still wants one).
     pub fn http() -> reqwest::Client {
-        // The same provider the services install (deprecated only for lacking post-quantum suites).
-        #[allow(deprecated)]
-        let _ = rustls::crypto::ring::default_provider().install_default();
+        socrates_runtime::install_crypto_provider();
         reqwest::Client::new()
     }
 
@@ -158,6 +156,24 @@ pub mod console {
             (status, res.json().await.unwrap_or(Value::Null))
         }
     }
+}
+
+/// The house's mom as a mission: the one most tests look for.
+pub fn mom_request(id: &str) -> socrates_proto::MissionRequest {
+    socrates_proto::MissionRequest {
+        mission_id: id.into(),
+        appearance: "wearing a blue shirt with white hair".into(),
+        clue: "mom and cooking for dinner".into(),
+        map: "house".into(),
+        search: socrates_proto::SearchMethod::Socrates,
+        approach: socrates_proto::ApproachMethod::Baseline,
+    }
+}
+
+/// The sim oracle without misreads: for tests about the services or the network, not
+/// perception noise (a misread would send a real-time mission on a long tour of the house).
+pub fn exact_oracle() -> socrates_perception::SimOracle {
+    socrates_perception::SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } }
 }
 
 /// The shipped maps.

@@ -48,10 +48,7 @@ fn perr(kind: PerceptionErrorKind, message: impl Into<String>) -> PerceptionErro
 impl VlmBackend {
     /// A client for `config`; `offline` supplies detection, gaze and person boxes.
     pub fn new(config: VlmConfig, offline: Option<Arc<OfflineBackend>>) -> Result<Self, PerceptionError> {
-        // reqwest is built without a bundled crypto provider; use ring, which zenoh already has
-        // (rustls prefers aws-lc-rs for post-quantum key exchange, at the cost of a C build).
-        #[allow(deprecated)]
-        let _ = rustls::crypto::ring::default_provider().install_default();
+        socrates_runtime::install_crypto_provider();
         let http = reqwest::blocking::Client::builder()
             .timeout(config.timeout)
             .build()

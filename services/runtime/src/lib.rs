@@ -41,6 +41,17 @@ pub enum RuntimeError {
     Telemetry(String),
 }
 
+/// Installs ring as the process's rustls crypto provider (once; later calls do nothing).
+/// Every HTTP client here (reqwest for the LLM, the VLM, the OTLP exporter) is built without a
+/// bundled provider: ring is the one zenoh already has, and needs no C toolchain (rustls
+/// prefers aws-lc-rs for post-quantum key exchange, at the cost of a C build). Call it before
+/// building a client.
+pub fn install_crypto_provider() {
+    // Deprecated only for lacking post-quantum suites.
+    #[allow(deprecated)]
+    let _ = rustls::crypto::ring::default_provider().install_default();
+}
+
 /// A token that is cancelled on Ctrl-C or SIGTERM. Every service's `run` returns soon after
 /// its token is cancelled.
 pub fn shutdown_signal() -> CancellationToken {

@@ -50,10 +50,7 @@ pub fn init_tracing_with_default(
     let mut builder = SdkTracerProvider::builder().with_resource(resource);
     let mut exporter_error = None;
     if let Some(endpoint) = otlp_endpoint {
-        // reqwest is built without a crypto provider (every HTTP client here shares ring); an
-        // `https` collector needs one installed before the client is built.
-        #[allow(deprecated)]
-        let _ = rustls::crypto::ring::default_provider().install_default();
+        crate::install_crypto_provider();
         use opentelemetry_otlp::WithExportConfig;
         let endpoint = if endpoint.ends_with("/v1/traces") {
             endpoint.to_owned()

@@ -125,9 +125,7 @@ pub enum Provenance {
 
 impl ChatClient {
     pub fn new(config: LlmConfig) -> Result<Self, LlmError> {
-        // ring rather than aws-lc-rs: no C toolchain needed.
-        #[allow(deprecated)]
-        let _ = rustls::crypto::ring::default_provider().install_default();
+        socrates_runtime::install_crypto_provider();
         let http = reqwest::Client::builder()
             .timeout(config.timeout)
             .connect_timeout(config.timeout.min(Duration::from_secs(5)))
