@@ -128,8 +128,18 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
     let mut health = search.subscriber::<ServiceHealth>(keys.health(Service::Perception), 8).await.unwrap();
     let reporter = perception.spawn_health(Duration::from_millis(100), stop.clone()).await.unwrap();
     reporter.set(HealthState::Ready, "secured");
-    let h = within(Duration::from_secs(10), "perception's health", health.recv()).await.unwrap();
-    assert_eq!(h.msg.detail, "secured");
+    // The reporter may publish its first `Starting` before `set` lands; wait for the `Ready`.
+    within(Duration::from_secs(10), "perception's Ready health", async {
+        loop {
+            let h = health.recv().await.expect("the health subscription ended");
+            if h.msg.state == HealthState::Ready {
+                assert_eq!(h.msg.detail, "secured");
+                break;
+            }
+            assert_eq!(h.msg.state, HealthState::Starting, "unexpected health {:?}", h.msg);
+        }
+    })
+    .await;
 
     // ...but its velocity commands and E-stops never reach the robot.
     let forward = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 300 };
