@@ -56,6 +56,8 @@ class Models:
     def __init__(self, folder, threads):
         so = ort.SessionOptions()
         so.intra_op_num_threads = threads
+        # The same session options as the Rust side: no spinning workers between runs.
+        so.add_session_config_entry("session.intra_op.allow_spinning", "0")
         mk = lambda f: ort.InferenceSession(os.path.join(folder, f), so, providers=["CPUExecutionProvider"])
         self.yolox = mk("yolox_nano.onnx")
         self.face = mk("face_detection_short_range.onnx")

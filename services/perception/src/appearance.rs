@@ -101,13 +101,18 @@ fn region_pixels(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> Vec<[u8;
     out
 }
 
-fn stats(pixels: &[[u8; 3]], namer: fn(Lch) -> &'static str, names: &[&'static str]) -> ColourStats {
-    if pixels.is_empty() {
+/// The L*a*b* colours of the sampled pixels of a region (each pixel converted once: the cube
+/// root in the conversion is most of what measuring costs).
+fn region_labs(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> Vec<[f32; 3]> {
+    region_pixels(img, x1, y1, x2, y2).into_iter().map(colour::lab).collect()
+}
+
+fn stats(labs: &[[f32; 3]], namer: fn(Lch) -> &'static str, names: &[&'static str]) -> ColourStats {
+    if labs.is_empty() {
         return ColourStats::default();
     }
-    let labs: Vec<[f32; 3]> = pixels.iter().map(|&p| colour::lab(p)).collect();
     let mut counts = vec![0usize; names.len()];
-    for &l in &labs {
+    for &l in labs {
         let n = namer(colour::lch_of_lab(l));
         if let Some(i) = names.iter().position(|x| *x == n) {
             counts[i] += 1;
@@ -117,8 +122,15 @@ fn stats(pixels: &[[u8; 3]], namer: fn(Lch) -> &'static str, names: &[&'static s
     let mut fractions: Vec<(&'static str, f32)> =
         names.iter().zip(&counts).filter(|(_, &c)| c > 0).map(|(n, &c)| (*n, c as f32 / total)).collect();
     fractions.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let median = median_lab(&labs).map(colour::lch_of_lab);
+    let median = median_lab(labs).map(colour::lch_of_lab);
     ColourStats { fractions, median, median_name: median.map(namer), pixels: labs.len() }
+}
+
+/// The element at `len / 2` of `values` sorted (by `total_cmp`), without sorting them all.
+/// `values` must not be empty.
+pub(crate) fn median_of(values: &mut [f32]) -> f32 {
+    let mid = values.len() / 2;
+    *values.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
 fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
@@ -126,10 +138,10 @@ fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
         return None;
     }
     let mut m = [0.0; 3];
+    let mut c = vec![0.0f32; labs.len()];
     for (k, v) in m.iter_mut().enumerate() {
-        let mut c: Vec<f32> = labs.iter().map(|l| l[k]).collect();
-        c.sort_by(f32::total_cmp);
-        *v = c[c.len() / 2];
+        c.iter_mut().zip(labs).for_each(|(c, l)| *c = l[k]);
+        *v = median_of(&mut c);
     }
     Some(m)
 }
@@ -138,7 +150,9 @@ fn median_lab(labs: &[[f32; 3]]) -> Option<[f32; 3]> {
 /// cell), so that "is this pixel within ΔE 9 of some background pixel?" looks at 27 cells
 /// instead of every background pixel.
 struct ColourSet {
-    cells: Vec<Vec<[f32; 3]>>,
+    /// Samples of cell `i` are `samples[start[i]..start[i + 1]]`.
+    start: Vec<u32>,
+    samples: Vec<[f32; 3]>,
 }
 
 impl ColourSet {
@@ -158,30 +172,71 @@ impl ColourSet {
             .then(|| ((c.0 * Self::NAB + c.1) * Self::NAB + c.2) as usize)
     }
 
-    fn from_pixels(pixels: &[[u8; 3]]) -> Self {
-        let mut cells = vec![Vec::new(); (Self::NL * Self::NAB * Self::NAB) as usize];
-        for p in pixels {
-            let l = colour::lab(*p);
-            if let Some(cell) = Self::index(Self::cell(l)).and_then(|i| cells.get_mut(i)) {
-                if cell.len() < 8 {
-                    cell.push(l);
+    fn from_labs(labs: &[[f32; 3]]) -> Self {
+        const CAP: u32 = 8;
+        let n = (Self::NL * Self::NAB * Self::NAB) as usize;
+        // The first CAP samples of each cell, in pixel order, stored cell by cell.
+        let mut kept: Vec<(usize, [f32; 3])> = Vec::with_capacity(labs.len());
+        let mut count = vec![0u32; n];
+        for &l in labs {
+            if let Some(i) = Self::index(Self::cell(l)).filter(|&i| i < n) {
+                if count[i] < CAP {
+                    count[i] += 1;
+                    kept.push((i, l));
                 }
             }
         }
-        Self { cells }
+        let mut start = vec![0u32; n + 1];
+        for i in 0..n {
+            start[i + 1] = start[i] + count[i];
+        }
+        let mut fill = start.clone();
+        let mut samples = vec![[0.0f32; 3]; kept.len()];
+        for (i, l) in kept {
+            samples[fill[i] as usize] = l;
+            fill[i] += 1;
+        }
+        Self { start, samples }
+    }
+
+    fn cell_samples(&self, i: usize) -> &[[f32; 3]] {
+        match (self.start.get(i), self.start.get(i + 1)) {
+            (Some(&a), Some(&b)) => self.samples.get(a as usize..b as usize).unwrap_or(&[]),
+            _ => &[],
+        }
     }
 
     fn near(&self, l: [f32; 3]) -> bool {
         let (a, b, c) = Self::cell(l);
-        (-1..=1).any(|i| {
-            (-1..=1).any(|j| {
-                (-1..=1).any(|k| {
-                    Self::index((a + i, b + j, c + k))
-                        .and_then(|x| self.cells.get(x))
-                        .is_some_and(|v| v.iter().any(|s| delta_e(*s, l) < Self::RADIUS))
-                })
-            })
-        })
+        // A neighbouring cell whose box lies RADIUS or more from `l` cannot hold a close sample:
+        // skip it. Edge cells also hold values clamped into them, so they are never skipped.
+        let gaps = |v: f32, off: f32, k: i32, n: i32| -> [f32; 3] {
+            let lo = k as f32 * Self::RADIUS - off;
+            let below = if k - 1 <= 0 { 0.0 } else { (v - lo).max(0.0) };
+            let above = if k + 1 >= n - 1 { 0.0 } else { (lo + Self::RADIUS - v).max(0.0) };
+            [below, 0.0, above]
+        };
+        let (ga, gb, gc) =
+            (gaps(l[0], 0.0, a, Self::NL), gaps(l[1], 135.0, b, Self::NAB), gaps(l[2], 135.0, c, Self::NAB));
+        // A little beyond RADIUS, so rounding never skips a cell `delta_e` would accept.
+        let reach = (Self::RADIUS + 0.01) * (Self::RADIUS + 0.01);
+        for i in -1..=1i32 {
+            for j in -1..=1i32 {
+                for k in -1..=1i32 {
+                    let box_gap =
+                        ga[(i + 1) as usize].powi(2) + gb[(j + 1) as usize].powi(2) + gc[(k + 1) as usize].powi(2);
+                    if box_gap > reach {
+                        continue;
+                    }
+                    let hit = Self::index((a + i, b + j, c + k))
+                        .is_some_and(|x| self.cell_samples(x).iter().any(|s| delta_e(*s, l) < Self::RADIUS));
+                    if hit {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
     }
 }
 
@@ -199,13 +254,27 @@ fn stripe_strength(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> f32 {
     if xb <= xa + 8 || yb <= ya + 8 {
         return 0.0;
     }
-    let luma = |x: u32, y: u32| {
-        let p = img.get_pixel(x, y).0;
-        0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
-    };
-    let rows: Vec<f32> = (ya..yb).map(|y| (xa..xb).map(|x| luma(x, y)).sum::<f32>() / (xb - xa) as f32).collect();
-    let cols: Vec<f32> = (xa..xb).map(|x| (ya..yb).map(|y| luma(x, y)).sum::<f32>() / (yb - ya) as f32).collect();
+    let (rw, rh) = ((xb - xa) as usize, (yb - ya) as usize);
+    let luma = luma_block(img, xa, ya, xb, yb);
+    // Sums in the same order as a pixel-by-pixel loop would add them.
+    let rows: Vec<f32> = luma.chunks_exact(rw).map(|r| r.iter().sum::<f32>() / rw as f32).collect();
+    let cols: Vec<f32> = (0..rw).map(|x| (0..rh).map(|y| luma[y * rw + x]).sum::<f32>() / rh as f32).collect();
     periodicity(&rows).max(periodicity(&cols))
+}
+
+/// Luma (Rec. 601) of the pixels of `[xa, xb) x [ya, yb)`, row by row; the range must lie inside
+/// the image.
+fn luma_block(img: &RgbImage, xa: u32, ya: u32, xb: u32, yb: u32) -> Vec<f32> {
+    let w = img.width() as usize;
+    let raw = img.as_raw();
+    let mut out = Vec::with_capacity((xb - xa) as usize * (yb - ya) as usize);
+    for y in ya as usize..yb as usize {
+        let row = &raw[(y * w + xa as usize) * 3..(y * w + xb as usize) * 3];
+        out.extend(
+            row.chunks_exact(3).map(|p| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])),
+        );
+    }
+    out
 }
 
 fn periodicity(profile: &[f32]) -> f32 {
@@ -240,15 +309,18 @@ fn longest_horizontal_edge(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -
     let (w, h) = img.dimensions();
     let (xa, ya) = (x1.max(0.0) as u32, (y1.max(1.0)) as u32);
     let (xb, yb) = ((x2.max(0.0) as u32).min(w), (y2.max(0.0) as u32).min(h.saturating_sub(1)));
-    let luma = |x: u32, y: u32| {
-        let p = img.get_pixel(x, y).0;
-        0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
-    };
+    if xb <= xa || yb <= ya {
+        return 0.0;
+    }
+    // Rows ya-1 ..= yb, each pixel's luma computed once.
+    let rw = (xb - xa) as usize;
+    let luma = luma_block(img, xa, ya - 1, xb, yb + 1);
+    let at = |x: u32, y: u32| luma[(y - (ya - 1)) as usize * rw + (x - xa) as usize];
     let mut best = 0u32;
     for y in ya..yb {
         let (mut run, mut gap) = (0u32, 0u32);
         for x in xa..xb {
-            if (luma(x, y + 1) - luma(x, y - 1)).abs() > 24.0 {
+            if (at(x, y + 1) - at(x, y - 1)).abs() > 24.0 {
                 run += 1 + gap;
                 gap = 0;
                 best = best.max(run);
@@ -279,10 +351,10 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             // Torso.
             let (tx1, tx2) = ((cx - 0.9 * fw).max(bbox.x1), (cx + 0.9 * fw).min(bbox.x2));
             let (ty1, ty2) = (f.chin_y + 0.5 * fh, (f.chin_y + 2.6 * fh).min(bbox.y2));
-            m.torso = stats(&region_pixels(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
+            m.torso = stats(&region_labs(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
             let (lx1, lx2) = ((cx - 0.7 * fw).max(bbox.x1), (cx + 0.7 * fw).min(bbox.x2));
             m.lower = stats(
-                &region_pixels(img, lx1, f.chin_y + 2.8 * fh, lx2, (f.chin_y + 4.2 * fh).min(bbox.y2)),
+                &region_labs(img, lx1, f.chin_y + 2.8 * fh, lx2, (f.chin_y + 4.2 * fh).min(bbox.y2)),
                 colour::garment_name,
                 &colour::GARMENT_COLOURS,
             );
@@ -290,38 +362,30 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             // Hair: a band on top of the head and strips beside the face. Pixels like the skin
             // (cheeks) or like the background beside the head are dropped.
             let skin = f.skin;
-            let background = ColourSet::from_pixels(
+            let background = ColourSet::from_labs(
                 &[
-                    region_pixels(img, f.face.x1 - 1.3 * fw, f.forehead_y - 0.6 * fh, f.face.x1 - 0.8 * fw, f.eye_y),
-                    region_pixels(img, f.face.x2 + 0.8 * fw, f.forehead_y - 0.6 * fh, f.face.x2 + 1.3 * fw, f.eye_y),
-                    region_pixels(img, cx - 0.5 * fw, f.forehead_y - 1.6 * fh, cx + 0.5 * fw, f.forehead_y - 1.2 * fh),
+                    region_labs(img, f.face.x1 - 1.3 * fw, f.forehead_y - 0.6 * fh, f.face.x1 - 0.8 * fw, f.eye_y),
+                    region_labs(img, f.face.x2 + 0.8 * fw, f.forehead_y - 0.6 * fh, f.face.x2 + 1.3 * fw, f.eye_y),
+                    region_labs(img, cx - 0.5 * fw, f.forehead_y - 1.6 * fh, cx + 0.5 * fw, f.forehead_y - 1.2 * fh),
                 ]
                 .concat(),
             );
-            let keep = |p: &[u8; 3]| {
-                let l = colour::lab(*p);
-                delta_e(l, skin) > 14.0 && !background.near(l)
-            };
-            let crown: Vec<[u8; 3]> =
-                region_pixels(img, cx - 0.4 * fw, f.forehead_y - 0.35 * fh, cx + 0.4 * fw, f.forehead_y - 0.02 * fh)
+            let keep = |l: &[f32; 3]| delta_e(*l, skin) > 14.0 && !background.near(*l);
+            let crown: Vec<[f32; 3]> =
+                region_labs(img, cx - 0.4 * fw, f.forehead_y - 0.35 * fh, cx + 0.4 * fw, f.forehead_y - 0.02 * fh)
                     .into_iter()
                     .filter(keep)
                     .collect();
-            let mut sides: Vec<[u8; 3]> = region_pixels(
-                img,
-                f.face.x1 - 0.25 * fw,
-                f.eye_y - 0.2 * fh,
-                f.face.x1 + 0.02 * fw,
-                f.eye_y + 0.3 * fh,
-            );
-            sides.extend(region_pixels(
+            let mut sides: Vec<[f32; 3]> =
+                region_labs(img, f.face.x1 - 0.25 * fw, f.eye_y - 0.2 * fh, f.face.x1 + 0.02 * fw, f.eye_y + 0.3 * fh);
+            sides.extend(region_labs(
                 img,
                 f.face.x2 - 0.02 * fw,
                 f.eye_y - 0.2 * fh,
                 f.face.x2 + 0.25 * fw,
                 f.eye_y + 0.3 * fh,
             ));
-            let sides: Vec<[u8; 3]> = sides.into_iter().filter(keep).collect();
+            let sides: Vec<[f32; 3]> = sides.into_iter().filter(keep).collect();
             let mut hair = crown.clone();
             hair.extend_from_slice(&sides);
             m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
@@ -329,8 +393,8 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             m.brim_span = Some(
                 longest_horizontal_edge(img, cx - 0.9 * fw, f.forehead_y - 0.9 * fh, cx + 0.9 * fw, f.forehead_y) / fw,
             );
-            let crown_lab = median_lab(&crown.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
-            let side_lab = median_lab(&sides.iter().map(|p| colour::lab(*p)).collect::<Vec<_>>());
+            let crown_lab = median_lab(&crown);
+            let side_lab = median_lab(&sides);
             m.crown_contrast = match (crown_lab, side_lab) {
                 (Some(a), Some(b)) => Some(delta_e(a, b)),
                 _ => None,
@@ -340,9 +404,9 @@ pub fn measure(img: &RgbImage, bbox: BoundingBox, face: Option<FaceGeometry>) ->
             m.regions_from = "box fractions";
             let (tx1, tx2) = (bbox.x1 + 0.25 * bw, bbox.x2 - 0.25 * bw);
             let (ty1, ty2) = (bbox.y1 + 0.2 * bh, bbox.y1 + 0.45 * bh);
-            m.torso = stats(&region_pixels(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
+            m.torso = stats(&region_labs(img, tx1, ty1, tx2, ty2), colour::garment_name, &colour::GARMENT_COLOURS);
             m.stripes = stripe_strength(img, tx1, ty1, tx2, ty2);
-            let hair = region_pixels(img, bbox.x1 + 0.35 * bw, bbox.y1, bbox.x2 - 0.35 * bw, bbox.y1 + 0.06 * bh);
+            let hair = region_labs(img, bbox.x1 + 0.35 * bw, bbox.y1, bbox.x2 - 0.35 * bw, bbox.y1 + 0.06 * bh);
             m.hair = stats(&hair, colour::hair_name, &colour::HAIR_COLOURS);
         }
     }

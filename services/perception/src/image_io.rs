@@ -54,7 +54,8 @@ pub fn decode_file_bytes(bytes: &[u8]) -> Result<RgbImage, PerceptionError> {
         .map_err(|e| err(PerceptionErrorKind::CorruptImage, e.to_string()))?;
     reader.no_limits();
     let img = reader.decode().map_err(image_error)?;
-    Ok(img.to_rgb8())
+    // No copy when the image is RGB already (JPEG colour photos).
+    Ok(img.into_rgb8())
 }
 
 fn image_error(e: image::ImageError) -> PerceptionError {

@@ -180,8 +180,7 @@ fn cheek_colour(img: &RgbImage, points: &[(f32, f32, f32)], radius: f32) -> [f32
         if c.is_empty() {
             break;
         }
-        c.sort_by(f32::total_cmp);
-        *v = c[c.len() / 2];
+        *v = crate::appearance::median_of(&mut c);
     }
     m
 }

@@ -75,6 +75,10 @@ impl Model {
             .map_err(load)?
             .with_intra_threads(threads.max(1))
             .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
+            // Each session has its own pool; spinning workers of one model's pool would take the
+            // cores from the pre- and post-processing (and the next model) between runs.
+            .with_intra_op_spinning(false)
+            .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
             .commit_from_file(&path)
             .map_err(load)?;
         Ok(Self { name, session: Mutex::new(session), ort_nanos: AtomicU64::new(0) })
