@@ -6,11 +6,13 @@
 //!   used word2vec); n-grams up to three words, stop words dropped, so a multi-word label like
 //!   "living room with TV" can match "living room".
 //! - **Embedding prior** (the embedded default, no LLM): the clue itself is the one "answer",
-//!   scored contrastively: s_i = max over the clue's n-grams g (and the whole clue) of
+//!   scored contrastively: s_i = sum over the clue's n-grams g (and the whole clue) of
 //!   cos(label_i, g) − mean_j cos(label_j, g), at least 0, then divided by the best area's s (the
 //!   likeliest area has p = 1). Raw cosines of a short clue sit in a narrow band that w_e = 30
-//!   would barely separate, and a word like "employee" is near every office area; the
-//!   contrast keeps only what tells the areas apart.
+//!   would barely separate; the contrast keeps only what tells the areas apart. Summing (every
+//!   gram votes, as every answer does in the LLM prior) rather than taking the best gram keeps
+//!   one role word from deciding: "employee" resembles "office desks" more than "rest"
+//!   resembles "break room", but "taking a rest" speaks through several grams.
 //! - **Uniform**: every area 1 (CoW and CoW + indirect ignore language).
 
 use socrates_proto::PriorSource;
@@ -131,14 +133,16 @@ pub fn from_clue(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<
     let lv = emb.embed(labels)?;
     let refs: Vec<&str> = candidates.iter().map(String::as_str).collect();
     let cv = emb.embed(&refs)?;
-    // How much more a gram resembles this label than the average label: "employee" is near
-    // every office area and says little; "rest" points at the break room.
+    // How much more each gram resembles this label than the average label, summed over the
+    // grams: "employee" leans to the desks, "rest", "taking rest" and the whole clue to the
+    // break room.
     let s: Vec<f64> = lv
         .iter()
         .map(|l| {
             cv.iter()
                 .map(|c| cosine(l, c) - lv.iter().map(|o| cosine(o, c)).sum::<f64>() / lv.len() as f64)
-                .fold(0.0, f64::max)
+                .sum::<f64>()
+                .max(0.0)
         })
         .collect();
     let best = s.iter().copied().fold(0.0, f64::max);

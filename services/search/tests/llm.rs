@@ -228,6 +228,17 @@ async fn the_embedding_prior_ranks_the_paper_clues_and_missing_models_are_named(
         assert_eq!(map.labels()[argmax(&r.prior.p)], want, "{clue}: {:?}", r.prior.p);
         assert!(r.prior.p.iter().all(|p| (0.0..=1.0).contains(p)));
     }
+    // The office, where the role word ("employee", "employer", "staff") resembles "office desks"
+    // and only the activity tells the areas apart: the activity's grams outvote it.
+    let office =
+        AnnotatedMap::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office")).unwrap();
+    for (clue, want) in [("employer and doing a meeting", "meeting room"), ("staff and taking a rest", "break room")] {
+        let r = e.prior(&office, clue).await;
+        let labels = office.labels();
+        assert_eq!(labels[argmax(&r.prior.p)], want, "{clue}: {:?}", r.prior.p);
+        let desks = labels.iter().position(|l| *l == "office desks").unwrap();
+        assert!(r.prior.p[desks] < 0.5, "{clue}: the desks keep {:.2}", r.prior.p[desks]);
+    }
     // No embedder: uniform, said out loud.
     let r = PriorEngine::default().prior(&map, "dad").await;
     assert_eq!(r.prior.source, PriorSource::Uniform);
