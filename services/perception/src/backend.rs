@@ -255,6 +255,14 @@ impl Default for OracleNoise {
     }
 }
 
+impl OracleNoise {
+    /// No noise: every person in view is detected (the visible fraction still counts, so people
+    /// mostly hidden behind furniture can be missed) and every colour is read right.
+    pub fn exact() -> Self {
+        Self { floor: 1.0, edge_factor: 1.0, confusion: 0.0, ..Self::default() }
+    }
+}
+
 /// Half the simulator camera's horizontal field of view (90°), for the off-centre term.
 pub const SIM_HALF_FOV_RAD: f64 = std::f64::consts::FRAC_PI_4;
 

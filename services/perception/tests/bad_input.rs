@@ -134,6 +134,11 @@ fn the_oracle_misses_more_people_far_away_and_is_deterministic() {
     p.bearing_rad = 0.7;
     let far_edge = oracle.detection_probability(&p, std::f64::consts::FRAC_PI_4);
     assert!(near == 1.0 && far < 0.4 && far_edge < far, "{near} {far} {far_edge}");
+    // The exact oracle (the compose fault suite's) misses only what is hidden.
+    let exact = SimOracle { noise: socrates_perception::OracleNoise::exact() };
+    assert_eq!(exact.detection_probability(&p, std::f64::consts::FRAC_PI_4), 1.0);
+    p.visible_fraction = 0.5;
+    assert_eq!(exact.detection_probability(&p, std::f64::consts::FRAC_PI_4), 0.5);
     let a = handle(&oracle, &PerceptionRequest::Detect { inputs: vec![sim_input()] });
     let b = handle(&oracle, &PerceptionRequest::Detect { inputs: vec![sim_input()] });
     assert_eq!(a, b);

@@ -320,6 +320,11 @@ enum Command {
         /// it exact, for tests about something else (the compose fault suite).
         #[arg(long, value_parser = parse_probability)]
         sim_confusion: Option<f64>,
+        /// With `--backend sim`: an exact oracle, no missed detections (whatever the distance
+        /// or angle; walls and furniture still hide people) and no misread colours, for tests
+        /// about something else (the compose fault suite).
+        #[arg(long, conflicts_with = "sim_confusion")]
+        sim_exact: bool,
     },
     /// Map tools.
     Map {
@@ -752,11 +757,24 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::BenchPerception { photos, iterations, python, models, threads } => {
             perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads)
         }
-        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models, sim_confusion } => {
+        Command::Perception {
+            backend,
+            models,
+            vlm_url,
+            vlm_model,
+            vlm_timeout_s,
+            clip_models,
+            sim_confusion,
+            sim_exact,
+        } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
                 "sim" => {
-                    let mut noise = socrates_perception::OracleNoise::default();
+                    let mut noise = if sim_exact {
+                        socrates_perception::OracleNoise::exact()
+                    } else {
+                        socrates_perception::OracleNoise::default()
+                    };
                     noise.confusion = sim_confusion.unwrap_or(noise.confusion);
                     Arc::new(socrates_perception::SimOracle { noise })
                 }
