@@ -208,35 +208,14 @@ impl ColourSet {
 
     fn near(&self, l: [f32; 3]) -> bool {
         let (a, b, c) = Self::cell(l);
-        // A neighbouring cell whose box lies RADIUS or more from `l` cannot hold a close sample:
-        // skip it. Edge cells also hold values clamped into them, so they are never skipped.
-        let gaps = |v: f32, off: f32, k: i32, n: i32| -> [f32; 3] {
-            let lo = k as f32 * Self::RADIUS - off;
-            let below = if k - 1 <= 0 { 0.0 } else { (v - lo).max(0.0) };
-            let above = if k + 1 >= n - 1 { 0.0 } else { (lo + Self::RADIUS - v).max(0.0) };
-            [below, 0.0, above]
-        };
-        let (ga, gb, gc) =
-            (gaps(l[0], 0.0, a, Self::NL), gaps(l[1], 135.0, b, Self::NAB), gaps(l[2], 135.0, c, Self::NAB));
-        // A little beyond RADIUS, so rounding never skips a cell `delta_e` would accept.
-        let reach = (Self::RADIUS + 0.01) * (Self::RADIUS + 0.01);
-        for i in -1..=1i32 {
-            for j in -1..=1i32 {
-                for k in -1..=1i32 {
-                    let box_gap =
-                        ga[(i + 1) as usize].powi(2) + gb[(j + 1) as usize].powi(2) + gc[(k + 1) as usize].powi(2);
-                    if box_gap > reach {
-                        continue;
-                    }
-                    let hit = Self::index((a + i, b + j, c + k))
-                        .is_some_and(|x| self.cell_samples(x).iter().any(|s| delta_e(*s, l) < Self::RADIUS));
-                    if hit {
-                        return true;
-                    }
-                }
-            }
-        }
-        false
+        (-1..=1).any(|i| {
+            (-1..=1).any(|j| {
+                (-1..=1).any(|k| {
+                    Self::index((a + i, b + j, c + k))
+                        .is_some_and(|x| self.cell_samples(x).iter().any(|s| delta_e(*s, l) < Self::RADIUS))
+                })
+            })
+        })
     }
 }
 

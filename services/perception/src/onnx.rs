@@ -70,17 +70,17 @@ impl Model {
             return Err(ModelError::MissingModel(path));
         }
         let env = environment()?;
-        let load = |e: ort::Error| ModelError::Load { path: path.clone(), message: e.to_string() };
+        let load = |e: &dyn std::fmt::Display| ModelError::Load { path: path.clone(), message: e.to_string() };
         let session = Session::builder(env)
-            .map_err(load)?
+            .map_err(|e| load(&e))?
             .with_intra_threads(threads.max(1))
-            .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
+            .map_err(|e| load(&e))?
             // Each session has its own pool; spinning workers of one model's pool would take the
             // cores from the pre- and post-processing (and the next model) between runs.
             .with_intra_op_spinning(false)
-            .map_err(|e| ModelError::Load { path: path.clone(), message: e.to_string() })?
+            .map_err(|e| load(&e))?
             .commit_from_file(&path)
-            .map_err(load)?;
+            .map_err(|e| load(&e))?;
         Ok(Self { name, session: Mutex::new(session), ort_nanos: AtomicU64::new(0) })
     }
 
