@@ -90,6 +90,14 @@ async fn one_mission_is_one_trace_from_the_console_to_the_robot() {
 
     let mut fleet = Fleet(Vec::new());
     fleet.spawn("router", &["router".to_owned(), "--listen".to_owned(), router.clone()], &[]);
+    // A client that finds no router exits (as it should); on a loaded machine the router can
+    // take a moment to listen, so the others start once it does.
+    socrates_tests::within(Duration::from_secs(20), "the router listening", async {
+        while tokio::net::TcpStream::connect(("127.0.0.1", port.parse::<u16>().unwrap())).await.is_err() {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
     // Near the mom (kitchen), so the mission is short.
     fleet.spawn("robot", &with(&["robot", "--map", "maps/house", "--start", "3.5,2.5,-1.5"]), &[]);
     fleet.spawn("perception", &with(&["perception", "--backend", "sim"]), &[]);
