@@ -3,7 +3,7 @@
 work as the Rust offline backend (detect people; per person: face detection, face mesh, colour
 measurement of torso and hair), with onnxruntime + numpy + Pillow.
 
-    python3 reference.py --models DIR --photos DIR [--iterations N] [--threads T]
+    python3 reference.py --models DIR --photos DIR [--iterations N] [--threads T] [--in-flight K]
 
 Prints one JSON object: per-frame milliseconds (mean over iterations, per photo and overall),
 the time inside onnxruntime's run, and the people and faces found (to check both sides did the
@@ -14,21 +14,44 @@ import glob
 import json
 import math
 import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import onnxruntime as ort
 from PIL import Image
 
 ORT_SECONDS = 0.0
+# Intervals of ORT runs (start, end), for the pipelined pass's busy time (their union).
+ORT_INTERVALS = None
+ORT_LOCK = threading.Lock()
 
 
 def run(sess, feeds, outputs):
     global ORT_SECONDS
     t = time.perf_counter()
-    out = sess.run(outputs, feeds)
-    ORT_SECONDS += time.perf_counter() - t
-    return out
+    result = sess.run(outputs, feeds)
+    end = time.perf_counter()
+    with ORT_LOCK:
+        ORT_SECONDS += end - t
+        if ORT_INTERVALS is not None:
+            ORT_INTERVALS.append((t, end))
+    return result
+
+
+def union_seconds(intervals):
+    total, cur_start, cur_end = 0.0, None, None
+    for s, e in sorted(intervals):
+        if cur_end is None or s > cur_end:
+            if cur_end is not None:
+                total += cur_end - cur_start
+            cur_start, cur_end = s, e
+        else:
+            cur_end = max(cur_end, e)
+    if cur_end is not None:
+        total += cur_end - cur_start
+    return total
 
 
 def sigmoid(x):
@@ -184,6 +207,7 @@ def main():
     ap.add_argument("--photos", required=True)
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--in-flight", type=int, default=2)
     a = ap.parse_args()
     models = Models(a.models, a.threads)
     photos = sorted(glob.glob(os.path.join(a.photos, "*.jpg")) + glob.glob(os.path.join(a.photos, "*.png")))
@@ -207,11 +231,28 @@ def main():
                     people += len(found)
                     faces += sum(m["face"] for m in ms)
     frames = len(photos) * a.iterations
+
+    # Pipelined, as the Rust side's batch path: --in-flight frames at once (ONNX Runtime releases
+    # the GIL while it runs).
+    def frame(p):
+        img = np.asarray(Image.open(p).convert("RGB"))
+        return [measure(img, models, person) for person in models.people(img)]
+
+    global ORT_INTERVALS
+    ORT_INTERVALS = []
+    t = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=a.in_flight) as pool:
+        list(pool.map(frame, photos * a.iterations))
+    piped = time.perf_counter() - t
+    piped_ort = union_seconds(ORT_INTERVALS)
+    ORT_INTERVALS = None
     print(json.dumps({
         "implementation": "python",
         "frames": frames,
         "ms_per_frame": total * 1000 / frames,
         "ort_ms_per_frame": ORT_SECONDS * 1000 / frames,
+        "pipelined_ms_per_frame": piped * 1000 / frames,
+        "pipelined_ort_ms_per_frame": piped_ort * 1000 / frames,
         "per_photo_ms": {k: sum(v) / len(v) for k, v in per_photo.items()},
         "people": people,
         "faces": faces,

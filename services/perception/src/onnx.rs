@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
 
 use ort::session::Session;
 
@@ -47,6 +48,51 @@ pub fn environment() -> Result<&'static ort::environment::Environment, ModelErro
         .map_err(Clone::clone)
 }
 
+/// Wall time during which at least one ONNX Runtime run was in flight in this process (the
+/// union of the runs' intervals, so runs that overlap on several threads count once): with a
+/// pipelined batch, the time *outside* ONNX Runtime is the wall time minus this.
+pub fn ort_busy_time() -> Duration {
+    ACTIVITY.lock().map_or(Duration::ZERO, |a| a.busy + a.since.map_or(Duration::ZERO, |t| t.elapsed()))
+}
+
+#[derive(Debug)]
+struct Activity {
+    in_flight: usize,
+    /// When the current busy stretch began (`None` while idle).
+    since: Option<Instant>,
+    busy: Duration,
+}
+
+static ACTIVITY: Mutex<Activity> = Mutex::new(Activity { in_flight: 0, since: None, busy: Duration::ZERO });
+
+/// Marks one run in flight until dropped (a failed run still ends its stretch).
+struct InFlight;
+
+impl InFlight {
+    fn begin() -> Self {
+        if let Ok(mut a) = ACTIVITY.lock() {
+            if a.in_flight == 0 {
+                a.since = Some(Instant::now());
+            }
+            a.in_flight += 1;
+        }
+        InFlight
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        if let Ok(mut a) = ACTIVITY.lock() {
+            a.in_flight = a.in_flight.saturating_sub(1);
+            if a.in_flight == 0 {
+                if let Some(t) = a.since.take() {
+                    a.busy += t.elapsed();
+                }
+            }
+        }
+    }
+}
+
 /// The model folder from `SOCRATES_MODELS`.
 pub fn model_dir_from_env() -> Result<PathBuf, ModelError> {
     std::env::var_os("SOCRATES_MODELS").map(PathBuf::from).ok_or(ModelError::NoModelDir)
@@ -85,8 +131,8 @@ impl Model {
     }
 
     /// Total time spent inside ONNX Runtime so far.
-    pub fn ort_time(&self) -> std::time::Duration {
-        std::time::Duration::from_nanos(self.ort_nanos.load(Ordering::Relaxed))
+    pub fn ort_time(&self) -> Duration {
+        Duration::from_nanos(self.ort_nanos.load(Ordering::Relaxed))
     }
 
     /// Runs the model on two named i64 inputs (token ids and attention mask) and returns the
@@ -114,8 +160,11 @@ impl Model {
             .map_err(fail)?;
         let mut session =
             self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
-        let started = std::time::Instant::now();
-        let result = session.run(tensors).map_err(fail)?;
+        let started = Instant::now();
+        let result = {
+            let _in_flight = InFlight::begin();
+            session.run(tensors).map_err(fail)?
+        };
         self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
         extract(self.name, &result, outputs)
     }
@@ -131,8 +180,11 @@ impl Model {
         let tensor = ort::value::Tensor::from_array(input).map_err(fail)?;
         let mut session =
             self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
-        let started = std::time::Instant::now();
-        let result = session.run(ort::inputs![input_name => tensor]).map_err(fail)?;
+        let started = Instant::now();
+        let result = {
+            let _in_flight = InFlight::begin();
+            session.run(ort::inputs![input_name => tensor]).map_err(fail)?
+        };
         self.ort_nanos.fetch_add(started.elapsed().as_nanos() as u64, Ordering::Relaxed);
         extract(self.name, &result, outputs)
     }

@@ -6,7 +6,8 @@
 
 use std::path::PathBuf;
 
-use socrates_perception::{eval, image_io, OfflineBackend};
+use socrates_perception::{eval, image_io, onnx, service, OfflineBackend};
+use socrates_proto::{Image, ImageEncoding, PerceptionInput, PerceptionReply, PerceptionRequest};
 
 fn env_dir(var: &str) -> PathBuf {
     let v = std::env::var_os(var)
@@ -124,4 +125,42 @@ fn a_missing_model_file_is_named_at_start_up() {
     }
     let err = OfflineBackend::load(dir.path(), 1).unwrap_err();
     assert!(err.to_string().contains("face_landmark.onnx"), "{err}");
+}
+
+#[test]
+fn a_pipelined_batch_answers_as_one_image_at_a_time_and_overlapping_runs_count_once() {
+    let b = backend();
+    let dir = env_dir("SOCRATES_DATA").join("people");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 4, "the labelled photos");
+    let inputs: Vec<PerceptionInput> = files
+        .iter()
+        .map(|f| {
+            let data = std::fs::read(f).unwrap();
+            let img = image_io::decode_file_bytes(&data).unwrap();
+            let image = Image { encoding: ImageEncoding::Jpeg, width: img.width(), height: img.height(), data };
+            PerceptionInput { image, sim_truth: None }
+        })
+        .collect();
+    let detect = |inputs: Vec<PerceptionInput>| match service::handle(&b, &PerceptionRequest::Detect { inputs }) {
+        PerceptionReply::Detect(r) => r,
+        other => panic!("{other:?}"),
+    };
+    let one_by_one: Vec<_> = inputs.iter().map(|i| detect(vec![i.clone()]).remove(0)).collect();
+    let models_before = b.models().ort_time();
+    let (busy_before, started) = (onnx::ort_busy_time(), std::time::Instant::now());
+    let batch = detect(inputs.clone());
+    let (wall, busy) = (started.elapsed(), onnx::ort_busy_time() - busy_before);
+    let summed = b.models().ort_time() - models_before;
+    assert_eq!(batch, one_by_one, "same people, same order, batched or not");
+    assert!(batch.iter().all(|r| r.as_ref().is_ok_and(|p| !p.is_empty())), "{batch:?}");
+    // Busy time is the union of the runs' intervals: within the wall time, never more than the
+    // runs' summed durations (more when they overlapped on two threads).
+    assert!(busy > std::time::Duration::ZERO && busy <= wall, "busy {busy:?} wall {wall:?}");
+    assert!(busy <= summed + std::time::Duration::from_millis(1), "busy {busy:?} summed {summed:?}");
 }

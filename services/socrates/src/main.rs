@@ -293,6 +293,9 @@ enum Command {
         /// ONNX Runtime intra-op threads (both sides).
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Frames in flight in the pipelined pass (both sides).
+        #[arg(long, default_value_t = socrates_perception::service::PIPELINE_DEPTH)]
+        in_flight: usize,
     },
     /// Run the perception service alone.
     Perception {
@@ -754,8 +757,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::AppearanceEval { cases, json, per_case, models } => {
             perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
         }
-        Command::BenchPerception { photos, iterations, python, models, threads } => {
-            perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads)
+        Command::BenchPerception { photos, iterations, python, models, threads, in_flight } => {
+            perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads, in_flight.max(1))
         }
         Command::Perception {
             backend,

@@ -151,7 +151,14 @@ pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, mod
 
 /// `socrates bench-perception`: per-frame time of detect + appearance + gaze on a folder of
 /// photos, Rust and the Python reference side by side in one run.
-pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Path>, threads: usize) -> Result<()> {
+pub fn bench(
+    photos: &Path,
+    iterations: usize,
+    python: &Path,
+    models: Option<&Path>,
+    threads: usize,
+    in_flight: usize,
+) -> Result<()> {
     let dir = match models {
         Some(d) => d.to_owned(),
         None => onnx::model_dir_from_env()?,
@@ -165,36 +172,52 @@ pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Pa
     files.sort();
     anyhow::ensure!(!files.is_empty(), "no .jpg or .png photos in {}", photos.display());
     let constraints = text::parse("wearing a white shirt with black hair")?;
-    let pb = ProgressBar::new(((iterations + 1) * files.len()) as u64);
-    let (mut total, mut people, mut faces) = (std::time::Duration::ZERO, 0, 0);
-    let mut ort_at_start = std::time::Duration::ZERO;
-    for it in 0..=iterations {
-        if it == 1 {
-            ort_at_start = backend.models().ort_time();
+    // One frame: decode, detect, faces and landmarks, appearance, gaze. Returns (people, faces).
+    let frame = |f: &PathBuf| -> Result<(usize, usize)> {
+        let bytes = std::fs::read(f).with_context(|| format!("reading {}", f.display()))?;
+        let img = image_io::decode_file_bytes(&bytes).map_err(|e| anyhow::anyhow!(e.message))?;
+        let found = backend.people(&img)?;
+        for p in &found {
+            let m = backend.measure(&img, p);
+            std::hint::black_box(socrates_perception::appearance::judge(&constraints, &m));
+            std::hint::black_box(OfflineBackend::gaze(p));
         }
+        Ok((found.len(), found.iter().filter(|p| p.face.is_some()).count()))
+    };
+    let pb = ProgressBar::new(((2 * iterations + 1) * files.len()) as u64);
+    // Warm-up pass (first runs allocate ONNX Runtime's arenas), not timed.
+    let mut people_faces = (0, 0);
+    for f in &files {
+        let (p, fc) = frame(f)?;
+        people_faces = (people_faces.0 + p, people_faces.1 + fc);
+        pb.inc(1);
+    }
+    let (people, faces) = people_faces;
+    // Latency: one frame at a time, as a single camera query is answered.
+    let (started, ort_at_start) = (std::time::Instant::now(), onnx::ort_busy_time());
+    for _ in 0..iterations {
         for f in &files {
-            let started = std::time::Instant::now();
-            let img = image_io::decode_file_bytes(&std::fs::read(f)?).map_err(|e| anyhow::anyhow!(e.message))?;
-            let found = backend.people(&img)?;
-            for p in &found {
-                let m = backend.measure(&img, p);
-                std::hint::black_box(socrates_perception::appearance::judge(&constraints, &m));
-                std::hint::black_box(OfflineBackend::gaze(p));
-            }
-            if it > 0 {
-                total += started.elapsed();
-                if it == 1 {
-                    people += found.len();
-                    faces += found.iter().filter(|p| p.face.is_some()).count();
-                }
-            }
+            frame(f)?;
             pb.inc(1);
         }
     }
+    let sequential = (started.elapsed(), onnx::ort_busy_time() - ort_at_start);
+    // Throughput: the service's batch path, PIPELINE_DEPTH frames in flight, so one frame's
+    // decoding and measuring overlap another's inference.
+    let batch: Vec<PathBuf> = (0..iterations).flat_map(|_| files.iter().cloned()).collect();
+    let (started, ort_at_start) = (std::time::Instant::now(), onnx::ort_busy_time());
+    let results = socrates_perception::service::map_batch(&batch, in_flight, |f| {
+        let r = frame(f);
+        pb.inc(1);
+        r
+    });
+    let pipelined = (started.elapsed(), onnx::ort_busy_time() - ort_at_start);
+    results.into_iter().collect::<Result<Vec<_>>>()?;
     pb.finish_and_clear();
     let frames = (iterations * files.len()) as f64;
-    let rust_ms = total.as_secs_f64() * 1000.0 / frames;
-    let rust_ort = (backend.models().ort_time() - ort_at_start).as_secs_f64() * 1000.0 / frames;
+    let per_frame = |d: std::time::Duration| d.as_secs_f64() * 1000.0 / frames;
+    let (rust_ms, rust_ort) = (per_frame(sequential.0), per_frame(sequential.1));
+    let (piped_ms, piped_ort) = (per_frame(pipelined.0), per_frame(pipelined.1));
 
     let out = std::process::Command::new("python3")
         .arg(python)
@@ -206,6 +229,8 @@ pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Pa
         .arg(iterations.to_string())
         .arg("--threads")
         .arg(threads.to_string())
+        .arg("--in-flight")
+        .arg(in_flight.to_string())
         .output()
         .with_context(|| format!("running {}", python.display()))?;
     anyhow::ensure!(out.status.success(), "python reference failed: {}", String::from_utf8_lossy(&out.stderr));
@@ -232,7 +257,30 @@ pub fn bench(photos: &Path, iterations: usize, python: &Path, models: Option<&Pa
         py["people"],
         py["faces"]
     );
-    println!("rust / python time: {:.2}", rust_ms / py_ms);
+    println!(
+        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
+        &format!("rust x{in_flight}"),
+        piped_ms,
+        piped_ort,
+        100.0 * (piped_ms - piped_ort) / piped_ms,
+        people,
+        faces
+    );
+    let py_piped_ms = py["pipelined_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
+    let py_piped_ort = py["pipelined_ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
+        &format!("python x{in_flight}"),
+        py_piped_ms,
+        py_piped_ort,
+        100.0 * (py_piped_ms - py_piped_ort) / py_piped_ms,
+        py["people"],
+        py["faces"]
+    );
+    println!(
+        "x{in_flight}: {in_flight} frames in flight (the service's batch path); ORT ms there is the wall time with a run in flight"
+    );
+    println!("rust / python time: {:.2} one frame at a time, {:.2} pipelined", rust_ms / py_ms, piped_ms / py_piped_ms);
     Ok(())
 }
 
