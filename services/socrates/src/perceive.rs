@@ -238,45 +238,18 @@ pub fn bench(
     let py_ms = py["ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     let py_ort = py["ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     println!("{} photos x {iterations} iterations, {threads} ONNX Runtime threads", files.len());
-    println!("{:<8} {:>10} {:>10} {:>12} {:>7} {:>6}", "", "ms/frame", "ORT ms", "outside ORT", "people", "faces");
-    println!(
-        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
-        "rust",
-        rust_ms,
-        rust_ort,
-        100.0 * (rust_ms - rust_ort) / rust_ms,
-        people,
-        faces
-    );
-    println!(
-        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
-        "python",
-        py_ms,
-        py_ort,
-        100.0 * (py_ms - py_ort) / py_ms,
-        py["people"],
-        py["faces"]
-    );
-    println!(
-        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
-        &format!("rust x{in_flight}"),
-        piped_ms,
-        piped_ort,
-        100.0 * (piped_ms - piped_ort) / piped_ms,
-        people,
-        faces
-    );
     let py_piped_ms = py["pipelined_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     let py_piped_ort = py["pipelined_ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
-    println!(
-        "{:<8} {:>10.1} {:>10.1} {:>11.1}% {:>7} {:>6}",
-        &format!("python x{in_flight}"),
-        py_piped_ms,
-        py_piped_ort,
-        100.0 * (py_piped_ms - py_piped_ort) / py_piped_ms,
-        py["people"],
-        py["faces"]
-    );
+    let (py_people, py_faces) = (py["people"].to_string(), py["faces"].to_string());
+    let (people, faces) = (people.to_string(), faces.to_string());
+    println!("{:<10} {:>10} {:>10} {:>12} {:>7} {:>6}", "", "ms/frame", "ORT ms", "outside ORT", "people", "faces");
+    let row = |name: &str, ms: f64, ort: f64, people: &str, faces: &str| {
+        println!("{name:<10} {ms:>10.1} {ort:>10.1} {:>11.1}% {people:>7} {faces:>6}", 100.0 * (ms - ort) / ms);
+    };
+    row("rust", rust_ms, rust_ort, &people, &faces);
+    row("python", py_ms, py_ort, &py_people, &py_faces);
+    row(&format!("rust x{in_flight}"), piped_ms, piped_ort, &people, &faces);
+    row(&format!("python x{in_flight}"), py_piped_ms, py_piped_ort, &py_people, &py_faces);
     println!(
         "x{in_flight}: {in_flight} frames in flight (the service's batch path); ORT ms there is the wall time with a run in flight"
     );
