@@ -58,17 +58,28 @@ const FACE_THRESHOLD: f32 = 0.5;
 impl OfflineModels {
     /// Loads the three models from `dir` (every file must exist; the error names the missing one).
     pub fn load(dir: &Path, threads: usize) -> Result<Self, ModelError> {
+        Self::load_pool(dir, threads, 1)
+    }
+
+    /// Loads `sessions` sessions of each model (frames a pipelined batch runs through a model
+    /// at once), each with `threads` intra-op threads.
+    pub fn load_pool(dir: &Path, threads: usize, sessions: usize) -> Result<Self, ModelError> {
         for f in [YOLOX_FILE, BLAZEFACE_FILE, FACE_MESH_FILE] {
             if !dir.join(f).exists() {
                 return Err(ModelError::MissingModel(dir.join(f)));
             }
         }
         Ok(Self {
-            yolox: Model::load(dir, YOLOX_FILE, "yolox_nano", threads)?,
-            blazeface: Model::load(dir, BLAZEFACE_FILE, "blazeface", threads)?,
-            mesh: Model::load(dir, FACE_MESH_FILE, "face_mesh", threads)?,
+            yolox: Model::load_pool(dir, YOLOX_FILE, "yolox_nano", threads, sessions)?,
+            blazeface: Model::load_pool(dir, BLAZEFACE_FILE, "blazeface", threads, sessions)?,
+            mesh: Model::load_pool(dir, FACE_MESH_FILE, "face_mesh", threads, sessions)?,
             anchors: blazeface_anchors(),
         })
+    }
+
+    /// Sessions of each model (frames that can run one model at once).
+    pub fn sessions(&self) -> usize {
+        self.yolox.sessions().min(self.blazeface.sessions()).min(self.mesh.sessions())
     }
 
     /// Time spent inside ONNX Runtime by all three models so far.

@@ -40,7 +40,12 @@ pub struct PersonView {
 
 impl OfflineBackend {
     pub fn load(model_dir: &Path, threads: usize) -> Result<Self, ModelError> {
-        Ok(Self { models: OfflineModels::load(model_dir, threads)? })
+        Self::load_pool(model_dir, threads, 1)
+    }
+
+    /// With `sessions` sessions of each model (see [`OfflineModels::load_pool`]).
+    pub fn load_pool(model_dir: &Path, threads: usize, sessions: usize) -> Result<Self, ModelError> {
+        Ok(Self { models: OfflineModels::load_pool(model_dir, threads, sessions)? })
     }
 
     pub fn models(&self) -> &OfflineModels {

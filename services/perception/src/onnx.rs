@@ -98,36 +98,73 @@ pub fn model_dir_from_env() -> Result<PathBuf, ModelError> {
     std::env::var_os("SOCRATES_MODELS").map(PathBuf::from).ok_or(ModelError::NoModelDir)
 }
 
-/// A loaded model. `ort` sessions need `&mut` to run; the mutex lets one model serve a batch
-/// from several threads in turn.
+/// A loaded model. `ort` sessions need `&mut` to run: a model holds one or more sessions of
+/// the same file, each behind a mutex, so a pipelined batch runs as many frames through it at
+/// once as it has sessions (more wait their turn).
 #[derive(Debug)]
 pub struct Model {
     pub name: &'static str,
-    session: Mutex<Session>,
+    sessions: Vec<Mutex<Session>>,
     /// Time spent inside ONNX Runtime's `run`, nanoseconds (for the benchmark's "outside ORT").
     ort_nanos: AtomicU64,
 }
 
 impl Model {
-    /// Loads `dir/file` with `threads` intra-op threads.
+    /// Loads `dir/file` with `threads` intra-op threads (one session).
     pub fn load(dir: &Path, file: &str, name: &'static str, threads: usize) -> Result<Self, ModelError> {
+        Self::load_pool(dir, file, name, threads, 1)
+    }
+
+    /// Loads `copies` sessions of `dir/file`, each with `threads` intra-op threads.
+    pub fn load_pool(
+        dir: &Path,
+        file: &str,
+        name: &'static str,
+        threads: usize,
+        copies: usize,
+    ) -> Result<Self, ModelError> {
         let path = dir.join(file);
         if !path.exists() {
             return Err(ModelError::MissingModel(path));
         }
         let env = environment()?;
         let load = |e: &dyn std::fmt::Display| ModelError::Load { path: path.clone(), message: e.to_string() };
-        let session = Session::builder(env)
-            .map_err(|e| load(&e))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| load(&e))?
-            // Each session has its own pool; spinning workers of one model's pool would take the
-            // cores from the pre- and post-processing (and the next model) between runs.
-            .with_intra_op_spinning(false)
-            .map_err(|e| load(&e))?
-            .commit_from_file(&path)
-            .map_err(|e| load(&e))?;
-        Ok(Self { name, session: Mutex::new(session), ort_nanos: AtomicU64::new(0) })
+        let sessions = (0..copies.max(1))
+            .map(|_| {
+                Session::builder(env)
+                    .map_err(|e| load(&e))?
+                    .with_intra_threads(threads.max(1))
+                    .map_err(|e| load(&e))?
+                    // Each session has its own pool; spinning workers of one model's pool would
+                    // take the cores from the pre- and post-processing (and the next model)
+                    // between runs.
+                    .with_intra_op_spinning(false)
+                    .map_err(|e| load(&e))?
+                    .commit_from_file(&path)
+                    .map(Mutex::new)
+                    .map_err(|e| load(&e))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { name, sessions, ort_nanos: AtomicU64::new(0) })
+    }
+
+    /// Sessions of this model (frames it can run at once).
+    pub fn sessions(&self) -> usize {
+        self.sessions.len()
+    }
+
+    /// A free session if there is one, else the first (waiting for it).
+    fn session(&self) -> Result<std::sync::MutexGuard<'_, Session>, ModelError> {
+        for s in &self.sessions {
+            if let Ok(guard) = s.try_lock() {
+                return Ok(guard);
+            }
+        }
+        self.sessions
+            .first()
+            .ok_or(ModelError::Inference { model: self.name, message: "no session".into() })?
+            .lock()
+            .map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })
     }
 
     /// Total time spent inside ONNX Runtime so far.
@@ -158,8 +195,7 @@ impl Model {
             .map(|(name, a)| Ok((name, ort::session::SessionInputValue::from(ort::value::Tensor::from_array(a)?))))
             .collect::<Result<Vec<_>, ort::Error>>()
             .map_err(fail)?;
-        let mut session =
-            self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
+        let mut session = self.session()?;
         let started = Instant::now();
         let result = {
             let _in_flight = InFlight::begin();
@@ -178,8 +214,7 @@ impl Model {
     ) -> Result<Vec<Vec<f32>>, ModelError> {
         let fail = |e: ort::Error| ModelError::Inference { model: self.name, message: e.to_string() };
         let tensor = ort::value::Tensor::from_array(input).map_err(fail)?;
-        let mut session =
-            self.session.lock().map_err(|_| ModelError::Inference { model: self.name, message: "poisoned".into() })?;
+        let mut session = self.session()?;
         let started = Instant::now();
         let result = {
             let _in_flight = InFlight::begin();

@@ -129,7 +129,10 @@ fn a_missing_model_file_is_named_at_start_up() {
 
 #[test]
 fn a_pipelined_batch_answers_as_one_image_at_a_time_and_overlapping_runs_count_once() {
-    let b = backend();
+    env_dir("ORT_DYLIB_PATH");
+    // As the service loads them: one one-thread session of each model per frame in flight.
+    let b = OfflineBackend::load_pool(&env_dir("SOCRATES_MODELS"), 1, service::PIPELINE_DEPTH).unwrap();
+    assert_eq!(b.models().sessions(), service::PIPELINE_DEPTH);
     let dir = env_dir("SOCRATES_DATA").join("people");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
@@ -160,7 +163,7 @@ fn a_pipelined_batch_answers_as_one_image_at_a_time_and_overlapping_runs_count_o
     assert_eq!(batch, one_by_one, "same people, same order, batched or not");
     assert!(batch.iter().all(|r| r.as_ref().is_ok_and(|p| !p.is_empty())), "{batch:?}");
     // Busy time is the union of the runs' intervals: within the wall time, never more than the
-    // runs' summed durations (more when they overlapped on two threads).
+    // runs' summed durations (more when they overlapped in two sessions).
     assert!(busy > std::time::Duration::ZERO && busy <= wall, "busy {busy:?} wall {wall:?}");
     assert!(busy <= summed + std::time::Duration::from_millis(1), "busy {busy:?} summed {summed:?}");
 }

@@ -132,7 +132,9 @@ pub fn visit(p: (f64, f64), history: &[(f64, f64)], t_g: f64) -> bool {
 
 /// A viewpoint about `distance` from the person at `person`, on the robot's side: the ideal
 /// point on the line from the person towards the robot if it is reachable and sees the
-/// person, else the nearest such cell within 1.5 m of it. `None` when there is none.
+/// person, else the nearest such cell within 1.5 m of it, else (when `anywhere`) the reachable
+/// cell between 1.5 m and `distance` from the person that sees them with the shortest path from
+/// the robot. `None` when there is none.
 pub fn viewpoint(
     map: &AnnotatedMap,
     planner: &GridPlanner,
@@ -140,6 +142,7 @@ pub fn viewpoint(
     robot: (f64, f64),
     person: (f64, f64),
     distance: f64,
+    anywhere: bool,
 ) -> Option<(f64, f64)> {
     let (dx, dy) = (robot.0 - person.0, robot.1 - person.1);
     let d = dx.hypot(dy).max(1e-6);
@@ -164,5 +167,30 @@ pub fn viewpoint(
             }
         }
     }
+    if best.is_some() || !anywhere {
+        return best.map(|(p, _)| p);
+    }
+    // Nothing near the ideal point (a table or a wall between): the reachable cell that sees
+    // the person from between `MIN_VIEW_M` and `distance` away with the shortest path.
+    let w = map.grid.width();
+    let r = (distance / res).ceil() as i64;
+    let mut best: Option<((f64, f64), f64)> = None;
+    for j in -r..=r {
+        for i in -r..=r {
+            let p = (person.0 + i as f64 * res, person.1 + j as f64 * res);
+            let from_person = (p.0 - person.0).hypot(p.1 - person.1);
+            if !(MIN_VIEW_M..=distance).contains(&from_person) {
+                continue;
+            }
+            let Some((cx, cy)) = map.grid.cell_of(p.0, p.1) else { continue };
+            let path = dist[cy * w + cx];
+            if path.is_finite() && best.is_none_or(|(_, b)| path < b) && good(p) {
+                best = Some((p, path));
+            }
+        }
+    }
     best.map(|(p, _)| p)
 }
+
+/// The fallback viewpoint stays at least this far from the person, metres.
+const MIN_VIEW_M: f64 = 1.5;

@@ -61,9 +61,12 @@ pub struct SearchConfig {
     /// An approach follows the search: a confirmed person ends the search in
     /// [`MissionPhase::Approaching`] instead of `Succeeded`.
     pub hand_off: bool,
-    /// Before leaving an area, look again (from where the robot then is) at the people in it
-    /// who nearly matched.
+    /// Before leaving an area, look again at the people in it who nearly matched.
     pub second_looks: bool,
+    /// A second look is from about this far (nearer than the first: a model misreads less
+    /// from nearer), metres, from any reachable point that sees the person; when they are not
+    /// seen from there, once more from `min_view_distance_m` + 0.5 m.
+    pub second_look_distance_m: f64,
 }
 
 impl SearchConfig {
@@ -87,6 +90,7 @@ impl SearchConfig {
             passes: 2,
             hand_off: false,
             second_looks: true,
+            second_look_distance_m: 4.0,
         }
     }
 }
@@ -142,6 +146,15 @@ pub struct MissionOutcome {
 enum Step {
     Found(Found),
     Continue,
+}
+
+/// How a verification went.
+enum Check {
+    Found(Found),
+    /// The appearance was checked (and the operator asked, where it matched): not the person.
+    Checked,
+    /// The person was not in view from the viewpoint (or perception failed): nothing learned.
+    NotSeen,
 }
 
 enum Travel {
@@ -490,8 +503,9 @@ impl<P: Platform> Search<'_, P> {
         }
     }
 
-    /// Before leaving an area searched in vain: a second look, from where the robot is now, at
-    /// each person in it who nearly matched, nearest first. A model misreads a colour now and
+    /// Before leaving an area searched in vain: a second look, from nearer than the first, at
+    /// each person in it who nearly matched, nearest first (when they are not in view from
+    /// there, once more from nearer still). A model misreads a colour now and
     /// then, and the same view gives it the same answer; a new view an independent one. Costs
     /// path only when the area did not give the target up.
     async fn second_looks(&mut self, area: usize) -> Result<Step, Failure> {
@@ -521,8 +535,16 @@ impl<P: Platform> Search<'_, P> {
                 format!("the person at ({:.1}, {:.1}) nearly matched: looking again", person.0, person.1),
             )
             .await;
-            if let Step::Found(f) = self.verify(person).await? {
-                return Ok(Step::Found(f));
+            // Nearer than the first look, from any reachable point that sees them (the first
+            // look's line of sight may be the only one across a table); not seen from there,
+            // once more from nearer still.
+            let nearer = self.cfg.min_view_distance_m + 0.5;
+            for want in [self.cfg.second_look_distance_m, nearer] {
+                match self.verify(person, want, true).await? {
+                    Check::Found(f) => return Ok(Step::Found(f)),
+                    Check::Checked => break,
+                    Check::NotSeen => self.check_budget().await?,
+                }
             }
             self.check_budget().await?;
         }
@@ -610,7 +632,7 @@ impl<P: Platform> Search<'_, P> {
                 continue;
             }
             self.event(Severity::Info, "person_seen", format!("a person at ({:.1}, {:.1})", person.0, person.1)).await;
-            if let Step::Found(f) = self.verify(person).await? {
+            if let Check::Found(f) = self.verify(person, self.cfg.view_distance_m, false).await? {
                 return Ok(Step::Found(f));
             }
             self.set_phase(MissionPhase::LocalSearch { area: self.area.clone() }).await;
@@ -618,20 +640,23 @@ impl<P: Platform> Search<'_, P> {
         Ok(Step::Continue)
     }
 
-    /// Moves to a viewpoint about `view_distance_m` from the person, centres them, and checks
-    /// their appearance.
-    async fn verify(&mut self, person: (f64, f64)) -> Result<Step, Failure> {
+    /// Moves to a viewpoint about `view` metres from the person (unless they are already
+    /// between `min_view_distance_m` and `view + view_tolerance_m` away), centres them, and
+    /// checks their appearance.
+    async fn verify(&mut self, person: (f64, f64), view: f64, anywhere: bool) -> Result<Check, Failure> {
         self.set_phase(MissionPhase::Verifying).await;
         let here = self.pose().await?;
         let d = (person.0 - here.x).hypot(person.1 - here.y);
         let cfg = self.cfg;
-        if d > cfg.view_distance_m + cfg.view_tolerance_m || d < cfg.min_view_distance_m {
-            let want = if d < cfg.min_view_distance_m { cfg.min_view_distance_m + 0.5 } else { cfg.view_distance_m };
+        if d > view + cfg.view_tolerance_m || d < cfg.min_view_distance_m {
+            let want = if d < cfg.min_view_distance_m { cfg.min_view_distance_m + 0.5 } else { view };
             let dist = self
                 .planner
                 .distances_from((here.x, here.y))
                 .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
-            if let Some(vp) = explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), person, want) {
+            if let Some(vp) =
+                explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), person, want, anywhere)
+            {
                 self.drive(vp).await?;
                 self.check_budget().await?;
             }
@@ -648,7 +673,7 @@ impl<P: Platform> Search<'_, P> {
             Err(e) => {
                 self.event(Severity::Warning, "perception", e.to_string()).await;
                 mark_checked(self);
-                return Ok(Step::Continue);
+                return Ok(Check::NotSeen);
             }
         };
         // The detection that is the same person.
@@ -660,7 +685,7 @@ impl<P: Platform> Search<'_, P> {
         let Some((bbox, _)) = target else {
             self.event(Severity::Info, "lost", "the person is not in view from the viewpoint".into()).await;
             mark_checked(self);
-            return Ok(Step::Continue);
+            return Ok(Check::NotSeen);
         };
         let answer = match self.platform.appearance(&frame, Some(bbox), &self.request.appearance).await {
             Ok(a) => a,
@@ -668,7 +693,7 @@ impl<P: Platform> Search<'_, P> {
             Err(e) => {
                 self.event(Severity::Warning, "perception", e.to_string()).await;
                 mark_checked(self);
-                return Ok(Step::Continue);
+                return Ok(Check::NotSeen);
             }
         };
         let evidence: Vec<String> =
@@ -683,9 +708,12 @@ impl<P: Platform> Search<'_, P> {
             if near_miss && !known {
                 self.near_misses.push((person, false));
             }
-            return Ok(Step::Continue);
+            return Ok(Check::Checked);
         }
-        self.ask(&frame, bbox, answer.score, answer.evidence, person).await
+        Ok(match self.ask(&frame, bbox, answer.score, answer.evidence, person).await? {
+            Step::Found(f) => Check::Found(f),
+            Step::Continue => Check::Checked,
+        })
     }
 
     /// "Is this the person?"

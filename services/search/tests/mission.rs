@@ -282,3 +282,26 @@ fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
         without.result.as_ref().map(|_| ())
     );
 }
+
+/// The office's boss sits at the meeting table; from the far side of the room the line towards
+/// the robot crosses the table, so no viewpoint lies near it. A second look then takes the
+/// reachable point that sees them with the shortest path (the first look's failure mode: the
+/// robot stayed put 6 m away, missed them and left the room).
+#[test]
+fn a_viewpoint_off_the_line_of_approach_is_found_when_the_line_is_blocked() {
+    let office = EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office")).unwrap();
+    let map = &office.map;
+    let planner = GridPlanner::new(&map.grid, PLAN_RADIUS_M);
+    let person = (21.2, 15.0);
+    let robot = (26.9, 13.1);
+    let dist = planner.distances_from(robot).unwrap();
+    assert_eq!(socrates_search::explore::viewpoint(map, &planner, &dist, robot, person, 4.0, false), None);
+    let vp = socrates_search::explore::viewpoint(map, &planner, &dist, robot, person, 4.0, true)
+        .expect("a reachable viewpoint that sees the person");
+    let d = (vp.0 - person.0).hypot(vp.1 - person.1);
+    assert!((1.5..=4.0).contains(&d), "{vp:?} is {d:.2} m from the person");
+    assert!(planner.fits(vp.0, vp.1) && map.grid.line_of_sight(vp, person), "{vp:?}");
+    let w = map.grid.width();
+    let (cx, cy) = map.grid.cell_of(vp.0, vp.1).unwrap();
+    assert!(dist[cy * w + cx].is_finite(), "reachable from the robot");
+}

@@ -296,6 +296,10 @@ enum Command {
         /// Frames in flight in the pipelined pass (both sides).
         #[arg(long, default_value_t = socrates_perception::service::PIPELINE_DEPTH)]
         in_flight: usize,
+        /// Sessions of each model on the Rust side (frames that run one model at once; the
+        /// Python side runs concurrent calls on one session).
+        #[arg(long, default_value_t = 1)]
+        sessions: usize,
     },
     /// Run the perception service alone.
     Perception {
@@ -757,8 +761,16 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::AppearanceEval { cases, json, per_case, models } => {
             perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
         }
-        Command::BenchPerception { photos, iterations, python, models, threads, in_flight } => {
-            perceive::bench(&photos, iterations.max(1), &python, models.as_deref(), threads, in_flight.max(1))
+        Command::BenchPerception { photos, iterations, python, models, threads, in_flight, sessions } => {
+            perceive::bench(
+                &photos,
+                iterations.max(1),
+                &python,
+                models.as_deref(),
+                threads,
+                in_flight.max(1),
+                sessions.max(1),
+            )
         }
         Command::Perception {
             backend,

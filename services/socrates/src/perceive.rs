@@ -8,14 +8,18 @@ use image::{Rgb, RgbImage};
 use indicatif::{ProgressBar, ProgressStyle};
 use socrates_perception::{eval, image_io, onnx, text, OfflineBackend};
 
-/// Loads the offline models from `--models` or `SOCRATES_MODELS`.
+/// Loads the offline models from `--models` or `SOCRATES_MODELS`: one session of each model per
+/// frame a batch has in flight, the cores shared between them (these models are small: on 2
+/// cores two one-thread sessions serve a batch 20 % faster than one two-thread session, and a
+/// single frame as fast; docs/perception.md, "Benchmark").
 pub fn load_backend(models: Option<&Path>) -> Result<OfflineBackend> {
     let dir = match models {
         Some(d) => d.to_owned(),
         None => onnx::model_dir_from_env()?,
     };
-    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    Ok(OfflineBackend::load(&dir, threads)?)
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let sessions = socrates_perception::service::PIPELINE_DEPTH;
+    Ok(OfflineBackend::load_pool(&dir, (cores / sessions).max(1), sessions)?)
 }
 
 fn rect(img: &mut RgbImage, b: &socrates_proto::BoundingBox, c: [u8; 3], thick: u32) {
@@ -158,12 +162,13 @@ pub fn bench(
     models: Option<&Path>,
     threads: usize,
     in_flight: usize,
+    sessions: usize,
 ) -> Result<()> {
     let dir = match models {
         Some(d) => d.to_owned(),
         None => onnx::model_dir_from_env()?,
     };
-    let backend = OfflineBackend::load(&dir, threads)?;
+    let backend = OfflineBackend::load_pool(&dir, threads, sessions)?;
     let mut files: Vec<PathBuf> = std::fs::read_dir(photos)
         .with_context(|| format!("reading {}", photos.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -237,7 +242,10 @@ pub fn bench(
     let py: serde_json::Value = serde_json::from_slice(&out.stdout).context("python reference output")?;
     let py_ms = py["ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     let py_ort = py["ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
-    println!("{} photos x {iterations} iterations, {threads} ONNX Runtime threads", files.len());
+    println!(
+        "{} photos x {iterations} iterations, {threads} ONNX Runtime threads, {sessions} session(s) per model (Rust)",
+        files.len()
+    );
     let py_piped_ms = py["pipelined_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     let py_piped_ort = py["pipelined_ort_ms_per_frame"].as_f64().unwrap_or(f64::NAN);
     let (py_people, py_faces) = (py["people"].to_string(), py["faces"].to_string());
