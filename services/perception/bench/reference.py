@@ -178,7 +178,8 @@ def sample(img, x1, y1, x2, y2):
     xa, ya, xb, yb = int(max(0, x1)), int(max(0, y1)), int(min(w, max(0, x2))), int(min(h, max(0, y2)))
     if xb <= xa or yb <= ya:
         return np.zeros((0, 3), dtype=np.uint8)
-    step = max(1, int(math.sqrt((xb - xa) * (yb - ya) / 4000)))
+    # At most about 1000 pixels, as appearance::REGION_SAMPLES on the Rust side.
+    step = max(1, int(math.sqrt((xb - xa) * (yb - ya) / 1000)))
     return img[ya:yb:step, xa:xb:step].reshape(-1, 3)
 
 

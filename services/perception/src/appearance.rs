@@ -79,32 +79,37 @@ pub struct FaceGeometry {
     pub skin: [f32; 3],
 }
 
-fn region_pixels(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> Vec<[u8; 3]> {
+/// Most pixels sampled from one region. A colour share from 1000 pixels is within about 1.6
+/// points (one standard error); the dev-set answers are the same from 600 to 4000 samples, and
+/// measuring a person costs a quarter of what 4000 did.
+pub const REGION_SAMPLES: f64 = 1000.0;
+
+/// The sampled pixels of a region, at most about [`REGION_SAMPLES`] on a regular grid, each
+/// passed to `f` in row order.
+fn for_region_samples(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32, mut f: impl FnMut([u8; 3])) {
     let (w, h) = img.dimensions();
     let xa = x1.max(0.0) as u32;
     let ya = y1.max(0.0) as u32;
     let xb = (x2.max(0.0) as u32).min(w);
     let yb = (y2.max(0.0) as u32).min(h);
-    // Sample at most ~4000 pixels per region: enough for stable fractions, cheap on big photos.
     let area = u64::from(xb.saturating_sub(xa)) * u64::from(yb.saturating_sub(ya));
-    let step = ((area as f64 / 4000.0).sqrt().floor() as u32).max(1);
-    let mut out = Vec::new();
-    let mut y = ya;
-    while y < yb {
-        let mut x = xa;
-        while x < xb {
-            out.push(img.get_pixel(x, y).0);
-            x += step;
+    let step = ((area as f64 / REGION_SAMPLES).sqrt().floor() as u32).max(1) as usize;
+    let raw = img.as_raw();
+    let w = w as usize;
+    for y in (ya as usize..yb as usize).step_by(step) {
+        let Some(row) = raw.get((y * w + xa as usize) * 3..(y * w + xb as usize) * 3) else { continue };
+        for p in row.chunks_exact(3).step_by(step) {
+            f([p[0], p[1], p[2]]);
         }
-        y += step;
     }
-    out
 }
 
 /// The L*a*b* colours of the sampled pixels of a region (each pixel converted once: the cube
 /// root in the conversion is most of what measuring costs).
 fn region_labs(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> Vec<[f32; 3]> {
-    region_pixels(img, x1, y1, x2, y2).into_iter().map(colour::lab).collect()
+    let mut out = Vec::new();
+    for_region_samples(img, x1, y1, x2, y2, |p| out.push(colour::lab(p)));
+    out
 }
 
 fn stats(labs: &[[f32; 3]], namer: fn(Lch) -> &'static str, names: &[&'static str]) -> ColourStats {
@@ -153,6 +158,9 @@ struct ColourSet {
     /// Samples of cell `i` are `samples[start[i]..start[i + 1]]`.
     start: Vec<u32>,
     samples: Vec<[f32; 3]>,
+    /// Whether cell `i` or one of its 26 neighbours holds a sample: most hair pixels are far from
+    /// every background colour, and this answers them with one lookup.
+    reachable: Vec<bool>,
 }
 
 impl ColourSet {
@@ -192,12 +200,42 @@ impl ColourSet {
         }
         let mut fill = start.clone();
         let mut samples = vec![[0.0f32; 3]; kept.len()];
+        let mut reachable = vec![false; n];
         for (i, l) in kept {
             samples[fill[i] as usize] = l;
             fill[i] += 1;
+            let (a, b, c) = Self::cell(l);
+            for (di, dj, dk) in Self::NEIGHBOURS {
+                if let Some(x) = Self::index((a + di, b + dj, c + dk)) {
+                    reachable[x] = true;
+                }
+            }
         }
-        Self { start, samples }
+        Self { start, samples, reachable }
     }
+
+    /// The cell itself first (where a match is likeliest), then its 26 neighbours.
+    const NEIGHBOURS: [(i32, i32, i32); 27] = {
+        let mut out = [(0, 0, 0); 27];
+        let mut n = 1;
+        let mut i = -1;
+        while i <= 1 {
+            let mut j = -1;
+            while j <= 1 {
+                let mut k = -1;
+                while k <= 1 {
+                    if !(i == 0 && j == 0 && k == 0) {
+                        out[n] = (i, j, k);
+                        n += 1;
+                    }
+                    k += 1;
+                }
+                j += 1;
+            }
+            i += 1;
+        }
+        out
+    };
 
     fn cell_samples(&self, i: usize) -> &[[f32; 3]] {
         match (self.start.get(i), self.start.get(i + 1)) {
@@ -208,13 +246,12 @@ impl ColourSet {
 
     fn near(&self, l: [f32; 3]) -> bool {
         let (a, b, c) = Self::cell(l);
-        (-1..=1).any(|i| {
-            (-1..=1).any(|j| {
-                (-1..=1).any(|k| {
-                    Self::index((a + i, b + j, c + k))
-                        .is_some_and(|x| self.cell_samples(x).iter().any(|s| delta_e(*s, l) < Self::RADIUS))
-                })
-            })
+        if !Self::index((a, b, c)).and_then(|x| self.reachable.get(x).copied()).unwrap_or(false) {
+            return false;
+        }
+        Self::NEIGHBOURS.iter().any(|&(i, j, k)| {
+            Self::index((a + i, b + j, c + k))
+                .is_some_and(|x| self.cell_samples(x).iter().any(|s| delta_e(*s, l) < Self::RADIUS))
         })
     }
 }
@@ -234,10 +271,21 @@ fn stripe_strength(img: &RgbImage, x1: f32, y1: f32, x2: f32, y2: f32) -> f32 {
         return 0.0;
     }
     let (rw, rh) = ((xb - xa) as usize, (yb - ya) as usize);
-    let luma = luma_block(img, xa, ya, xb, yb);
-    // Sums in the same order as a pixel-by-pixel loop would add them.
-    let rows: Vec<f32> = luma.chunks_exact(rw).map(|r| r.iter().sum::<f32>() / rw as f32).collect();
-    let cols: Vec<f32> = (0..rw).map(|x| (0..rh).map(|y| luma[y * rw + x]).sum::<f32>() / rh as f32).collect();
+    // Row and column mean luma in one pass, each sum in the order a pixel-by-pixel loop adds it.
+    let (w, raw) = (w as usize, img.as_raw());
+    let mut rows = Vec::with_capacity(rh);
+    let mut cols = vec![0.0f32; rw];
+    for y in ya as usize..yb as usize {
+        let Some(row) = raw.get((y * w + xa as usize) * 3..(y * w + xb as usize) * 3) else { continue };
+        let mut sum = 0.0f32;
+        for (p, c) in row.chunks_exact(3).zip(cols.iter_mut()) {
+            let l = luma(p);
+            sum += l;
+            *c += l;
+        }
+        rows.push(sum / rw as f32);
+    }
+    cols.iter_mut().for_each(|c| *c /= rh as f32);
     periodicity(&rows).max(periodicity(&cols))
 }
 
@@ -249,11 +297,14 @@ fn luma_block(img: &RgbImage, xa: u32, ya: u32, xb: u32, yb: u32) -> Vec<f32> {
     let mut out = Vec::with_capacity((xb - xa) as usize * (yb - ya) as usize);
     for y in ya as usize..yb as usize {
         let row = &raw[(y * w + xa as usize) * 3..(y * w + xb as usize) * 3];
-        out.extend(
-            row.chunks_exact(3).map(|p| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])),
-        );
+        out.extend(row.chunks_exact(3).map(luma));
     }
     out
+}
+
+/// Rec. 601 luma of one RGB pixel.
+fn luma(p: &[u8]) -> f32 {
+    0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2])
 }
 
 fn periodicity(profile: &[f32]) -> f32 {
@@ -536,4 +587,51 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
 pub fn hat_probability(m: &Measurement) -> Option<f32> {
     let span = m.brim_span?;
     Some(logistic(12.0 * (span - 0.82)))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_region_yields_about_region_samples_pixels_from_inside_it() {
+        let img = RgbImage::from_fn(1200, 900, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, 7]));
+        let mut n = 0usize;
+        for_region_samples(&img, 100.0, 50.0, 1100.0, 850.0, |p| {
+            assert_eq!(p[2], 7);
+            n += 1;
+        });
+        assert!(n as f64 <= 1.2 * REGION_SAMPLES && n as f64 >= 0.8 * REGION_SAMPLES, "{n} samples");
+        // A small region is read whole; one outside the image yields nothing.
+        let mut small = 0;
+        for_region_samples(&img, 0.0, 0.0, 20.0, 10.0, |_| small += 1);
+        assert_eq!(small, 200);
+        let mut none = 0;
+        for_region_samples(&img, 2000.0, 2000.0, 2100.0, 2100.0, |_| none += 1);
+        assert_eq!(none, 0);
+    }
+
+    #[test]
+    fn colour_set_nearness_matches_a_search_over_every_sample() {
+        // A deterministic spread of L*a*b* colours, some clustered, some far apart.
+        let mut state = 12345u32;
+        let mut next = move || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            (state >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let mut colour = || [100.0 * next(), 120.0 * next() - 60.0, 120.0 * next() - 60.0];
+        let background: Vec<[f32; 3]> = (0..300).map(|_| colour()).collect();
+        let set = ColourSet::from_labs(&background);
+        // Only the first 8 samples of a cell are kept: compare against those.
+        let kept: Vec<[f32; 3]> = set.samples.clone();
+        let mut near = 0;
+        for _ in 0..3000 {
+            let l = colour();
+            let brute = kept.iter().any(|s| delta_e(*s, l) < ColourSet::RADIUS);
+            assert_eq!(set.near(l), brute, "{l:?}");
+            near += usize::from(brute);
+        }
+        assert!(near > 100 && near < 2900, "the test colours should be both near and far: {near}");
+    }
 }

@@ -211,29 +211,45 @@ fn resize_rgb(img: &RgbImage, w: u32, h: u32) -> RgbImage {
     }
 }
 
-/// Crops the square `[x0, x0+side) x [y0, y0+side)` (black outside the image), resized to `out`.
+/// Crops the square `[x0, x0+side) x [y0, y0+side)` (black outside the image), resized to `out`:
+/// each output pixel is the mean of 2x2 taps over its source footprint, a tap outside the image
+/// counting as black.
 fn square_crop(img: &RgbImage, x0: f32, y0: f32, side: f32, out: u32) -> RgbImage {
     let (w, h) = img.dimensions();
-    let mut dst = RgbImage::new(out, out);
     let step = side / out as f32;
-    for (x, y, p) in dst.enumerate_pixels_mut() {
-        // Box-filtered sample over the source footprint of this pixel (2x2 taps).
-        let mut acc = [0u32; 3];
-        let mut n = 0u32;
-        for (dx, dy) in [(0.25f32, 0.25f32), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-            let sx = x0 + (x as f32 + dx) * step;
-            let sy = y0 + (y as f32 + dy) * step;
-            if sx >= 0.0 && sy >= 0.0 && (sx as u32) < w && (sy as u32) < h {
-                let q = img.get_pixel(sx as u32, sy as u32).0;
-                for c in 0..3 {
-                    acc[c] += u32::from(q[c]);
+    // The source column (or row) of each tap, None outside the image; computed once per
+    // column and row instead of per pixel.
+    let taps = |origin: f32, d: f32, limit: u32| -> Vec<Option<usize>> {
+        (0..out)
+            .map(|i| {
+                let s = origin + (i as f32 + d) * step;
+                (s >= 0.0 && (s as u32) < limit).then_some(s as usize)
+            })
+            .collect()
+    };
+    let (xs, ys) = ([taps(x0, 0.25, w), taps(x0, 0.75, w)], [taps(y0, 0.25, h), taps(y0, 0.75, h)]);
+    let (raw, stride) = (img.as_raw(), w as usize * 3);
+    let mut dst = vec![0u8; out as usize * out as usize * 3];
+    for (y, row) in dst.chunks_exact_mut(out as usize * 3).enumerate() {
+        for (x, p) in row.chunks_exact_mut(3).enumerate() {
+            let mut acc = [0u32; 3];
+            // Tap order (0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75).
+            for sy in [ys[0][y], ys[1][y]] {
+                for sx in [xs[0][x], xs[1][x]] {
+                    if let (Some(sx), Some(sy)) = (sx, sy) {
+                        let q = &raw[sy * stride + sx * 3..sy * stride + sx * 3 + 3];
+                        for c in 0..3 {
+                            acc[c] += u32::from(q[c]);
+                        }
+                    }
                 }
             }
-            n += 1;
+            for c in 0..3 {
+                p[c] = (acc[c] / 4) as u8;
+            }
         }
-        *p = image::Rgb(acc.map(|v| (v / n) as u8));
     }
-    dst
+    RgbImage::from_raw(out, out, dst).unwrap_or_else(|| RgbImage::new(out, out))
 }
 
 /// BlazeFace short-range anchors: a 16x16 grid with 2 anchors per cell (stride 8), then an 8x8
@@ -297,5 +313,24 @@ mod tests {
         let kept = nms(vec![b(0.0, 0.5), b(1.0, 0.9), b(30.0, 0.4)], 0.45, |d| *d);
         assert_eq!(kept.len(), 2);
         assert_eq!(kept[0].1, 0.9);
+    }
+
+    #[test]
+    fn a_square_crop_averages_its_taps_and_is_black_outside_the_image() {
+        let img = RgbImage::from_pixel(40, 40, image::Rgb([200, 100, 40]));
+        // Half of the square hangs off the left edge: 20 px of side per 10 output pixels.
+        let crop = square_crop(&img, -20.0, 0.0, 40.0, 20);
+        assert_eq!(crop.dimensions(), (20, 20));
+        assert_eq!(crop.get_pixel(15, 5).0, [200, 100, 40], "inside the image: the image's colour");
+        assert_eq!(crop.get_pixel(2, 5).0, [0, 0, 0], "wholly outside: black");
+        // Output column 9 has its taps at x = -1.5 (outside) and x = -0.5 (outside), column 10
+        // at 0.5 and 1.5 (inside); a crop whose taps straddle the edge averages with black.
+        assert_eq!(crop.get_pixel(9, 5).0, [0, 0, 0]);
+        assert_eq!(crop.get_pixel(10, 5).0, [200, 100, 40]);
+        let straddling = square_crop(&img, -1.0, 0.0, 4.0, 2);
+        assert_eq!(straddling.get_pixel(0, 0).0, [100, 50, 20], "two of four taps outside");
+        // Fully off the image: all black, no panic.
+        let off = square_crop(&img, 100.0, 100.0, 10.0, 8);
+        assert!(off.pixels().all(|p| p.0 == [0, 0, 0]));
     }
 }
