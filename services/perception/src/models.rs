@@ -318,7 +318,7 @@ mod tests {
     #[test]
     fn a_square_crop_averages_its_taps_and_is_black_outside_the_image() {
         let img = RgbImage::from_pixel(40, 40, image::Rgb([200, 100, 40]));
-        // Half of the square hangs off the left edge: 20 px of side per 10 output pixels.
+        // Half of the 40 px square hangs off the left edge; 2 source pixels per output pixel.
         let crop = square_crop(&img, -20.0, 0.0, 40.0, 20);
         assert_eq!(crop.dimensions(), (20, 20));
         assert_eq!(crop.get_pixel(15, 5).0, [200, 100, 40], "inside the image: the image's colour");
