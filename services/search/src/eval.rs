@@ -53,6 +53,8 @@ pub struct EpisodeSpec {
     pub start_index: usize,
     pub start: Pose2D,
     pub method: SearchMethod,
+    /// Seed of the episode's perception noise.
+    pub seed: u64,
 }
 
 /// One episode's result.
@@ -62,6 +64,8 @@ pub struct Episode {
     pub person: String,
     pub start: usize,
     pub method: String,
+    /// Seed of the perception noise.
+    pub seed: u64,
     pub success: bool,
     pub failure: Option<String>,
     pub path_m: f64,
@@ -128,13 +132,16 @@ impl EvalMap {
         Ok(Self { map: Arc::new(map), world, priors: HashMap::new() })
     }
 
-    /// Every (person, start) of the scenario.
-    pub fn specs(&self, index: usize, methods: &[SearchMethod]) -> Vec<EpisodeSpec> {
+    /// Every (person, start) of the scenario, for each method and noise seed.
+    pub fn specs(&self, index: usize, methods: &[SearchMethod], seeds: &[u64]) -> Vec<EpisodeSpec> {
         let mut out = Vec::new();
-        for p in &self.map.scenario.people {
-            for (k, s) in p.starts().into_iter().enumerate() {
-                for &m in methods {
-                    out.push(EpisodeSpec { map: index, person: p.id.clone(), start_index: k, start: s, method: m });
+        for &seed in seeds {
+            for p in &self.map.scenario.people {
+                for (k, s) in p.starts().into_iter().enumerate() {
+                    for &method in methods {
+                        let person = p.id.clone();
+                        out.push(EpisodeSpec { map: index, person, start_index: k, start: s, method, seed });
+                    }
                 }
             }
         }
@@ -163,7 +170,7 @@ pub fn shortest_to_success(
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Runs one episode to its end.
+/// Runs one episode to its end under the noise model `noise`, seeded with the spec's seed.
 pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner: &GridPlanner) -> Episode {
     let person = m.map.scenario.person(&spec.person).cloned();
     let (appearance, clue, target) = match &person {
@@ -181,7 +188,7 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
     let mut cfg = SearchConfig::new(spec.method, m.map.scenario.budget);
     cfg.hfov_rad = m.world.camera.hfov_deg.to_radians();
     // Each episode draws its own perception noise.
-    let seed = noise.seed ^ hash(&request.mission_id);
+    let seed = spec.seed ^ hash(&request.mission_id);
     let oracle = SimOracle { noise: OracleNoise { seed, ..noise } };
     let operator = SimOperator::new(&m.map, Some(spec.person.clone()));
     let mut platform = FastSim::new(&m.world, planner, spec.start, oracle, operator);
@@ -193,6 +200,7 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
         person: spec.person.clone(),
         start: spec.start_index,
         method: method_name(spec.method).into(),
+        seed: spec.seed,
         success: outcome.result.is_ok(),
         failure: outcome.result.as_ref().err().map(Failure::to_string),
         path_m: outcome.path_length_m,
@@ -253,6 +261,115 @@ pub struct Results {
     pub per_map: std::collections::BTreeMap<String, std::collections::BTreeMap<String, MethodResult>>,
     pub noise: String,
     pub prior_sources: std::collections::BTreeMap<String, String>,
+    /// The noise seeds run (every episode once per seed).
+    pub seeds: Vec<u64>,
+    /// Per method: how SPL and SR vary from seed to seed.
+    pub spread: std::collections::BTreeMap<String, SeedSpread>,
+    /// The paper's ordering on SPL, one step at a time, on paired episodes.
+    pub ordering: Vec<OrderingCheck>,
+}
+
+/// How one method's SPL and SR vary with the noise seed.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SeedSpread {
+    /// SPL of each seed, in [`Results::seeds`] order.
+    pub spl: Vec<f64>,
+    pub sr: Vec<f64>,
+    /// Standard error of the mean over seeds (`None` with one seed).
+    pub spl_se: Option<f64>,
+    pub sr_se: Option<f64>,
+}
+
+/// One step of the paper's ordering (socrates > knowledge-prior > cow-indirect > cow), tested
+/// on paired episodes: the same map, person, start and seed under both methods.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OrderingCheck {
+    pub better: String,
+    pub worse: String,
+    /// Mean over the pairs of SPL(better) − SPL(worse).
+    pub spl_difference: f64,
+    /// Its standard error (`None` with fewer than two pairs).
+    pub se: Option<f64>,
+    pub pairs: usize,
+    pub verdict: Verdict,
+}
+
+/// Whether a step of the ordering holds at about 95 % confidence (1.96 standard errors).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    Holds,
+    WithinNoise,
+    Reversed,
+}
+
+impl Verdict {
+    pub fn of(difference: f64, se: Option<f64>) -> Self {
+        match se {
+            Some(se) if difference - 1.96 * se > 0.0 => Self::Holds,
+            Some(se) if difference + 1.96 * se < 0.0 => Self::Reversed,
+            _ => Self::WithinNoise,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Holds => "holds",
+            Self::WithinNoise => "within noise",
+            Self::Reversed => "reversed",
+        }
+    }
+}
+
+/// The paper's Table II (simulation) per method: SPF, SPL, SR, # FD.
+pub const PAPER: [(&str, [f64; 4]); 4] = [
+    ("cow", [0.304, 0.379, 0.423, 0.69]),
+    ("cow-indirect", [0.352, 0.50, 0.625, 0.66]),
+    ("knowledge-prior", [0.460, 0.615, 0.833, 0.375]),
+    ("socrates", [0.564, 0.709, 0.956, 0.260]),
+];
+
+/// The paper's SPL for a method, if it has one.
+pub fn paper_spl(method: &str) -> Option<f64> {
+    PAPER.iter().find(|(m, _)| *m == method).map(|(_, v)| v[1])
+}
+
+/// The paper's ranking on SPL, best first.
+pub const PAPER_ORDER: [&str; 4] = ["socrates", "knowledge-prior", "cow-indirect", "cow"];
+
+fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len().max(1) as f64
+}
+
+/// Standard error of the mean (sample standard deviation / √n); `None` below two values.
+pub fn standard_error(xs: &[f64]) -> Option<f64> {
+    let n = xs.len();
+    (n >= 2).then(|| {
+        let m = mean(xs);
+        (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64 / n as f64).sqrt()
+    })
+}
+
+/// SPL(better) − SPL(worse) over the episodes both methods ran.
+pub fn compare(episodes: &[Episode], better: &str, worse: &str) -> OrderingCheck {
+    fn key(e: &Episode) -> (&str, &str, usize, u64) {
+        (e.map.as_str(), e.person.as_str(), e.start, e.seed)
+    }
+    let worse_spl: HashMap<_, f64> = episodes.iter().filter(|e| e.method == worse).map(|e| (key(e), e.spl())).collect();
+    let diffs: Vec<f64> = episodes
+        .iter()
+        .filter(|e| e.method == better)
+        .filter_map(|e| worse_spl.get(&key(e)).map(|w| e.spl() - w))
+        .collect();
+    let (spl_difference, se) = (mean(&diffs), standard_error(&diffs));
+    OrderingCheck {
+        better: better.to_owned(),
+        worse: worse.to_owned(),
+        spl_difference,
+        se,
+        pairs: diffs.len(),
+        verdict: Verdict::of(spl_difference, se),
+    }
 }
 
 pub fn summarise(maps: &[String], methods: &[SearchMethod], episodes: &[Episode], noise: OracleNoise) -> Results {
@@ -276,19 +393,38 @@ pub fn summarise(maps: &[String], methods: &[SearchMethod], episodes: &[Episode]
         }
         per_map.insert(m.clone(), by);
     }
-    Results { methods: names, maps: maps.to_vec(), overall, per_map, noise: format!("{noise:?}"), prior_sources }
+    let mut seeds: Vec<u64> = episodes.iter().map(|e| e.seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let mut spread = std::collections::BTreeMap::new();
+    for n in &names {
+        let per_seed: Vec<MethodResult> = seeds
+            .iter()
+            .map(|s| aggregate(&episodes.iter().filter(|e| &e.method == n && e.seed == *s).collect::<Vec<_>>()))
+            .collect();
+        let spl: Vec<f64> = per_seed.iter().map(|r| r.spl).collect();
+        let sr: Vec<f64> = per_seed.iter().map(|r| r.sr).collect();
+        let (spl_se, sr_se) = (standard_error(&spl), standard_error(&sr));
+        spread.insert(n.clone(), SeedSpread { spl, sr, spl_se, sr_se });
+    }
+    let ranked: Vec<&str> = PAPER_ORDER.into_iter().filter(|m| names.iter().any(|n| n == m)).collect();
+    let ordering = ranked.windows(2).map(|w| compare(episodes, w[0], w[1])).collect();
+    Results {
+        methods: names,
+        maps: maps.to_vec(),
+        overall,
+        per_map,
+        noise: format!("{noise:?}"),
+        prior_sources,
+        seeds,
+        spread,
+        ordering,
+    }
 }
 
 /// The paper's Table II, as Markdown, with the paper's numbers beside ours.
 pub fn table(r: &Results) -> String {
-    let paper: HashMap<&str, [f64; 4]> = [
-        ("cow", [0.304, 0.379, 0.423, 0.69]),
-        ("cow-indirect", [0.352, 0.50, 0.625, 0.66]),
-        ("knowledge-prior", [0.460, 0.615, 0.833, 0.375]),
-        ("socrates", [0.564, 0.709, 0.956, 0.260]),
-    ]
-    .into_iter()
-    .collect();
+    let paper: HashMap<&str, [f64; 4]> = PAPER.into_iter().collect();
     let mut s = format!("Maps: {}\n\n", r.maps.join(", "));
     s += "| Method | SPF ↑ | SPL ↑ | SR ↑ | # FD ↓ | episodes | prior | paper SPF / SPL / SR / # FD |\n";
     s += "|---|---|---|---|---|---|---|---|\n";
@@ -301,6 +437,45 @@ pub fn table(r: &Results) -> String {
             s += &format!(
                 "| {m} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {prior} | {p} |\n",
                 x.spf, x.spl, x.sr, x.fd, x.episodes
+            );
+        }
+    }
+    if r.seeds.len() > 1 {
+        let seeds: Vec<String> = r.seeds.iter().map(u64::to_string).collect();
+        s += &format!(
+            "\nNoise seeds {} ({} runs of every episode; ± is one standard error over seeds):\n\n",
+            seeds.join(", "),
+            r.seeds.len()
+        );
+        s += "| Method | SPL | SR | SPL per seed |\n|---|---|---|---|\n";
+        for m in &r.methods {
+            if let (Some(x), Some(sp)) = (r.overall.get(m), r.spread.get(m)) {
+                let per: Vec<String> = sp.spl.iter().map(|v| format!("{v:.3}")).collect();
+                s += &format!(
+                    "| {m} | {:.3} ± {:.3} | {:.3} ± {:.3} | {} |\n",
+                    x.spl,
+                    sp.spl_se.unwrap_or(0.0),
+                    x.sr,
+                    sp.sr_se.unwrap_or(0.0),
+                    per.join(" ")
+                );
+            }
+        }
+    }
+    if !r.ordering.is_empty() {
+        s += "\nThe paper's ordering on SPL, on paired episodes (same map, person, start and seed; 95 %: ± 1.96 standard errors):\n\n";
+        s += "| step | SPL difference | 95 % interval | pairs | verdict |\n|---|---|---|---|---|\n";
+        for o in &r.ordering {
+            let interval = o.se.map_or("-".into(), |se| {
+                format!("{:+.3} .. {:+.3}", o.spl_difference - 1.96 * se, o.spl_difference + 1.96 * se)
+            });
+            s += &format!(
+                "| {} > {} | {:+.3} | {interval} | {} | {} |\n",
+                o.better,
+                o.worse,
+                o.spl_difference,
+                o.pairs,
+                o.verdict.as_str()
             );
         }
     }
@@ -321,14 +496,15 @@ pub fn table(r: &Results) -> String {
 /// Per-episode CSV.
 pub fn csv(episodes: &[Episode]) -> String {
     let mut s = String::from(
-        "map,person,start,method,success,failure,path_m,shortest_m,spl,spf,false_detections,questions,prior\n",
+        "map,person,start,seed,method,success,failure,path_m,shortest_m,spl,spf,false_detections,questions,prior\n",
     );
     for e in episodes {
         s += &format!(
-            "{},{},{},{},{},{},{:.2},{:.2},{:.3},{:.3},{},{},{}\n",
+            "{},{},{},{},{},{},{},{:.2},{:.2},{:.3},{:.3},{},{},{}\n",
             e.map,
             e.person,
             e.start,
+            e.seed,
             e.method,
             e.success,
             e.failure.as_deref().unwrap_or("").replace(',', ";"),

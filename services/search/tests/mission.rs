@@ -129,6 +129,7 @@ fn episode(success: bool, path: f64, shortest: f64, fd: u32) -> Episode {
         person: "p".into(),
         start: 0,
         method: "socrates".into(),
+        seed: 0,
         success,
         failure: None,
         path_m: path,
@@ -154,6 +155,54 @@ fn metrics_follow_their_definitions() {
     assert_eq!(r.episodes, 3);
 }
 
+fn run(method: &str, person: &str, seed: u64, path: f64) -> Episode {
+    Episode { method: method.into(), person: person.into(), seed, ..episode(true, path, 10.0, 0) }
+}
+
+#[test]
+fn the_ordering_is_tested_on_paired_episodes_and_noise_is_not_called_an_ordering() {
+    assert_eq!(eval::standard_error(&[1.0]), None);
+    // Sample sd of (1, 2, 3) is 1: s.e. 1/√3.
+    assert!((eval::standard_error(&[1.0, 2.0, 3.0]).unwrap() - 1.0 / 3f64.sqrt()).abs() < 1e-12);
+    assert_eq!(eval::Verdict::of(0.1, Some(0.05)), eval::Verdict::Holds);
+    assert_eq!(eval::Verdict::of(0.1, Some(0.06)), eval::Verdict::WithinNoise);
+    assert_eq!(eval::Verdict::of(-0.2, Some(0.1)), eval::Verdict::Reversed);
+    assert_eq!(eval::Verdict::of(0.5, None), eval::Verdict::WithinNoise);
+
+    // socrates is better on every pair (SPL 1.0 or 0.5 against 0.5 or 0.25); the extra
+    // knowledge-prior episode has no partner and must not count.
+    let episodes = vec![
+        run("socrates", "a", 0, 10.0),
+        run("knowledge-prior", "a", 0, 20.0),
+        run("socrates", "b", 0, 20.0),
+        run("knowledge-prior", "b", 0, 40.0),
+        run("socrates", "a", 1, 10.0),
+        run("knowledge-prior", "a", 1, 20.0),
+        run("knowledge-prior", "c", 1, 10.0),
+    ];
+    let c = eval::compare(&episodes, "socrates", "knowledge-prior");
+    assert_eq!(c.pairs, 3);
+    assert!((c.spl_difference - (0.5 + 0.25 + 0.5) / 3.0).abs() < 1e-12, "{c:?}");
+    assert_eq!(c.verdict, eval::Verdict::Holds);
+    // The other way round it is reversed; against itself, within noise.
+    assert_eq!(eval::compare(&episodes, "knowledge-prior", "socrates").verdict, eval::Verdict::Reversed);
+    let same = eval::compare(&episodes, "socrates", "socrates");
+    assert_eq!((same.spl_difference, same.verdict), (0.0, eval::Verdict::WithinNoise));
+
+    let methods = [SearchMethod::KnowledgePrior, SearchMethod::Socrates];
+    let r = eval::summarise(&["m".into()], &methods, &episodes, OracleNoise::default());
+    assert_eq!(r.seeds, vec![0, 1]);
+    // Per seed: socrates 0.75 (seed 0: 1.0 and 0.5) and 1.0 (seed 1).
+    let soc = &r.spread["socrates"];
+    assert_eq!(soc.spl, vec![0.75, 1.0]);
+    assert!((soc.spl_se.unwrap() - 0.125).abs() < 1e-12, "{soc:?}");
+    assert_eq!(r.ordering.len(), 1);
+    assert_eq!((r.ordering[0].better.as_str(), r.ordering[0].worse.as_str()), ("socrates", "knowledge-prior"));
+    let table = eval::table(&r);
+    assert!(table.contains("Noise seeds 0, 1") && table.contains("| socrates > knowledge-prior | +0.417"), "{table}");
+    assert!(table.contains("| holds |"), "{table}");
+}
+
 #[test]
 fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
     let mut m = house();
@@ -166,8 +215,10 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
     let grid = eval::planning_grid(&m);
     let planner = eval::planner(&grid);
     let methods = [SearchMethod::Cow, SearchMethod::Socrates];
-    let specs = m.specs(0, &methods);
+    let specs = m.specs(0, &methods, &[0]);
     assert_eq!(specs.len(), 4 * 2 * 2);
+    assert_eq!(m.specs(0, &methods, &[3, 4]).len(), 2 * specs.len());
+    assert!(m.specs(0, &methods, &[3, 4]).iter().all(|s| s.seed == 3 || s.seed == 4));
     let episodes: Vec<Episode> =
         specs.iter().map(|s| eval::run_episode(&m, s, OracleNoise::default(), &planner)).collect();
     let r = eval::summarise(&["house".into()], &methods, &episodes, OracleNoise::default());

@@ -207,9 +207,13 @@ enum Command {
         methods: Vec<String>,
         #[arg(long, default_value = "out/eval")]
         out: PathBuf,
-        /// Seed of the perception noise.
+        /// Seed of the perception noise (the first one, with `--seeds`).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Run every episode under this many noise seeds (`--seed`, `--seed` + 1, ...) and report
+        /// the spread over seeds and whether the paper's ordering holds beyond it.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        seeds: u64,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -685,11 +689,12 @@ async fn dispatch(cli: Cli) -> Result<()> {
             search_cli::plot(&map, &followed, &plot)?;
             search_cli::conclude(&followed, &plot)
         }
-        Command::Eval { maps, methods, out, seed, threads, no_plots } => {
+        Command::Eval { maps, methods, out, seed, seeds, threads, no_plots } => {
             let maps: Vec<PathBuf> = maps.iter().map(|m| resolve_map(m)).collect::<Result<_>>()?;
             let methods: Vec<_> = methods.iter().map(|m| search_cli::method(m)).collect::<Result<_>>()?;
             let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
-            search_cli::eval(&maps, &methods, &out, seed, threads, !no_plots).await?;
+            let seeds: Vec<u64> = (seed..seed.saturating_add(seeds)).collect();
+            search_cli::eval(&maps, &methods, &out, &seeds, threads, !no_plots).await?;
             Ok(())
         }
         Command::Robot { sim } => {

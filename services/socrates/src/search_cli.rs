@@ -253,10 +253,11 @@ pub async fn eval(
     maps: &[PathBuf],
     methods: &[SearchMethod],
     out: &Path,
-    seed: u64,
+    seeds: &[u64],
     threads: usize,
     plots: bool,
 ) -> Result<eval::Results> {
+    anyhow::ensure!(!seeds.is_empty(), "no noise seeds to run");
     let priors = PriorEngine::from_env();
     let mut loaded = Vec::new();
     for dir in maps {
@@ -272,9 +273,10 @@ pub async fn eval(
         }
         loaded.push(m);
     }
-    let specs: Vec<eval::EpisodeSpec> = loaded.iter().enumerate().flat_map(|(i, m)| m.specs(i, methods)).collect();
+    let specs: Vec<eval::EpisodeSpec> =
+        loaded.iter().enumerate().flat_map(|(i, m)| m.specs(i, methods, seeds)).collect();
     anyhow::ensure!(!specs.is_empty(), "no episodes: the maps' scenarios list no people with start poses");
-    let noise = socrates_perception::OracleNoise { seed, ..Default::default() };
+    let noise = socrates_perception::OracleNoise { seed: seeds[0], ..Default::default() };
     let pb = ProgressBar::new(specs.len() as u64);
     pb.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed} {wide_msg}")
@@ -314,15 +316,21 @@ pub async fn eval(
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs)?;
     for e in &episodes {
-        let name = format!("{}_{}_{}_{}.log", e.map, e.person, e.start, e.method);
+        let seed = if seeds.len() > 1 { format!("_s{}", e.seed) } else { String::new() };
+        let name = format!("{}_{}_{}_{}{seed}.log", e.map, e.person, e.start, e.method);
         std::fs::write(logs.join(name), e.log.join("\n") + "\n")?;
     }
     if plots {
         let dir = out.join("trajectories");
         std::fs::create_dir_all(&dir)?;
         let refs: Vec<&EvalMap> = loaded.iter().collect();
-        for (name, img) in eval::trajectory_plots(&refs, &episodes) {
+        // One figure per person and start: the first seed's paths.
+        let first: Vec<eval::Episode> = episodes.iter().filter(|e| e.seed == seeds[0]).cloned().collect();
+        for (name, img) in eval::trajectory_plots(&refs, &first) {
             img.save(dir.join(&name)).with_context(|| format!("writing {name}"))?;
+        }
+        if seeds.len() > 1 {
+            std::fs::write(out.join("spl_by_seed.svg"), spl_by_seed_svg(&results))?;
         }
     }
     println!("{table}");
@@ -331,7 +339,101 @@ pub async fn eval(
         episodes.len(),
         started.elapsed().as_secs_f64(),
         out.display(),
-        if plots { ", trajectories/" } else { "" }
+        match (plots, seeds.len() > 1) {
+            (true, true) => ", trajectories/, spl_by_seed.svg",
+            (true, false) => ", trajectories/",
+            _ => "",
+        }
     );
     Ok(results)
+}
+
+/// Each method's SPL per noise seed (dots), its mean and a 95 % interval (± 1.96 standard
+/// errors over seeds), with the paper's SPL as a dashed mark.
+pub fn spl_by_seed_svg(r: &eval::Results) -> String {
+    use socrates_approach::svg::{Panel, Svg};
+    let n = r.methods.len().max(1) as f64;
+    let panel = Panel { x: (0.0, n), y: (0.0, 1.0), origin: (60.0, 40.0), size: (130.0 * n, 300.0) };
+    let mut svg = Svg::new(panel.size.0 + 90.0, 400.0);
+    let seeds = r.seeds.len();
+    for k in 0..=10 {
+        let v = f64::from(k) / 10.0;
+        svg.polyline(&panel, &[(0.0, v), (n, v)], if k == 0 || k == 10 { "#444444" } else { "#e0e0e0" }, 1.0);
+        let (u, y) = panel.px(0.0, v);
+        svg.text(u - 6.0, y + 4.0, 11.0, "end", &format!("{v:.1}"));
+    }
+    svg.polyline(&panel, &[(0.0, 0.0), (0.0, 1.0)], "#444444", 1.0);
+    svg.polyline(&panel, &[(n, 0.0), (n, 1.0)], "#444444", 1.0);
+    let (u, y) = panel.px(n / 2.0, 1.0);
+    svg.text(
+        u,
+        y - 12.0,
+        13.0,
+        "middle",
+        &format!("SPL per noise seed ({seeds} seeds): mean, 95 % interval; paper dashed"),
+    );
+    for (i, m) in r.methods.iter().enumerate() {
+        let centre = i as f64 + 0.5;
+        let (u, y0) = panel.px(centre, 0.0);
+        svg.text(u, y0 + 18.0, 12.0, "middle", m);
+        let Some(sp) = r.spread.get(m) else { continue };
+        let colour = match m.as_str() {
+            "cow" => "#888888",
+            "cow-indirect" => "#2a7fd4",
+            "knowledge-prior" => "#e08a00",
+            _ => "#c0262d",
+        };
+        for (k, v) in sp.spl.iter().enumerate() {
+            let jitter = (k as f64 / sp.spl.len().max(1) as f64 - 0.5) * 0.5;
+            svg.circle(&panel, centre + jitter, *v, 3.0, colour, "none");
+        }
+        let mean = r.overall.get(m).map_or(0.0, |x| x.spl);
+        let half = 1.96 * sp.spl_se.unwrap_or(0.0);
+        svg.polyline(&panel, &[(centre - 0.3, mean), (centre + 0.3, mean)], colour, 3.0);
+        svg.polyline(&panel, &[(centre, (mean - half).max(0.0)), (centre, (mean + half).min(1.0))], colour, 1.5);
+        if let Some(paper) = eval::paper_spl(m) {
+            for k in 0..6 {
+                let a = centre - 0.35 + f64::from(k) * 0.12;
+                svg.polyline(&panel, &[(a, paper), (a + 0.06, paper)], "#000000", 1.5);
+            }
+        }
+        let (u, y) = panel.px(centre + 0.32, mean);
+        svg.text(u, y + 4.0, 11.0, "start", &format!("{mean:.3}"));
+    }
+    svg.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use socrates_proto::SearchMethod;
+
+    #[test]
+    fn the_seed_plot_has_a_dot_per_seed_and_the_mean_of_each_method() {
+        let episode = |method: &str, seed: u64, path: f64| eval::Episode {
+            map: "m".into(),
+            person: "p".into(),
+            start: 0,
+            method: method.into(),
+            seed,
+            success: true,
+            failure: None,
+            path_m: path,
+            shortest_m: 10.0,
+            false_detections: 0,
+            questions: 1,
+            prior_source: "Embedding".into(),
+            trajectory: Vec::new(),
+            log: Vec::new(),
+        };
+        let episodes: Vec<eval::Episode> =
+            (0..3).flat_map(|s| [episode("cow", s, 40.0), episode("socrates", s, 10.0 + 5.0 * s as f64)]).collect();
+        let methods = [SearchMethod::Cow, SearchMethod::Socrates];
+        let r = eval::summarise(&["m".into()], &methods, &episodes, Default::default());
+        let svg = spl_by_seed_svg(&r);
+        assert_eq!(svg.matches("<circle").count(), 6, "{svg}");
+        // socrates: (1 + 10/15 + 0.5) / 3 = 0.722; cow 0.25.
+        assert!(svg.contains(">0.722<") && svg.contains(">0.250<"), "{svg}");
+        assert!(svg.contains("3 seeds"));
+    }
 }

@@ -120,6 +120,38 @@ fn eval_writes_the_table_the_json_the_episodes_and_the_logs() {
 }
 
 #[test]
+fn eval_over_several_seeds_reports_the_spread_and_the_ordering_and_refuses_zero_seeds() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["eval", "--maps", "maps/house", "--methods", "cow,socrates", "--seed", "7", "--seeds", "2", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("32 episodes") && stdout.contains("Noise seeds 7, 8"), "{stdout}");
+    assert!(stdout.contains("| socrates > cow |"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["seeds"], serde_json::json!([7, 8]));
+    assert_eq!(json["overall"]["socrates"]["episodes"], 16);
+    assert_eq!(json["spread"]["socrates"]["spl"].as_array().unwrap().len(), 2);
+    assert!(json["spread"]["socrates"]["spl_se"].is_number(), "{json}");
+    assert_eq!(json["ordering"][0]["pairs"], 16);
+    assert!(["holds", "within_noise", "reversed"].contains(&json["ordering"][0]["verdict"].as_str().unwrap()));
+    let csv = std::fs::read_to_string(out.path().join("episodes.csv")).unwrap();
+    assert!(csv.starts_with("map,person,start,seed,method,"), "{csv}");
+    assert_eq!(csv.lines().filter(|l| l.contains(",8,socrates,")).count(), 8, "{csv}");
+    assert!(out.path().join("logs/house_dad_0_socrates_s8.log").exists());
+    // One trajectory figure per person and start (the first seed's paths), and the seed plot.
+    assert_eq!(std::fs::read_dir(out.path().join("trajectories")).unwrap().count(), 8);
+    let svg = std::fs::read_to_string(out.path().join("spl_by_seed.svg")).unwrap();
+    assert!(svg.contains("2 seeds") && svg.matches("<circle").count() == 4, "{svg}");
+    let o = socrates().args(["eval", "--maps", "maps/house", "--seeds", "0"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--seeds"));
+}
+
+#[test]
 fn tour_visits_every_area_and_writes_a_trajectory_plot() {
     let out = tempfile::tempdir().unwrap();
     let o = socrates().args(["tour", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
