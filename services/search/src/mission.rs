@@ -385,6 +385,10 @@ impl<P: Platform> Search<'_, P> {
             if let Some(f) = self.search_areas().await? {
                 return Ok(f);
             }
+            // The second looks put off while other areas were likelier.
+            if let Step::Found(f) = self.second_looks(None).await? {
+                return Ok(f);
+            }
         }
         Err(Failure::Exhausted)
     }
@@ -429,7 +433,12 @@ impl<P: Platform> Search<'_, P> {
                 }
             }
             self.set_phase(MissionPhase::LocalSearch { area: label.clone() }).await;
-            if let Step::Found(f) = self.local_search(i).await? {
+            // Second looks at this area's near misses before leaving it only when it holds more
+            // of the prior than every area still to search; otherwise they wait for the end of
+            // the pass (a half-matching person is less likely the target than the other areas).
+            let elsewhere: f64 = unvisited.iter().filter(|&&a| a != i).map(|&a| self.prior.p[a]).sum();
+            let look_again = self.prior.p[i] >= elsewhere;
+            if let Step::Found(f) = self.local_search(i, look_again).await? {
                 return Ok(Some(f));
             }
             if !self.areas_visited.contains(&label) {
@@ -470,7 +479,7 @@ impl<P: Platform> Search<'_, P> {
         Ok(Travel::Arrived)
     }
 
-    async fn local_search(&mut self, area: usize) -> Result<Step, Failure> {
+    async fn local_search(&mut self, area: usize, look_again: bool) -> Result<Step, Failure> {
         loop {
             self.check_budget().await?;
             if let Step::Found(f) = self.look_around().await? {
@@ -491,7 +500,16 @@ impl<P: Platform> Search<'_, P> {
                 &self.history,
                 self.cfg.t_g,
             ) else {
-                return self.second_looks(area).await;
+                if !look_again {
+                    self.event(
+                        Severity::Info,
+                        "second_looks_deferred",
+                        "other areas are likelier: near misses here are looked at again after them".into(),
+                    )
+                    .await;
+                    return Ok(Step::Continue);
+                }
+                return self.second_looks(Some(area)).await;
             };
             self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
             match self.travel(goal).await? {
@@ -503,16 +521,17 @@ impl<P: Platform> Search<'_, P> {
         }
     }
 
-    /// Before leaving an area searched in vain: a second look, from nearer than the first, at
-    /// each person in it who nearly matched, nearest first (when they are not in view from
-    /// there, once more from nearer still). A model misreads a colour now and
+    /// Before leaving an area searched in vain (`area`; or, with `None` at the end of a pass,
+    /// anywhere): a second look, from nearer than the first, at each person in it who nearly
+    /// matched, nearest first (when they are not in view from there, once more from nearer
+    /// still). A model misreads a colour now and
     /// then, and the same view gives it the same answer; a new view an independent one. Costs
     /// path only when the area did not give the target up.
-    async fn second_looks(&mut self, area: usize) -> Result<Step, Failure> {
+    async fn second_looks(&mut self, area: Option<usize>) -> Result<Step, Failure> {
         if !self.cfg.second_looks {
             return Ok(Step::Continue);
         }
-        let label = self.map.areas[area].label.clone();
+        let label = area.map(|a| self.map.areas[a].label.clone());
         loop {
             let here = self.pose().await?;
             let next = self
@@ -520,7 +539,9 @@ impl<P: Platform> Search<'_, P> {
                 .iter()
                 .enumerate()
                 .filter(|(_, (p, looked))| {
-                    !looked && !self.is_rejected(*p) && self.map.area_at(p.0, p.1).is_some_and(|a| a.label == label)
+                    !looked
+                        && !self.is_rejected(*p)
+                        && label.as_ref().is_none_or(|l| self.map.area_at(p.0, p.1).is_some_and(|a| &a.label == l))
                 })
                 .min_by(|a, b| {
                     let d = |p: (f64, f64)| (p.0 - here.x).hypot(p.1 - here.y);

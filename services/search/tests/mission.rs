@@ -334,6 +334,36 @@ fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
     );
 }
 
+/// A near miss in an area that holds less of the prior than the areas still to search waits:
+/// the robot searches those first and looks again at the end of the pass.
+#[test]
+fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let dad = m.map.scenario.person("dad").unwrap().pose();
+    let operator = SimOperator::new(&m.map, Some("dad".into()));
+    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+    // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
+    let inner = FastSim::new(&m.world, &planner, Pose2D::new(4.0, 3.0, 3.0), oracle, operator);
+    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false };
+    let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 0.6 } else { 0.5 }).collect();
+    let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
+    let cfg = SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
+    let req = request(&m, "dad", SearchMethod::Socrates);
+    let out = block_on(mission::run(&mut platform, m.map.clone(), &req, prior, &cfg));
+    let kinds: Vec<String> = platform.inner.events.iter().map(|e| e.kind.clone()).collect();
+    assert!(platform.done && out.result.is_ok(), "{kinds:?}");
+    let at = |k: &str| kinds.iter().position(|x| x == k).unwrap_or_else(|| panic!("no {k}: {kinds:?}"));
+    // Deferred in the kitchen; every area searched before the dad's second look confirms them.
+    assert!(at("second_looks_deferred") < at("second_look"), "{kinds:?}");
+    let selected_before_found = kinds[..at("found")].iter().filter(|k| *k == "area_selected").count();
+    assert_eq!(selected_before_found, 3, "{kinds:?}");
+    assert_eq!(out.areas_visited.len(), 3, "{:?}", out.areas_visited);
+    let found = out.result.unwrap().person;
+    assert!((found.0 - dad.x).hypot(found.1 - dad.y) < 1.0, "{found:?}");
+}
+
 /// The office's boss sits at the meeting table; from the far side of the room the line towards
 /// the robot crosses the table, so no viewpoint lies near it. A second look then takes the
 /// reachable point that sees them with the shortest path (the first look's failure mode: the
