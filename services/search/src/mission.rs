@@ -3,12 +3,14 @@
 //!
 //! Global search: for every unvisited area, p_a is its closest reachable point (path length on
 //! the grid, not a straight line) and c_l = ||p_r − p_a|| + w_e (1 − p(a | t2)); the robot
-//! drives to the cheapest. Local search: look around (four headings); every person seen is a
+//! drives to the cheapest. Local search: look around (six headings); every person seen is a
 //! candidate: indirect methods move to a viewpoint about 5 m away, centre the person, and check
 //! the appearance there; direct methods check the appearance of the whole frame where they
 //! stand. A score ≥ t_c goes to the operator: yes ends the search, no counts a false detection
 //! and the person is remembered. With nobody (new) in view the robot goes to the next frontier
-//! of the area; an exhausted area sends it back to the global search. The mission fails when
+//! of the area; an exhausted area sends it back to the global search. People who nearly
+//! matched get a second look before the robot leaves their area, or at the end of the pass
+//! while the areas still to search hold more of the prior. The mission fails when
 //! the path exceeds its budget, when false detections exceed theirs, or when every area is
 //! exhausted.
 
