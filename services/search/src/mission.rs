@@ -435,9 +435,10 @@ impl<P: Platform> Search<'_, P> {
                 }
             }
             self.set_phase(MissionPhase::LocalSearch { area: label.clone() }).await;
-            // Second looks at this area's near misses before leaving it only when it holds more
-            // of the prior than every area still to search; otherwise they wait for the end of
-            // the pass (a half-matching person is less likely the target than the other areas).
+            // Second looks at this area's near misses before leaving it only when it holds at
+            // least as much of the prior as every area still to search together; otherwise they
+            // wait for the end of the pass (a half-matching person is then a worse bet than the
+            // other areas).
             let elsewhere: f64 = unvisited.iter().filter(|&&a| a != i).map(|&a| self.prior.p[a]).sum();
             let look_again = self.prior.p[i] >= elsewhere;
             if let Step::Found(f) = self.local_search(i, look_again).await? {
@@ -526,9 +527,9 @@ impl<P: Platform> Search<'_, P> {
     /// Before leaving an area searched in vain (`area`; or, with `None` at the end of a pass,
     /// anywhere): a second look, from nearer than the first, at each person in it who nearly
     /// matched, nearest first (when they are not in view from there, once more from nearer
-    /// still). A model misreads a colour now and
-    /// then, and the same view gives it the same answer; a new view an independent one. Costs
-    /// path only when the area did not give the target up.
+    /// still). A model misreads a colour now and then, and the same view gives it the same
+    /// answer; a new view an independent one. Costs path only when the area did not give the
+    /// target up.
     async fn second_looks(&mut self, area: Option<usize>) -> Result<Step, Failure> {
         if !self.cfg.second_looks {
             return Ok(Step::Continue);
