@@ -377,12 +377,9 @@ pub fn spl_by_seed_svg(r: &eval::Results) -> String {
         let (u, y0) = panel.px(centre, 0.0);
         svg.text(u, y0 + 18.0, 12.0, "middle", m);
         let Some(sp) = r.spread.get(m) else { continue };
-        let colour = match m.as_str() {
-            "cow" => "#888888",
-            "cow-indirect" => "#2a7fd4",
-            "knowledge-prior" => "#e08a00",
-            _ => "#c0262d",
-        };
+        // The trajectory plots' colours, so a method looks the same in every figure.
+        let [red, green, blue] = eval::method_colour(m);
+        let colour = &format!("#{red:02x}{green:02x}{blue:02x}");
         for (k, v) in sp.spl.iter().enumerate() {
             let jitter = (k as f64 / sp.spl.len().max(1) as f64 - 0.5) * 0.5;
             svg.circle(&panel, centre + jitter, *v, 3.0, colour, "none");
