@@ -176,3 +176,30 @@ async fn liveliness_disappears_when_the_other_session_closes() {
     println!("liveliness loss seen after {:?}", started.elapsed());
     assert!(!nb.is_alive(Service::Perception, Duration::from_millis(300)).await);
 }
+
+/// `wait_for` returns once the token shows up on the other session, also when it is declared
+/// at the moment the wait starts (the race a mission once lost in CI; the wait also asks for
+/// the token outright every `ALIVE_POLL`), and a wait for a service that never comes is a
+/// typed timeout, not a hang.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn waiting_for_a_service_sees_a_token_declared_as_the_wait_starts_and_times_out_without_one() {
+    let (a, b) = session_pair().await;
+    let na = Node::new(a.clone(), keys(), Service::Perception);
+    let nb = Node::new(b, keys(), Service::Search);
+    let watcher = nb.watch_alive().await.unwrap();
+    for round in 0..5 {
+        let declare = async {
+            tokio::time::sleep(Duration::from_millis(round * 2)).await;
+            na.declare_alive().await.unwrap()
+        };
+        let (waited, token) = tokio::join!(within(T, "perception", nb.wait_for(Service::Perception, T)), declare);
+        waited.unwrap();
+        token.undeclare().await.unwrap();
+        // Gone before the next round, so that round's wait has to see a new token.
+        eventually(T, "perception to go", || !watcher.alive().contains(&Service::Perception)).await;
+    }
+    let started = std::time::Instant::now();
+    let r = nb.wait_for(Service::Approach, Duration::from_millis(1500)).await;
+    assert!(matches!(r, Err(socrates_runtime::RuntimeError::Timeout(_))), "{r:?}");
+    assert!(started.elapsed() < Duration::from_secs(4), "{:?}", started.elapsed());
+}

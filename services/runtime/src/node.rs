@@ -17,6 +17,9 @@ use zenoh::Wait;
 use crate::telemetry::current_traceparent;
 use crate::RuntimeError;
 
+/// How often [`Node::wait_for`] asks for a token outright, besides following liveliness.
+pub const ALIVE_POLL: Duration = Duration::from_secs(1);
+
 fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> RuntimeError + '_ {
     move |e| RuntimeError::Zenoh(format!("{what}: {e}"))
 }
@@ -258,17 +261,36 @@ impl Node {
     }
 
     /// Waits until `service` is alive, up to `timeout`.
+    ///
+    /// Follows the liveliness subscriber and, every [`ALIVE_POLL`], also asks for the token
+    /// outright: a token declared on another session at the very moment the subscriber is
+    /// declared can miss both its history and its live samples (seen once in CI as a mission
+    /// that never noticed perception come back), and a wait must not hang on that.
     pub async fn wait_for(&self, service: Service, timeout: Duration) -> Result<(), RuntimeError> {
         let watcher = self.watch_alive().await?;
         let deadline = tokio::time::Instant::now() + timeout;
         let mut rx = watcher.changes();
+        let mut poll = tokio::time::interval_at(tokio::time::Instant::now() + ALIVE_POLL, ALIVE_POLL);
+        poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
             if rx.borrow_and_update().contains(&service) {
                 return Ok(());
             }
-            match tokio::time::timeout_at(deadline, rx.changed()).await {
-                Ok(Ok(())) => {}
-                _ => return Err(RuntimeError::Timeout(format!("waiting for {service}"))),
+            tokio::select! {
+                changed = rx.changed() => {
+                    if changed.is_err() {
+                        return Err(RuntimeError::Timeout(format!("waiting for {service}: watcher closed")));
+                    }
+                }
+                _ = poll.tick() => {
+                    let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+                    if self.is_alive(service, left.min(ALIVE_POLL)).await {
+                        return Ok(());
+                    }
+                }
+                _ = tokio::time::sleep_until(deadline) => {
+                    return Err(RuntimeError::Timeout(format!("waiting for {service}")));
+                }
             }
         }
     }

@@ -20,7 +20,7 @@ use socrates_proto::{
     PerceptionReply, PerceptionRequest, PersonDetection, Pose2D, RobotState, Twist2D,
 };
 use socrates_robot::sim::{SimWorld, PERSON_RADIUS_M};
-use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError};
+use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError, RuntimeError};
 use tokio::sync::watch;
 
 use crate::operator::SimOperator;
@@ -276,6 +276,9 @@ pub enum Control {
     Pause,
 }
 
+/// How long a mission waits for perception's liveliness token before it asks again anyway.
+const PERCEPTION_RETRY: Duration = Duration::from_secs(5);
+
 /// Time limits of [`ZenohPlatform`].
 #[derive(Debug, Clone, Copy)]
 pub struct ZenohTimeouts {
@@ -417,10 +420,13 @@ impl ZenohPlatform {
                         warned = true;
                         self.warn("perception_down", "perception is not answering: waiting for it".into()).await;
                     }
+                    // The token is a hint and the query is the truth: ask again at least every
+                    // few seconds even when no token shows up.
                     tokio::select! {
                         _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
-                        r = self.node.wait_for(Service::Perception, Duration::from_secs(3600)) => {
-                            if let Err(e) = r { return Err(PlatformError::Perception(e.to_string())); }
+                        r = self.node.wait_for(Service::Perception, PERCEPTION_RETRY) => match r {
+                            Ok(()) | Err(RuntimeError::Timeout(_)) => {}
+                            Err(e) => return Err(PlatformError::Perception(e.to_string())),
                         }
                     }
                     // A fresh token may precede the queryable by a moment (zenoh#2767).
