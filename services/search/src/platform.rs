@@ -276,8 +276,9 @@ pub enum Control {
     Pause,
 }
 
-/// How long a mission waits for perception's liveliness token before it asks again anyway.
-const PERCEPTION_RETRY: Duration = Duration::from_secs(5);
+/// How long a mission waits for a liveliness token (perception's, an operator's) before it asks
+/// again anyway.
+const LIVELINESS_RETRY: Duration = Duration::from_secs(5);
 
 /// Time limits of [`ZenohPlatform`].
 #[derive(Debug, Clone, Copy)]
@@ -424,7 +425,7 @@ impl ZenohPlatform {
                     // few seconds even when no token shows up.
                     tokio::select! {
                         _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
-                        r = self.node.wait_for(Service::Perception, PERCEPTION_RETRY) => match r {
+                        r = self.node.wait_for(Service::Perception, LIVELINESS_RETRY) => match r {
                             Ok(()) | Err(RuntimeError::Timeout(_)) => {}
                             Err(e) => return Err(PlatformError::Perception(e.to_string())),
                         }
@@ -664,6 +665,8 @@ impl Platform for ZenohPlatform {
                 _ = self.cancel.cancelled() => return Err(PlatformError::Cancelled),
                 _ = tokio::time::sleep_until(deadline) => return Ok(None),
                 _ = wait => tracing::info!(question = %q.question_id, "an operator is there: asking again"),
+                // A missed liveliness sample must not cost the whole operator timeout.
+                _ = tokio::time::sleep(LIVELINESS_RETRY) => {}
             }
             // Its queryable is declared a moment after its token.
             tokio::time::sleep(Duration::from_millis(200)).await;
