@@ -438,7 +438,8 @@ enum MapCommand {
 
 #[derive(Debug, Subcommand)]
 enum SimCommand {
-    /// How often the real person detector finds simulated people (photo sprites) by distance.
+    /// The real detector and appearance model against the sim oracle on simulated people (photo
+    /// sprites), by distance.
     DetectionRange {
         #[command(flatten)]
         sim: SimArgs,

@@ -266,19 +266,41 @@ pub fn bench(
 }
 
 /// `socrates sim detection-range`: how often the real detector finds simulated people (drawn as
-/// photo sprites) at each distance: the camera is placed at 1..8 m from each scenario person,
-/// looking at them, along every free bearing around them.
+/// photo sprites) at each distance, and how often the real appearance model accepts their own
+/// description and wrongly accepts another's: the camera is placed at 1.5..8 m from each
+/// scenario person, looking at them, along every free bearing around them. The sim oracle
+/// (`OracleNoise::default()`, the benchmark's perception) answers about the same frames, side
+/// by side, so its noise model can be checked against the real models.
 pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path>) -> Result<()> {
+    use socrates_perception::{OracleNoise, PerceptionBackend, SimOracle};
     use socrates_robot::RobotBackend;
     let backend = load_backend(models)?;
+    let oracle = SimOracle::default();
+    let truth_oracle = SimOracle { noise: OracleNoise::exact() };
     let robot = socrates_robot::sim::SimRobot::new(&sim)?;
     let world = robot.world().clone();
     let sensors = robot.sensors();
+    // Every description in the scenario: a person's own, and the others they must be refused for.
+    let mut descriptions: Vec<String> = world.map.scenario.people.iter().map(|p| p.appearance.clone()).collect();
+    descriptions.sort();
+    descriptions.dedup();
     let distances = [1.5f64, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
+    #[derive(Default)]
+    struct Row {
+        shown: usize,
+        found: usize,
+        oracle_found: usize,
+        asked: usize,
+        matched: usize,
+        oracle_matched: usize,
+        others: usize,
+        false_accepted: usize,
+        oracle_false_accepted: usize,
+    }
     let mut rows = Vec::new();
     let pb = ProgressBar::new(distances.len() as u64);
     for &d in &distances {
-        let (mut shown, mut found, mut asked, mut matched) = (0usize, 0usize, 0usize, 0usize);
+        let mut row = Row::default();
         for p in world.people.iter().filter(|p| p.sprite.is_some()) {
             let appearance = world.map.scenario.person(&p.id).map(|t| t.appearance.clone());
             for k in 0..12 {
@@ -298,29 +320,64 @@ pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path
                     continue;
                 }
                 let img = image_io::decode(&frame.image).map_err(|e| anyhow::anyhow!(e.message))?;
+                let input = socrates_proto::PerceptionInput {
+                    image: frame.image.clone(),
+                    sim_truth: frame.sim_truth.clone(),
+                };
                 let people = backend.models().detect_people(&img)?;
-                shown += 1;
+                row.shown += 1;
                 if people.iter().any(|q| socrates_perception::models::iou(&q.bbox, &truth.bbox) > 0.4) {
-                    found += 1;
+                    row.found += 1;
                 }
-                // Does the appearance model accept the target's own description from here?
-                if let Some(text) = &appearance {
+                let oracle_seen = oracle.detect(&input).map_err(|e| anyhow::anyhow!(e.message))?;
+                if oracle_seen.iter().any(|q| socrates_perception::models::iou(&q.bbox, &truth.bbox) > 0.4) {
+                    row.oracle_found += 1;
+                }
+                let oracle_says = |o: &SimOracle, text: &str| -> Result<bool> {
+                    Ok(o.appearance(&input, Some(&truth.bbox), text).map_err(|e| anyhow::anyhow!(e.message))?.matches)
+                };
+                for text in &descriptions {
+                    let own = appearance.as_deref() == Some(text.as_str());
+                    // Another's description that this person truly does not fit.
+                    if !own && (appearance.is_none() || oracle_says(&truth_oracle, text)?) {
+                        continue;
+                    }
                     let c = text::parse(text)?;
-                    if let Some((answer, _)) = backend.appearance(&img, Some(&truth.bbox), &c)? {
-                        asked += 1;
-                        matched += usize::from(answer.matches);
+                    let Some((answer, _)) = backend.appearance(&img, Some(&truth.bbox), &c)? else { continue };
+                    let oracle_yes = oracle_says(&oracle, text)?;
+                    if own {
+                        row.asked += 1;
+                        row.matched += usize::from(answer.matches);
+                        row.oracle_matched += usize::from(oracle_yes);
+                    } else {
+                        row.others += 1;
+                        row.false_accepted += usize::from(answer.matches);
+                        row.oracle_false_accepted += usize::from(oracle_yes);
                     }
                 }
             }
         }
-        rows.push((d, shown, found, asked, matched));
+        rows.push((d, row));
         pb.inc(1);
     }
     pb.finish_and_clear();
-    println!("distance  views  detected  rate   target views  own description accepted");
+    println!(
+        "distance  views  detected (oracle)  target views  own accepted (oracle)  others asked  other accepted (oracle)"
+    );
     let r = |a: usize, b: usize| if b > 0 { format!("{:.2}", a as f64 / b as f64) } else { "-".into() };
-    for (d, shown, found, asked, matched) in rows {
-        println!("{d:>6.1} m {shown:>6} {found:>9}  {:>4}  {asked:>12}  {:>6}", r(found, shown), r(matched, asked));
+    for (d, w) in rows {
+        println!(
+            "{d:>6.1} m {:>6}  {:>5} ({:>5})  {:>12}  {:>11} ({:>5})  {:>12}  {:>13} ({:>5})",
+            w.shown,
+            r(w.found, w.shown),
+            r(w.oracle_found, w.shown),
+            w.asked,
+            r(w.matched, w.asked),
+            r(w.oracle_matched, w.asked),
+            w.others,
+            r(w.false_accepted, w.others),
+            r(w.oracle_false_accepted, w.others),
+        );
     }
     Ok(())
 }

@@ -271,3 +271,39 @@ fn sim_snapshot_reports_who_is_in_view() {
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (640, 480));
 }
+
+/// The real models and the sim oracle on the same rendered frames, by distance. Needs
+/// `SOCRATES_MODELS`, `SOCRATES_DATA` (the sprites) and `ORT_DYLIB_PATH` (`.ci/run`).
+#[test]
+fn sim_detection_range_compares_the_real_models_with_the_oracle() {
+    let env = |v: &str| std::env::var_os(v).unwrap_or_else(|| panic!("{v} is not set: run through .ci/run"));
+    let sprites = PathBuf::from(env("SOCRATES_DATA")).join("sprites");
+    let o = socrates()
+        .args(["sim", "detection-range", "--map", "maps/house", "--sprites"])
+        .arg(&sprites)
+        .arg("--models")
+        .arg(env("SOCRATES_MODELS"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(lines[0].contains("own accepted (oracle)") && lines[0].contains("other accepted (oracle)"), "{stdout}");
+    // One row per distance; up close every person in view is found by both.
+    assert_eq!(lines.len(), 9, "{stdout}");
+    let row = |line: &str| -> Vec<String> {
+        line.split_whitespace().filter(|t| *t != "(").map(|t| t.trim_end_matches(')').to_owned()).collect()
+    };
+    // distance, m, views, detected, (oracle), target views, own accepted, (oracle), others, other accepted, (oracle)
+    let near = row(lines[1]);
+    assert_eq!(near.len(), 11, "{stdout}");
+    assert_eq!(near[0], "1.5", "{stdout}");
+    assert!(near[2].parse::<usize>().unwrap() > 0, "{stdout}");
+    let rate = |s: &str| s.parse::<f64>().unwrap();
+    assert!(rate(&near[3]) >= 0.9 && rate(&near[4]) >= 0.9, "{stdout}");
+    for line in &lines[1..] {
+        for v in row(line).iter().skip(2).filter(|v| v.contains('.')) {
+            assert!((0.0..=1.0).contains(&rate(v)), "{line}");
+        }
+    }
+}
