@@ -320,10 +320,8 @@ pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path
                     continue;
                 }
                 let img = image_io::decode(&frame.image).map_err(|e| anyhow::anyhow!(e.message))?;
-                let input = socrates_proto::PerceptionInput {
-                    image: frame.image.clone(),
-                    sim_truth: frame.sim_truth.clone(),
-                };
+                let input =
+                    socrates_proto::PerceptionInput { image: frame.image.clone(), sim_truth: frame.sim_truth.clone() };
                 let people = backend.models().detect_people(&img)?;
                 row.shown += 1;
                 if people.iter().any(|q| socrates_perception::models::iou(&q.bbox, &truth.bbox) > 0.4) {
