@@ -71,13 +71,43 @@ pub fn words(text: &str) -> Vec<String> {
         .collect()
 }
 
-/// Word n-grams of `text` for n = 1..=3.
-pub fn grams(text: &str) -> Vec<String> {
-    let w = words(text);
+/// Words that join phrases: an n-gram never spans one.
+const CONJUNCTIONS: &[&str] = &["and", "or", "but", "nor"];
+
+/// The phrases of `text`: split at punctuation and at conjunctions, so that "employee and
+/// taking a rest" is "employee" | "taking a rest" and "the living room, watching TV" is "the
+/// living room" | "watching TV".
+pub fn phrases(text: &str) -> Vec<String> {
     let mut out = Vec::new();
-    for n in 1..=3 {
-        for win in w.windows(n) {
-            out.push(win.join(" "));
+    for clause in text.split(|c: char| matches!(c, ',' | '.' | ';' | ':' | '!' | '?' | '(' | ')' | '"' | '\n')) {
+        let mut phrase: Vec<&str> = Vec::new();
+        for w in clause.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()) {
+            if CONJUNCTIONS.contains(&w.to_lowercase().as_str()) {
+                if !phrase.is_empty() {
+                    out.push(phrase.join(" "));
+                }
+                phrase.clear();
+            } else {
+                phrase.push(w);
+            }
+        }
+        if !phrase.is_empty() {
+            out.push(phrase.join(" "));
+        }
+    }
+    out
+}
+
+/// Word n-grams (n = 1..=3, stop words dropped) within each phrase of `text`: a gram that ran
+/// across "and" ("employee taking") is no phrase of the text, and it voted for the wrong area.
+pub fn grams(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for phrase in phrases(text) {
+        let w = words(&phrase);
+        for n in 1..=3 {
+            for win in w.windows(n) {
+                out.push(win.join(" "));
+            }
         }
     }
     out
@@ -172,9 +202,24 @@ mod tests {
     fn grams_drop_stop_words_and_span_three_words() {
         let g = grams("X is most likely in the Living Room, watching TV.");
         assert!(g.contains(&"living room".to_owned()));
-        assert!(g.contains(&"living room watching".to_owned()));
+        assert!(g.contains(&"watching tv".to_owned()));
         assert!(g.contains(&"tv".to_owned()));
         assert!(!g.iter().any(|w| w == "the" || w == "x"));
         assert!(grams("the and of").is_empty());
+    }
+
+    #[test]
+    fn grams_stay_inside_phrases() {
+        assert_eq!(phrases("employee and taking a rest"), ["employee", "taking a rest"]);
+        assert_eq!(
+            phrases("In the kitchen, or the living room; maybe (bedroom)"),
+            ["In the kitchen", "the living room", "maybe", "bedroom"]
+        );
+        let g = grams("employee and taking a rest");
+        assert_eq!(g, ["employee", "taking", "rest", "taking rest"]);
+        // Nothing across the comma or the conjunction.
+        let g = grams("X is most likely in the Living Room, watching TV.");
+        assert!(!g.contains(&"room watching".to_owned()) && !g.contains(&"living room watching".to_owned()));
+        assert!(phrases(" , and . ").is_empty());
     }
 }
