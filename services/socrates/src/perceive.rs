@@ -331,18 +331,25 @@ pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path
                 if oracle_seen.iter().any(|q| socrates_perception::models::iou(&q.bbox, &truth.bbox) > 0.4) {
                     row.oracle_found += 1;
                 }
-                let oracle_says = |o: &SimOracle, text: &str| -> Result<bool> {
-                    Ok(o.appearance(&input, Some(&truth.bbox), text).map_err(|e| anyhow::anyhow!(e.message))?.matches)
+                // The exact oracle on the same frame with everyone fully visible (so it always
+                // sees them) is the truth of whether a description fits.
+                let mut whole = input.clone();
+                whole.sim_truth.iter_mut().flatten().for_each(|t| t.visible_fraction = 1.0);
+                let oracle_says = |o: &SimOracle,
+                                   input: &socrates_proto::PerceptionInput,
+                                   text: &str|
+                 -> Result<bool> {
+                    Ok(o.appearance(input, Some(&truth.bbox), text).map_err(|e| anyhow::anyhow!(e.message))?.matches)
                 };
                 for text in &descriptions {
                     let own = appearance.as_deref() == Some(text.as_str());
-                    // Another's description that this person truly does not fit.
-                    if !own && (appearance.is_none() || oracle_says(&truth_oracle, text)?) {
+                    // Another's description that this person (a distractor too) does not fit.
+                    if !own && oracle_says(&truth_oracle, &whole, text)? {
                         continue;
                     }
                     let c = text::parse(text)?;
                     let Some((answer, _)) = backend.appearance(&img, Some(&truth.bbox), &c)? else { continue };
-                    let oracle_yes = oracle_says(&oracle, text)?;
+                    let oracle_yes = oracle_says(&oracle, &input, text)?;
                     if own {
                         row.asked += 1;
                         row.matched += usize::from(answer.matches);
