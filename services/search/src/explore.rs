@@ -41,6 +41,16 @@ impl Coverage {
         }
     }
 
+    /// Forgets what was seen of `area`.
+    pub fn forget(&mut self, map: &AnnotatedMap, area: &Area) {
+        for (i, seen) in self.seen.iter_mut().enumerate() {
+            let (x, y) = map.grid.centre_of(i % self.width, i / self.width);
+            if *seen && area.contains(x, y) {
+                *seen = false;
+            }
+        }
+    }
+
     pub fn is_seen(&self, cell: usize) -> bool {
         self.seen.get(cell).copied().unwrap_or(true)
     }
@@ -130,11 +140,35 @@ pub fn visit(p: (f64, f64), history: &[(f64, f64)], t_g: f64) -> bool {
     history.iter().map(|h| (h.0 - p.0).hypot(h.1 - p.1)).fold(f64::INFINITY, f64::min) > t_g
 }
 
+/// Whether a camera at `from` sees the whole width of a person at `person` (their centre and
+/// both shoulders, [`PERSON_HALF_WIDTH_M`] to each side across the line of sight): a person
+/// seen along the edge of a desk is half hidden, and a detector misses them more often.
+pub fn sees_whole_person(map: &AnnotatedMap, from: (f64, f64), person: (f64, f64)) -> bool {
+    if !map.grid.line_of_sight(from, person) {
+        return false;
+    }
+    let (dx, dy) = (person.0 - from.0, person.1 - from.1);
+    let d = dx.hypot(dy).max(1e-6);
+    let (nx, ny) = (-dy / d * PERSON_HALF_WIDTH_M, dx / d * PERSON_HALF_WIDTH_M);
+    [1.0, -1.0].into_iter().all(|side| {
+        let to = (person.0 + side * nx, person.1 + side * ny);
+        let length = (to.0 - from.0).hypot(to.1 - from.1);
+        let angle = (to.1 - from.1).atan2(to.0 - from.0);
+        // Furniture or a wall right behind the shoulder does not hide it.
+        map.grid.ray_cast(from.0, from.1, angle, length) >= length - SHOULDER_SLACK_M
+    })
+}
+
+/// Half a person's width, metres.
+pub const PERSON_HALF_WIDTH_M: f64 = 0.2;
+const SHOULDER_SLACK_M: f64 = 0.15;
+
 /// A viewpoint about `distance` from the person at `person`, on the robot's side: the ideal
 /// point on the line from the person towards the robot if it is reachable and sees the
 /// person, else the nearest such cell within 1.5 m of it, else (when `anywhere`) the reachable
 /// cell between 1.5 m and `distance` from the person that sees them with the shortest path from
-/// the robot. `None` when there is none.
+/// the robot. Points that see the whole person ([`sees_whole_person`]) come first; one that
+/// sees only their centre is taken when there is none. `None` when there is none.
 pub fn viewpoint(
     map: &AnnotatedMap,
     planner: &GridPlanner,
@@ -144,12 +178,40 @@ pub fn viewpoint(
     distance: f64,
     anywhere: bool,
 ) -> Option<(f64, f64)> {
+    viewpoint_seeing(map, planner, dist, robot, person, distance, anywhere, true)
+        .or_else(|| viewpoint_seeing(map, planner, dist, robot, person, distance, anywhere, false))
+}
+
+/// A point near the ideal viewpoint `distance` from the person that sees the whole of them
+/// (within 1.5 m of it), or `None`.
+pub fn whole_view(
+    map: &AnnotatedMap,
+    planner: &GridPlanner,
+    dist: &[f64],
+    robot: (f64, f64),
+    person: (f64, f64),
+    distance: f64,
+) -> Option<(f64, f64)> {
+    viewpoint_seeing(map, planner, dist, robot, person, distance, false, true)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn viewpoint_seeing(
+    map: &AnnotatedMap,
+    planner: &GridPlanner,
+    dist: &[f64],
+    robot: (f64, f64),
+    person: (f64, f64),
+    distance: f64,
+    anywhere: bool,
+    whole: bool,
+) -> Option<(f64, f64)> {
     let (dx, dy) = (robot.0 - person.0, robot.1 - person.1);
     let d = dx.hypot(dy).max(1e-6);
     let ideal = (person.0 + dx / d * distance, person.1 + dy / d * distance);
     let good = |p: (f64, f64)| {
         planner.fits(p.0, p.1)
-            && map.grid.line_of_sight(p, person)
+            && if whole { sees_whole_person(map, p, person) } else { map.grid.line_of_sight(p, person) }
             && map.grid.cell_of(p.0, p.1).is_some_and(|(cx, cy)| dist[cy * map.grid.width() + cx].is_finite())
     };
     if good(ideal) {

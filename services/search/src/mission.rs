@@ -69,6 +69,15 @@ pub struct SearchConfig {
     /// from nearer), metres, from any reachable point that sees the person; when they are not
     /// seen from there, once more from `min_view_distance_m` + 0.5 m.
     pub second_look_distance_m: f64,
+    /// Indirect search: a person seen farther than the viewpoint distance is first checked on
+    /// the frame that found them, and none of the description read there rules them out
+    /// without the trip (seen again from elsewhere, they are checked again).
+    pub screen_from_afar: bool,
+    /// The chance that searching an area finds the person when they are in it (misses and
+    /// misreads take the rest). An area searched in vain has its prior multiplied by
+    /// 1 − this (Bayes' rule, up to normalisation) and is searched once more, forgetting what
+    /// it saw there, whenever that discounted cost is still the lowest. 0 turns it off.
+    pub area_recall: f64,
 }
 
 impl SearchConfig {
@@ -93,6 +102,8 @@ impl SearchConfig {
             hand_off: false,
             second_looks: true,
             second_look_distance_m: 4.0,
+            screen_from_afar: true,
+            area_recall: 0.8,
         }
     }
 }
@@ -191,11 +202,49 @@ fn hops(path: &[(f64, f64)], step: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// A candidate seen but not confirmed: its position and where the robot checked it from.
+/// A person whose appearance nearly matched.
 #[derive(Debug, Clone, Copy)]
-struct Checked {
+struct NearMiss {
     person: (f64, f64),
-    from: (f64, f64),
+    /// Had their second look.
+    looked: bool,
+    /// How far away they were checked from, metres (a second look is from nearer).
+    checked_from_m: f64,
+}
+
+/// Candidates seen but not confirmed, with the places from which looking at them again would
+/// only repeat what was learned (a check from there takes the same view).
+#[derive(Debug, Clone, Default)]
+struct Checks {
+    /// (person, from).
+    entries: Vec<((f64, f64), (f64, f64))>,
+}
+
+impl Checks {
+    /// Their appearance was read from `viewpoint`, after the robot saw them from `origin`: a
+    /// new try from either leads to the same view.
+    fn read(&mut self, person: (f64, f64), origin: (f64, f64), viewpoint: (f64, f64)) {
+        self.entries.push((person, viewpoint));
+        self.entries.push((person, origin));
+    }
+
+    /// Not in view from the viewpoint (or perception failed): nothing was learned about them,
+    /// so only a new try from where this one started would repeat it; from the viewpoint or
+    /// past it, where they may well be in view, they are tried again.
+    fn lost(&mut self, person: (f64, f64), origin: (f64, f64)) {
+        self.entries.push((person, origin));
+    }
+
+    /// Whether the person at `person`, seen from `here`, was checked from near here.
+    fn seen_before(&self, person: (f64, f64), here: (f64, f64), same_person_m: f64, t_g: f64) -> bool {
+        self.entries.iter().any(|(p, from)| {
+            (p.0 - person.0).hypot(p.1 - person.1) < same_person_m && (from.0 - here.0).hypot(from.1 - here.1) < t_g
+        })
+    }
+
+    fn forget(&mut self, forget: impl Fn((f64, f64)) -> bool) {
+        self.entries.retain(|(p, _)| !forget(*p));
+    }
 }
 
 struct Search<'a, P: Platform> {
@@ -210,14 +259,16 @@ struct Search<'a, P: Platform> {
     coverage: Coverage,
     history: Vec<(f64, f64)>,
     rejected: Vec<(f64, f64)>,
-    checked: Vec<Checked>,
+    checked: Checks,
     /// People whose appearance nearly matched (some of the description did, some did not:
     /// what one misread colour looks like), and whether they had their second look.
-    near_misses: Vec<((f64, f64), bool)>,
+    near_misses: Vec<NearMiss>,
     questions: u32,
     areas_visited: Vec<String>,
     /// The area being searched (for the phase after a verification).
     area: String,
+    /// Areas searched in vain once in this pass and queued again with a discounted prior.
+    searched_again: Vec<bool>,
 }
 
 /// Runs one mission to its end.
@@ -258,11 +309,12 @@ pub async fn run<P: Platform>(
         coverage: Coverage::new(map_ref),
         history: Vec::new(),
         rejected: Vec::new(),
-        checked: Vec::new(),
+        checked: Checks::default(),
         near_misses: Vec::new(),
         questions: 0,
         areas_visited: Vec::new(),
         area: String::new(),
+        searched_again: vec![false; map_ref.areas.len()],
     };
     let result = s.search().await;
     let phase = match &result {
@@ -382,7 +434,8 @@ impl<P: Platform> Search<'_, P> {
                 .await;
                 self.coverage = Coverage::new(self.map);
                 self.history.clear();
-                self.checked.clear();
+                self.checked = Checks::default();
+                self.searched_again.fill(false);
             }
             if let Some(f) = self.search_areas().await? {
                 return Ok(f);
@@ -448,9 +501,48 @@ impl<P: Platform> Search<'_, P> {
                 self.areas_visited.push(label.clone());
             }
             self.event(Severity::Info, "area_exhausted", format!("{label} searched")).await;
-            unvisited.retain(|&a| a != i);
+            if self.cfg.area_recall > 0.0 {
+                self.searched_in_vain(i).await;
+            }
+            // Searched again at once only while, discounted, it is still likelier than every
+            // other area, searched or not (otherwise the second pass comes back to it).
+            let best_other = (0..self.prior.p.len()).filter(|&a| a != i).map(|a| self.prior.p[a]).fold(0.0, f64::max);
+            if self.cfg.area_recall > 0.0 && !self.searched_again[i] && self.prior.p[i] > best_other {
+                self.searched_again[i] = true;
+                self.forget_area(i);
+                self.event(
+                    Severity::Info,
+                    "search_again",
+                    format!("{label} is still the likeliest: searching it again"),
+                )
+                .await;
+            } else {
+                unvisited.retain(|&a| a != i);
+            }
         }
         Ok(None)
+    }
+
+    /// The person was not found in area `i`: its prior falls to p (1 − recall), the chance they
+    /// are there yet were missed (Bayes' rule up to normalisation).
+    async fn searched_in_vain(&mut self, i: usize) {
+        let area = &self.map.areas[i];
+        self.prior.p[i] *= 1.0 - self.cfg.area_recall.clamp(0.0, 1.0);
+        if let Some(entry) = self.status.prior.get_mut(i) {
+            entry.probability = self.prior.p[i];
+        }
+        let label = area.label.clone();
+        let p = self.prior.p[i];
+        self.event(Severity::Info, "posterior", format!("{label} searched in vain: its prior is now {p:.2}")).await;
+    }
+
+    /// Forgets what was seen and checked in area `i`, for a new search of it (which checks
+    /// people from nearer: the same view would give the same answer).
+    fn forget_area(&mut self, i: usize) {
+        let area = &self.map.areas[i];
+        self.coverage.forget(self.map, area);
+        self.history.retain(|h| !area.contains(h.0, h.1));
+        self.checked.forget(|p| area.contains(p.0, p.1));
     }
 
     /// Drives to `goal`, looking ahead every `glance_every_m`; stops early when a glance found
@@ -541,18 +633,20 @@ impl<P: Platform> Search<'_, P> {
                 .near_misses
                 .iter()
                 .enumerate()
-                .filter(|(_, (p, looked))| {
-                    !looked
-                        && !self.is_rejected(*p)
+                .filter(|(_, m)| {
+                    let p = m.person;
+                    !m.looked
+                        && !self.is_rejected(p)
                         && label.as_ref().is_none_or(|l| self.map.area_at(p.0, p.1).is_some_and(|a| &a.label == l))
                 })
                 .min_by(|a, b| {
                     let d = |p: (f64, f64)| (p.0 - here.x).hypot(p.1 - here.y);
-                    d(a.1 .0).total_cmp(&d(b.1 .0))
+                    d(a.1.person).total_cmp(&d(b.1.person))
                 })
-                .map(|(i, (p, _))| (i, *p));
-            let Some((i, person)) = next else { return Ok(Step::Continue) };
-            self.near_misses[i].1 = true;
+                .map(|(i, m)| (i, *m));
+            let Some((i, miss)) = next else { return Ok(Step::Continue) };
+            let person = miss.person;
+            self.near_misses[i].looked = true;
             self.event(
                 Severity::Info,
                 "second_look",
@@ -562,8 +656,17 @@ impl<P: Platform> Search<'_, P> {
             // Nearer than the first look, from any reachable point that sees them (the first
             // look's line of sight may be the only one across a table); not seen from there,
             // once more from nearer still.
+            // Only from nearer than the first look: from as near, the view (and so the answer)
+            // would be much the same.
             let nearer = self.cfg.min_view_distance_m + 0.5;
-            for want in [self.cfg.second_look_distance_m, nearer] {
+            let mut wants: Vec<f64> = [self.cfg.second_look_distance_m, nearer]
+                .into_iter()
+                .filter(|w| w + self.cfg.view_tolerance_m < miss.checked_from_m)
+                .collect();
+            if wants.is_empty() {
+                wants.push(nearer);
+            }
+            for want in wants {
                 match self.verify(person, want, true).await? {
                     Check::Found(f) => return Ok(Step::Found(f)),
                     Check::Checked => break,
@@ -643,25 +746,60 @@ impl<P: Platform> Search<'_, P> {
         // Nearest (tallest box) first.
         people.sort_by(|a, b| b.bbox.height().total_cmp(&a.bbox.height()));
         let here = (frame.pose.x, frame.pose.y);
-        let candidates: Vec<(f64, f64)> = people.iter().filter_map(|d| locate(frame, &d.bbox)).collect();
-        for person in candidates {
+        let candidates: Vec<((f64, f64), BoundingBox)> =
+            people.iter().filter_map(|d| locate(frame, &d.bbox).map(|p| (p, d.bbox))).collect();
+        for (person, bbox) in candidates {
             if self.is_rejected(person) {
                 continue;
             }
-            let seen_before = self.checked.iter().any(|c| {
-                (c.person.0 - person.0).hypot(c.person.1 - person.1) < self.cfg.same_person_m
-                    && (c.from.0 - here.0).hypot(c.from.1 - here.1) < self.cfg.t_g
-            });
-            if seen_before {
+            if self.checked.seen_before(person, here, self.cfg.same_person_m, self.cfg.t_g) {
                 continue;
             }
             self.event(Severity::Info, "person_seen", format!("a person at ({:.1}, {:.1})", person.0, person.1)).await;
-            if let Check::Found(f) = self.verify(person, self.cfg.view_distance_m, false).await? {
+            let far =
+                (person.0 - here.0).hypot(person.1 - here.1) > self.cfg.view_distance_m + self.cfg.view_tolerance_m;
+            if far && self.cfg.screen_from_afar && self.ruled_out_from_afar(frame, bbox, person).await? {
+                self.checked.lost(person, here);
+                continue;
+            }
+            let again =
+                self.map.areas.iter().position(|a| a.label == self.area).is_some_and(|a| self.searched_again[a]);
+            let view = if again { self.cfg.min_view_distance_m + 0.5 } else { self.cfg.view_distance_m };
+            if let Check::Found(f) = self.verify(person, view, false).await? {
                 return Ok(Step::Found(f));
             }
             self.set_phase(MissionPhase::LocalSearch { area: self.area.clone() }).await;
         }
         Ok(Step::Continue)
+    }
+
+    /// Whether the far look at a person read none of the description (every attribute asked
+    /// for measured as something else): then the trip to a viewpoint is not worth it.
+    async fn ruled_out_from_afar(
+        &mut self,
+        frame: &CameraFrame,
+        bbox: BoundingBox,
+        person: (f64, f64),
+    ) -> Result<bool, Failure> {
+        let answer = match self.platform.appearance(frame, Some(bbox), &self.request.appearance).await {
+            Ok(a) => a,
+            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
+            // Nothing learned: go and look.
+            Err(_) => return Ok(false),
+        };
+        let verifiable: Vec<_> = answer.evidence.iter().filter(|e| e.verifiable).collect();
+        let out = !verifiable.is_empty() && verifiable.iter().all(|e| e.score < self.cfg.t_c);
+        if out {
+            let evidence: Vec<String> = verifiable.iter().map(|e| format!("{} {}", e.attribute, e.measured)).collect();
+            let (x, y) = person;
+            self.event(
+                Severity::Info,
+                "ruled_out",
+                format!("the person at ({x:.1}, {y:.1}), from afar: {}", evidence.join(", ")),
+            )
+            .await;
+        }
+        Ok(out)
     }
 
     /// Moves to a viewpoint about `view` metres from the person (unless they are already
@@ -670,6 +808,7 @@ impl<P: Platform> Search<'_, P> {
     async fn verify(&mut self, person: (f64, f64), view: f64, anywhere: bool) -> Result<Check, Failure> {
         self.set_phase(MissionPhase::Verifying).await;
         let here = self.pose().await?;
+        let origin = (here.x, here.y);
         let d = (person.0 - here.x).hypot(person.1 - here.y);
         let cfg = self.cfg;
         if d > view + cfg.view_tolerance_m || d < cfg.min_view_distance_m {
@@ -690,13 +829,15 @@ impl<P: Platform> Search<'_, P> {
         self.platform.turn_to(bearing).await.map_err(platform_failure)?;
         let frame = self.platform.capture().await.map_err(platform_failure)?;
         self.mark_seen(&frame);
-        let mark_checked = |s: &mut Self| s.checked.push(Checked { person, from: (here.x, here.y) });
+        let viewpoint = (here.x, here.y);
+        let mark_lost = |s: &mut Self| s.checked.lost(person, origin);
+        let mark_checked = |s: &mut Self| s.checked.read(person, origin, viewpoint);
         let detections = match self.platform.detect(&frame).await {
             Ok(d) => d,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
                 self.event(Severity::Warning, "perception", e.to_string()).await;
-                mark_checked(self);
+                mark_lost(self);
                 return Ok(Check::NotSeen);
             }
         };
@@ -708,7 +849,7 @@ impl<P: Platform> Search<'_, P> {
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((bbox, _)) = target else {
             self.event(Severity::Info, "lost", "the person is not in view from the viewpoint".into()).await;
-            mark_checked(self);
+            mark_lost(self);
             return Ok(Check::NotSeen);
         };
         let answer = match self.platform.appearance(&frame, Some(bbox), &self.request.appearance).await {
@@ -716,7 +857,7 @@ impl<P: Platform> Search<'_, P> {
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
                 self.event(Severity::Warning, "perception", e.to_string()).await;
-                mark_checked(self);
+                mark_lost(self);
                 return Ok(Check::NotSeen);
             }
         };
@@ -727,10 +868,13 @@ impl<P: Platform> Search<'_, P> {
         if answer.score < cfg.t_c {
             mark_checked(self);
             let near_miss = answer.evidence.iter().any(|e| e.score >= cfg.t_c);
-            let known =
-                self.near_misses.iter().any(|(p, _)| (p.0 - person.0).hypot(p.1 - person.1) < cfg.same_person_m);
+            let known = self
+                .near_misses
+                .iter()
+                .any(|m| (m.person.0 - person.0).hypot(m.person.1 - person.1) < cfg.same_person_m);
             if near_miss && !known {
-                self.near_misses.push((person, false));
+                let checked_from_m = (person.0 - here.x).hypot(person.1 - here.y);
+                self.near_misses.push(NearMiss { person, looked: false, checked_from_m });
             }
             return Ok(Check::Checked);
         }
@@ -800,7 +944,7 @@ impl<P: Platform> Search<'_, P> {
                     format!("no answer within {:?}: candidate skipped", self.cfg.operator_timeout),
                 )
                 .await;
-                self.checked.push(Checked { person, from: (here.x, here.y) });
+                self.checked.lost(person, (here.x, here.y));
                 Ok(Step::Continue)
             }
         }
@@ -809,7 +953,25 @@ impl<P: Platform> Search<'_, P> {
 
 #[cfg(test)]
 mod tests {
-    use super::hops;
+    use super::{hops, Checks};
+
+    #[test]
+    fn a_lost_person_is_tried_again_from_the_viewpoint_and_a_read_one_is_not() {
+        let (person, origin, viewpoint) = ((0.0, 0.0), (8.0, 0.0), (5.0, 0.0));
+        let mut lost = Checks::default();
+        lost.lost(person, origin);
+        // Seen again from where the try started: skipped; from the viewpoint: tried again.
+        assert!(lost.seen_before((0.3, 0.0), (8.5, 0.5), 1.0, 2.0));
+        assert!(!lost.seen_before(person, viewpoint, 1.0, 2.0));
+        let mut read = Checks::default();
+        read.read(person, origin, viewpoint);
+        assert!(read.seen_before(person, viewpoint, 1.0, 2.0) && read.seen_before(person, origin, 1.0, 2.0));
+        // From elsewhere, or another person: checked.
+        assert!(!read.seen_before(person, (0.0, 5.0), 1.0, 2.0));
+        assert!(!read.seen_before((3.0, 0.0), viewpoint, 1.0, 2.0));
+        read.forget(|p| p.0 < 1.0);
+        assert!(!read.seen_before(person, viewpoint, 1.0, 2.0));
+    }
 
     #[test]
     fn hops_are_evenly_spaced_along_the_path_and_end_at_its_end() {

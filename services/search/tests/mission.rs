@@ -233,12 +233,14 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
 }
 
 /// The fast simulator, except that the person near `misread` comes back a near miss (the shirt
-/// misread, the hair right: what one confused colour does) until the search announces a
-/// second look. `done` = they were checked at least once.
+/// misread, the hair right: what one confused colour does) until the search announces the
+/// event `until` (a second look at them, or any `posterior`). `done` = they were checked at
+/// least once.
 struct MisreadOnce<'w> {
     inner: FastSim<'w>,
     misread: (f64, f64),
     done: bool,
+    until: &'static str,
 }
 
 impl socrates_search::platform::Platform for MisreadOnce<'_> {
@@ -268,8 +270,14 @@ impl socrates_search::platform::Platform for MisreadOnce<'_> {
     ) -> Result<socrates_proto::AppearanceAnswer, socrates_search::platform::PlatformError> {
         let mut a = self.inner.appearance(frame, person, text).await?;
         let here = person.and_then(|b| locate(frame, &b));
-        let second_look = self.inner.events.iter().any(|e| e.kind == "second_look");
-        if !second_look && here.is_some_and(|p| (p.0 - self.misread.0).hypot(p.1 - self.misread.1) < 1.0) {
+        // A second look clears the misread only when it is at this person.
+        let at_them = |m: &str| {
+            let (x, y) = parse_position(m);
+            (x - self.misread.0).hypot(y - self.misread.1) < 1.0
+        };
+        let cleared =
+            self.inner.events.iter().any(|e| e.kind == self.until && (e.kind != "second_look" || at_them(&e.message)));
+        if !cleared && here.is_some_and(|p| (p.0 - self.misread.0).hypot(p.1 - self.misread.1) < 1.0) {
             self.done = true;
             a.matches = false;
             a.score = 0.1;
@@ -306,9 +314,11 @@ fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
         let operator = SimOperator::new(&m.map, Some("dad".into()));
         let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
         let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
-        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false };
+        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "second_look" };
         let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
         cfg.second_looks = second_looks;
+        // Only the second look differs between the two runs.
+        cfg.area_recall = 0.0;
         let req = request(&m, "dad", SearchMethod::Socrates);
         let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
         assert!(platform.done, "the dad was never checked");
@@ -346,7 +356,7 @@ fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
     let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
     // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
     let inner = FastSim::new(&m.world, &planner, Pose2D::new(4.0, 3.0, 3.0), oracle, operator);
-    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false };
+    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "second_look" };
     let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 0.6 } else { 0.5 }).collect();
     let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
     let cfg = SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
@@ -385,4 +395,154 @@ fn a_viewpoint_off_the_line_of_approach_is_found_when_the_line_is_blocked() {
     let w = map.grid.width();
     let (cx, cy) = map.grid.cell_of(vp.0, vp.1).unwrap();
     assert!(dist[cy * w + cx].is_finite(), "reachable from the robot");
+}
+
+/// Kinds of the events, in order.
+fn kinds(events: &[socrates_proto::MissionEvent]) -> Vec<String> {
+    events.iter().map(|e| e.kind.clone()).collect()
+}
+
+/// The likeliest area searched in vain (the dad misread at every look in it, second looks
+/// included) is searched once more, forgetting what it saw, before the areas the prior
+/// rules out: its prior falls to 1 − recall of what it was, still above theirs. With
+/// `area_recall` 0 the robot moves on to the other areas instead.
+#[test]
+fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_ones() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let dad = m.map.scenario.person("dad").unwrap().pose();
+    let start = m.map.scenario.person("dad").unwrap().starts()[1];
+    let run = |recall: f64| {
+        let operator = SimOperator::new(&m.map, Some("dad".into()));
+        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+        let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
+        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "posterior" };
+        let mut cfg =
+            SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
+        cfg.area_recall = recall;
+        let req = request(&m, "dad", SearchMethod::Socrates);
+        let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+        assert!(platform.done, "the dad was never checked");
+        (out, platform.inner.events)
+    };
+    let (out, events) = run(0.8);
+    let k = kinds(&events);
+    assert!(out.result.is_ok(), "{k:?}");
+    let posterior = events.iter().find(|e| e.kind == "posterior").unwrap_or_else(|| panic!("no posterior: {k:?}"));
+    assert!(posterior.message.starts_with("kitchen") && posterior.message.ends_with("0.20"), "{}", posterior.message);
+    // Only the kitchen, twice, before the dad is found.
+    let found = k.iter().position(|x| x == "found").unwrap();
+    let selected: Vec<&str> = events[..found]
+        .iter()
+        .filter(|e| e.kind == "area_selected")
+        .map(|e| e.message.split(" (").next().unwrap())
+        .collect();
+    assert_eq!(selected, ["kitchen", "kitchen"], "{k:?}");
+    // Without the posterior the robot leaves for the unlikely areas and never clears the misread
+    // in this pass.
+    let (without, events) = run(0.0);
+    let k = kinds(&events);
+    assert!(!k.iter().any(|x| x == "posterior"), "{k:?}");
+    assert!(events.iter().filter(|e| e.kind == "area_selected").count() >= 3, "{k:?}");
+    assert!(without.result.is_err() || without.path_length_m > out.path_length_m, "{k:?}");
+}
+
+/// With a uniform prior a searched area is never likelier than one not yet searched, so
+/// nothing is searched again before every area has had its turn (and, all discounted alike,
+/// not at once then either: the second pass comes back to them).
+#[test]
+fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let start = m.map.default_start();
+    let operator = SimOperator::new(&m.map, Some("nobody".into()));
+    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+    let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let cfg = SearchConfig::new(SearchMethod::CowIndirect, Budget { path_length_m: 400.0, max_false_detections: 10 });
+    // Nobody fits a hat: the search runs to its end.
+    let mut req = request(&m, "dad", SearchMethod::CowIndirect);
+    req.appearance = "wearing a hat".into();
+    let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
+    let k = kinds(&fast.events);
+    assert_eq!(out.result.unwrap_err(), Failure::Exhausted, "{k:?}");
+    assert!(!k.iter().any(|x| x == "search_again"), "{k:?}");
+    // Each area once per pass, and every area searched in vain discounted to 0.2 then 0.04.
+    let selected: Vec<&str> = fast
+        .events
+        .iter()
+        .filter(|e| e.kind == "area_selected")
+        .map(|e| e.message.split(" (").next().unwrap())
+        .collect();
+    assert_eq!(selected.len(), 6, "{selected:?}");
+    let (first, second) = selected.split_at(3);
+    let distinct = |v: &[&str]| {
+        let mut v = v.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        v.len()
+    };
+    assert_eq!((distinct(first), distinct(second)), (3, 3), "{selected:?}");
+    assert!(out.prior.p.iter().all(|p| (p - 0.04).abs() < 1e-9), "{:?}", out.prior.p);
+}
+
+/// A person seen beyond the viewpoint distance whose every asked-for attribute reads wrong on
+/// that frame is ruled out without the trip; the target (read right by an exact oracle) never
+/// is, and the paths are no longer in all than without the screen. The office: its people
+/// differ from each other in both shirt and hair, and its desk area is seen across from afar.
+#[test]
+fn strangers_ruled_out_from_afar_cost_no_trip_and_the_target_is_never_ruled_out() {
+    let m = EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office")).unwrap();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let run = |screen: bool, person: &socrates_map::ScenarioPerson, start: Pose2D| {
+        let operator = SimOperator::new(&m.map, Some(person.id.clone()));
+        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+        let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+        let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
+        cfg.screen_from_afar = screen;
+        let req = MissionRequest {
+            mission_id: format!("t-{}", person.id),
+            appearance: person.appearance.clone(),
+            clue: person.clue.clone(),
+            map: "office".into(),
+            search: SearchMethod::Socrates,
+            approach: ApproachMethod::Baseline,
+        };
+        // The truth as the prior: one area first.
+        let target = person.pose();
+        let area = m.map.area_at(target.x, target.y).map(|a| a.label.clone());
+        let p = m.map.labels().iter().map(|l| if Some(*l) == area.as_deref() { 1.0 } else { 0.0 }).collect();
+        let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
+        let out = block_on(mission::run(&mut fast, m.map.clone(), &req, prior, &cfg));
+        (out, fast.events)
+    };
+    let (mut ruled_out, mut path_with, mut path_without) = (0, 0.0, 0.0);
+    for person in &m.map.scenario.people {
+        let target = person.pose();
+        for start in person.starts() {
+            let (with, events) = run(true, person, start);
+            let (without, events_without) = run(false, person, start);
+            assert!(!events_without.iter().any(|e| e.kind == "ruled_out"));
+            for e in events.iter().filter(|e| e.kind == "ruled_out") {
+                ruled_out += 1;
+                let (x, y) = parse_position(&e.message);
+                assert!((x - target.x).hypot(y - target.y) > 1.0, "the target was ruled out: {}", e.message);
+            }
+            assert_eq!(with.result.is_ok(), without.result.is_ok(), "{}: {:?}", person.id, kinds(&events));
+            path_with += with.path_length_m;
+            path_without += without.path_length_m;
+        }
+    }
+    eprintln!("{ruled_out} ruled out from afar; paths {path_with:.1} m with the screen, {path_without:.1} m without");
+    assert!(ruled_out > 0, "nobody was ruled out from afar");
+    assert!(path_with <= path_without, "{path_with} vs {path_without}");
+}
+
+/// "(x, y)" in an event message.
+fn parse_position(message: &str) -> (f64, f64) {
+    let inside = message.split_once('(').and_then(|(_, r)| r.split_once(')')).map(|(i, _)| i).unwrap();
+    let (x, y) = inside.split_once(',').unwrap();
+    (x.trim().parse().unwrap(), y.trim().parse().unwrap())
 }
