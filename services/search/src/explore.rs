@@ -182,19 +182,6 @@ pub fn viewpoint(
         .or_else(|| viewpoint_seeing(map, planner, dist, robot, person, distance, anywhere, false))
 }
 
-/// A point near the ideal viewpoint `distance` from the person that sees the whole of them
-/// (within 1.5 m of it), or `None`.
-pub fn whole_view(
-    map: &AnnotatedMap,
-    planner: &GridPlanner,
-    dist: &[f64],
-    robot: (f64, f64),
-    person: (f64, f64),
-    distance: f64,
-) -> Option<(f64, f64)> {
-    viewpoint_seeing(map, planner, dist, robot, person, distance, false, true)
-}
-
 #[allow(clippy::too_many_arguments)]
 fn viewpoint_seeing(
     map: &AnnotatedMap,

@@ -10,6 +10,7 @@ use socrates_nav::PLAN_RADIUS_M;
 use socrates_perception::{OracleNoise, SimOracle};
 use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
 use socrates_search::eval::{self, Episode, EvalMap};
+use socrates_search::explore;
 use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
 use socrates_search::platform::{grid_with_people, locate, FastSim};
@@ -545,4 +546,26 @@ fn parse_position(message: &str) -> (f64, f64) {
     let inside = message.split_once('(').and_then(|(_, r)| r.split_once(')')).map(|(i, _)| i).unwrap();
     let (x, y) = inside.split_once(',').unwrap();
     (x.trim().parse().unwrap(), y.trim().parse().unwrap())
+}
+
+/// Office e1 sits half a metre south of a desk row: seen past the desk's corner from the east
+/// their centre is in view but one shoulder is behind the desk; from lower down all of them
+/// is. The viewpoint for a check from the east is one that sees all of them.
+#[test]
+fn a_person_seated_by_a_desk_is_half_hidden_along_its_edge_and_the_viewpoint_sees_all_of_them() {
+    let m = EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office")).unwrap();
+    let e1 = m.map.scenario.person("e1").unwrap().pose();
+    let e1 = (e1.x, e1.y);
+    // The desk: x 2-7 m, y 3.0-3.75 m; e1 half a metre south of it. The line from (8.0, 3.15),
+    // between two desks, passes just under its corner (7, 3.0).
+    let along_the_edge = (8.0, 3.15);
+    assert!(m.map.grid.line_of_sight(along_the_edge, e1));
+    assert!(!explore::sees_whole_person(&m.map, along_the_edge, e1));
+    assert!(explore::sees_whole_person(&m.map, (8.9, 2.6), e1));
+    let planner = GridPlanner::new(&m.map.grid, PLAN_RADIUS_M);
+    let robot = (13.0, 2.0);
+    let dist = planner.distances_from(robot).unwrap();
+    let vp = explore::viewpoint(&m.map, &planner, &dist, robot, e1, 5.0, false).expect("a viewpoint");
+    assert!(explore::sees_whole_person(&m.map, vp, e1), "{vp:?}");
+    assert!((vp.0 - e1.0).hypot(vp.1 - e1.1) < 6.6, "{vp:?}");
 }
