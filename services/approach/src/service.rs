@@ -46,6 +46,9 @@ struct Running {
     cancel: CancellationToken,
     person: watch::Sender<Pose2D>,
     done: tokio::task::JoinHandle<()>,
+    /// Cancelled by the task just before it replies to its start: from then on the service is
+    /// free (a start that follows the reply must not find it "busy" while the task winds down).
+    ended: CancellationToken,
 }
 
 /// Runs the approach service until `shutdown`. `llm` gives the knowledge-distillation advice;
@@ -73,7 +76,7 @@ pub async fn run(
             _ = shutdown.cancelled() => break,
             q = queries.recv() => match q { Some(q) => q, None => break },
         };
-        if running.as_ref().is_some_and(|r| r.done.is_finished()) {
+        if running.as_ref().is_some_and(|r| r.done.is_finished() || r.ended.is_cancelled()) {
             running = None;
         }
         let span = tracing::info_span!("approach_command");
@@ -90,6 +93,7 @@ pub async fn run(
                             let cancel = shutdown.child_token();
                             let (person_tx, person_rx) = watch::channel(req.person);
                             let mission_id = req.mission_id.clone();
+                            let ended = CancellationToken::new();
                             let task = approach_task(
                                 node.clone(),
                                 keys.clone(),
@@ -100,10 +104,11 @@ pub async fn run(
                                 req,
                                 person_rx,
                                 cancel.clone(),
+                                ended.clone(),
                                 q,
                             );
                             let done = tokio::spawn(tracing::Instrument::instrument(task, tracing::Span::current()));
-                            running = Some(Running { mission_id, cancel, person: person_tx, done });
+                            running = Some(Running { mission_id, cancel, person: person_tx, done, ended });
                             continue;
                         }
                     }
@@ -192,6 +197,7 @@ async fn approach_task(
     req: ApproachRequest,
     person: watch::Receiver<Pose2D>,
     cancel: CancellationToken,
+    ended: CancellationToken,
     query: IncomingQuery<ApproachCommand, ApproachReply>,
 ) {
     let reply = match drive(&node, &keys, &config, &map, &learned, llm.as_ref().as_ref(), &req, person, &cancel).await {
@@ -199,6 +205,7 @@ async fn approach_task(
         Err(reason) => ApproachReply::Failed { reason },
     };
     tracing::info!(?reply, "approach ended");
+    ended.cancel();
     if let Err(e) = query.reply(&reply).await {
         tracing::warn!("replying to the approach start: {e}");
     }

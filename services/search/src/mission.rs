@@ -75,8 +75,9 @@ pub struct SearchConfig {
     pub screen_from_afar: bool,
     /// The chance that searching an area finds the person when they are in it (misses and
     /// misreads take the rest). An area searched in vain has its prior multiplied by
-    /// 1 − this (Bayes' rule, up to normalisation) and is searched once more, forgetting what
-    /// it saw there, whenever that discounted cost is still the lowest. 0 turns it off.
+    /// 1 − this (Bayes' rule, up to normalisation) and, while that is still above every other
+    /// area's prior, is searched once more at once, forgetting what it saw there. 0 turns it
+    /// off.
     pub area_recall: f64,
 }
 
@@ -759,6 +760,7 @@ impl<P: Platform> Search<'_, P> {
             let far =
                 (person.0 - here.0).hypot(person.1 - here.1) > self.cfg.view_distance_m + self.cfg.view_tolerance_m;
             if far && self.cfg.screen_from_afar && self.ruled_out_from_afar(frame, bbox, person).await? {
+                // Not again from here; from elsewhere the view is a new one.
                 self.checked.lost(person, here);
                 continue;
             }
