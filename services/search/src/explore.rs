@@ -178,27 +178,33 @@ pub fn viewpoint(
     distance: f64,
     anywhere: bool,
 ) -> Option<(f64, f64)> {
-    viewpoint_seeing(map, planner, dist, robot, person, distance, anywhere, true)
-        .or_else(|| viewpoint_seeing(map, planner, dist, robot, person, distance, anywhere, false))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn viewpoint_seeing(
-    map: &AnnotatedMap,
-    planner: &GridPlanner,
-    dist: &[f64],
-    robot: (f64, f64),
-    person: (f64, f64),
-    distance: f64,
-    anywhere: bool,
-    whole: bool,
-) -> Option<(f64, f64)> {
     let (dx, dy) = (robot.0 - person.0, robot.1 - person.1);
     let d = dx.hypot(dy).max(1e-6);
     let ideal = (person.0 + dx / d * distance, person.1 + dy / d * distance);
+    let whole = |p: (f64, f64)| sees_whole_person(map, p, person);
+    let centre = |p: (f64, f64)| map.grid.line_of_sight(p, person);
+    let sights: [&dyn Fn((f64, f64)) -> bool; 2] = [&whole, &centre];
+    let found = sights
+        .into_iter()
+        .find_map(|sees| viewpoint_where(map, planner, dist, ideal, person, distance, anywhere, sees));
+    found
+}
+
+/// [`viewpoint`] for one visibility test `sees`.
+#[allow(clippy::too_many_arguments)]
+fn viewpoint_where(
+    map: &AnnotatedMap,
+    planner: &GridPlanner,
+    dist: &[f64],
+    ideal: (f64, f64),
+    person: (f64, f64),
+    distance: f64,
+    anywhere: bool,
+    sees: &dyn Fn((f64, f64)) -> bool,
+) -> Option<(f64, f64)> {
     let good = |p: (f64, f64)| {
         planner.fits(p.0, p.1)
-            && if whole { sees_whole_person(map, p, person) } else { map.grid.line_of_sight(p, person) }
+            && sees(p)
             && map.grid.cell_of(p.0, p.1).is_some_and(|(cx, cy)| dist[cy * map.grid.width() + cx].is_finite())
     };
     if good(ideal) {

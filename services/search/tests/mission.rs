@@ -304,27 +304,37 @@ impl socrates_search::platform::Platform for MisreadOnce<'_> {
     }
 }
 
-#[test]
-fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
-    let m = house();
+/// The search for the dad from his second start on a kitchen-first prior, with the dad misread
+/// (a near miss) until the event `until`; asserts that he was checked at all.
+fn dad_misread_in_the_kitchen(
+    m: &EvalMap,
+    until: &'static str,
+    cfg: &SearchConfig,
+) -> (mission::MissionOutcome, Vec<socrates_proto::MissionEvent>) {
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let dad = m.map.scenario.person("dad").unwrap().pose();
     let start = m.map.scenario.person("dad").unwrap().starts()[1];
+    let operator = SimOperator::new(&m.map, Some("dad".into()));
+    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
+    let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until };
+    let req = request(m, "dad", SearchMethod::Socrates);
+    let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(m), cfg));
+    assert!(platform.done, "the dad was never checked");
+    (out, platform.inner.events)
+}
+
+#[test]
+fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
+    let m = house();
     let run = |second_looks: bool| {
-        let operator = SimOperator::new(&m.map, Some("dad".into()));
-        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-        let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
-        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "second_look" };
         let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
         cfg.second_looks = second_looks;
         // Only the second look differs between the two runs.
         cfg.area_recall = 0.0;
-        let req = request(&m, "dad", SearchMethod::Socrates);
-        let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
-        assert!(platform.done, "the dad was never checked");
-        let kinds: Vec<String> = platform.inner.events.iter().map(|e| e.kind.clone()).collect();
-        (out, kinds)
+        let (out, events) = dad_misread_in_the_kitchen(&m, "second_look", &cfg);
+        (out, kinds(&events))
     };
     // With second looks: found in the kitchen, after a second look, without visiting another area.
     let (out, kinds) = run(true);
@@ -410,22 +420,11 @@ fn kinds(events: &[socrates_proto::MissionEvent]) -> Vec<String> {
 #[test]
 fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_ones() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
-    let dad = m.map.scenario.person("dad").unwrap().pose();
-    let start = m.map.scenario.person("dad").unwrap().starts()[1];
     let run = |recall: f64| {
-        let operator = SimOperator::new(&m.map, Some("dad".into()));
-        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-        let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
-        let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "posterior" };
         let mut cfg =
             SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
         cfg.area_recall = recall;
-        let req = request(&m, "dad", SearchMethod::Socrates);
-        let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
-        assert!(platform.done, "the dad was never checked");
-        (out, platform.inner.events)
+        dad_misread_in_the_kitchen(&m, "posterior", &cfg)
     };
     let (out, events) = run(0.8);
     let k = kinds(&events);
