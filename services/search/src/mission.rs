@@ -79,6 +79,10 @@ pub struct SearchConfig {
     /// area's prior, is searched once more at once, forgetting what it saw there. 0 turns it
     /// off.
     pub area_recall: f64,
+    /// Indirect search: a person not in view from their viewpoint is judged on the frame
+    /// that found them; when it reads the whole description, the operator is asked about
+    /// that view (otherwise a match the robot cannot see again is dropped).
+    pub lost_judged_on_first_look: bool,
 }
 
 impl SearchConfig {
@@ -105,6 +109,7 @@ impl SearchConfig {
             second_look_distance_m: 4.0,
             screen_from_afar: true,
             area_recall: 0.8,
+            lost_judged_on_first_look: true,
         }
     }
 }
@@ -759,49 +764,85 @@ impl<P: Platform> Search<'_, P> {
             self.event(Severity::Info, "person_seen", format!("a person at ({:.1}, {:.1})", person.0, person.1)).await;
             let far =
                 (person.0 - here.0).hypot(person.1 - here.1) > self.cfg.view_distance_m + self.cfg.view_tolerance_m;
-            if far && self.cfg.screen_from_afar && self.ruled_out_from_afar(frame, bbox, person).await? {
-                // Not again from here; from elsewhere the view is a new one.
-                self.checked.lost(person, here);
-                continue;
+            // The appearance read on the frame that found them, when it was read.
+            let mut first_look = None;
+            if far && self.cfg.screen_from_afar {
+                first_look = self.read_first_look(frame, bbox).await?;
+                if first_look.as_ref().is_some_and(|a| self.reads_none(a)) {
+                    self.ruled_out_from_afar(first_look.as_ref(), person).await;
+                    // Not again from here; from elsewhere the view is a new one.
+                    self.checked.lost(person, here);
+                    continue;
+                }
             }
             let again =
                 self.map.areas.iter().position(|a| a.label == self.area).is_some_and(|a| self.searched_again[a]);
             let view = if again { self.cfg.min_view_distance_m + 0.5 } else { self.cfg.view_distance_m };
-            if let Check::Found(f) = self.verify(person, view, false).await? {
-                return Ok(Step::Found(f));
+            match self.verify(person, view, false).await? {
+                Check::Found(f) => return Ok(Step::Found(f)),
+                // Not in view from the viewpoint: the frame that found them is the best view of
+                // them there is; when it reads the whole description, the operator judges it.
+                Check::NotSeen if self.cfg.lost_judged_on_first_look => {
+                    if first_look.is_none() {
+                        first_look = self.read_first_look(frame, bbox).await?;
+                    }
+                    if let Some(answer) = first_look.filter(|a| a.score >= self.cfg.t_c) {
+                        self.event(
+                            Severity::Info,
+                            "first_look",
+                            format!(
+                                "the person at ({:.1}, {:.1}) matched where first seen (score {:.2}): asking about that view",
+                                person.0, person.1, answer.score
+                            ),
+                        )
+                        .await;
+                        if let Step::Found(f) = self.ask(frame, bbox, answer.score, answer.evidence, person).await? {
+                            return Ok(Step::Found(f));
+                        }
+                    }
+                }
+                Check::NotSeen | Check::Checked => {}
             }
             self.set_phase(MissionPhase::LocalSearch { area: self.area.clone() }).await;
         }
         Ok(Step::Continue)
     }
 
-    /// Whether the far look at a person read none of the description (every attribute asked
-    /// for measured as something else): then the trip to a viewpoint is not worth it.
-    async fn ruled_out_from_afar(
+    /// The appearance of the person in `bbox` on the frame that found them; `None` when
+    /// perception failed (nothing learned: go and look).
+    async fn read_first_look(
         &mut self,
         frame: &CameraFrame,
         bbox: BoundingBox,
-        person: (f64, f64),
-    ) -> Result<bool, Failure> {
-        let answer = match self.platform.appearance(frame, Some(bbox), &self.request.appearance).await {
-            Ok(a) => a,
-            Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
-            // Nothing learned: go and look.
-            Err(_) => return Ok(false),
-        };
-        let verifiable: Vec<_> = answer.evidence.iter().filter(|e| e.verifiable).collect();
-        let out = !verifiable.is_empty() && verifiable.iter().all(|e| e.score < self.cfg.t_c);
-        if out {
-            let evidence: Vec<String> = verifiable.iter().map(|e| format!("{} {}", e.attribute, e.measured)).collect();
-            let (x, y) = person;
-            self.event(
-                Severity::Info,
-                "ruled_out",
-                format!("the person at ({x:.1}, {y:.1}), from afar: {}", evidence.join(", ")),
-            )
-            .await;
+    ) -> Result<Option<socrates_proto::AppearanceAnswer>, Failure> {
+        match self.platform.appearance(frame, Some(bbox), &self.request.appearance).await {
+            Ok(a) => Ok(Some(a)),
+            Err(PlatformError::Cancelled) => Err(Failure::Cancelled),
+            Err(_) => Ok(None),
         }
-        Ok(out)
+    }
+
+    /// Whether a look read none of the description (every attribute asked for measured as
+    /// something else): from afar, the trip to a viewpoint is then not worth it.
+    fn reads_none(&self, answer: &socrates_proto::AppearanceAnswer) -> bool {
+        let mut verifiable = answer.evidence.iter().filter(|e| e.verifiable).peekable();
+        verifiable.peek().is_some() && verifiable.all(|e| e.score < self.cfg.t_c)
+    }
+
+    async fn ruled_out_from_afar(&mut self, answer: Option<&socrates_proto::AppearanceAnswer>, person: (f64, f64)) {
+        let evidence: Vec<String> = answer
+            .iter()
+            .flat_map(|a| a.evidence.iter())
+            .filter(|e| e.verifiable)
+            .map(|e| format!("{} {}", e.attribute, e.measured))
+            .collect();
+        let (x, y) = person;
+        self.event(
+            Severity::Info,
+            "ruled_out",
+            format!("the person at ({x:.1}, {y:.1}), from afar: {}", evidence.join(", ")),
+        )
+        .await;
     }
 
     /// Moves to a viewpoint about `view` metres from the person (unless they are already

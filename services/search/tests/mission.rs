@@ -568,3 +568,104 @@ fn a_person_seated_by_a_desk_is_half_hidden_along_its_edge_and_the_viewpoint_see
     assert!(explore::sees_whole_person(&m.map, vp, e1), "{vp:?}");
     assert!((vp.0 - e1.0).hypot(vp.1 - e1.1) < 6.6, "{vp:?}");
 }
+
+/// The fast simulator, except that the person at `person` is detected in one frame only (the
+/// first that finds them): from the viewpoint the robot moves to, they are not in view.
+struct SeenOnce<'w> {
+    inner: FastSim<'w>,
+    person: (f64, f64),
+    /// The capture time of the frame that found them.
+    first: Option<u64>,
+}
+
+impl socrates_search::platform::Platform for SeenOnce<'_> {
+    async fn state(&mut self) -> Result<socrates_proto::RobotState, socrates_search::platform::PlatformError> {
+        self.inner.state().await
+    }
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+        self.inner.go_to(goal).await
+    }
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+        self.inner.turn_to(heading).await
+    }
+    async fn capture(&mut self) -> Result<socrates_proto::CameraFrame, socrates_search::platform::PlatformError> {
+        self.inner.capture().await
+    }
+    async fn detect(
+        &mut self,
+        frame: &socrates_proto::CameraFrame,
+    ) -> Result<Vec<socrates_proto::PersonDetection>, socrates_search::platform::PlatformError> {
+        let mut people = self.inner.detect(frame).await?;
+        let person = self.person;
+        let is_them = |d: &socrates_proto::PersonDetection| {
+            locate(frame, &d.bbox).is_some_and(|p| (p.0 - person.0).hypot(p.1 - person.1) < 1.0)
+        };
+        if people.iter().any(is_them) {
+            let first = *self.first.get_or_insert(frame.stamp_ns);
+            if first != frame.stamp_ns {
+                people.retain(|d| !is_them(d));
+            }
+        }
+        Ok(people)
+    }
+    async fn appearance(
+        &mut self,
+        frame: &socrates_proto::CameraFrame,
+        person: Option<socrates_proto::BoundingBox>,
+        text: &str,
+    ) -> Result<socrates_proto::AppearanceAnswer, socrates_search::platform::PlatformError> {
+        self.inner.appearance(frame, person, text).await
+    }
+    async fn ask(
+        &mut self,
+        q: socrates_proto::OperatorQuestion,
+        timeout: std::time::Duration,
+    ) -> Result<Option<socrates_proto::OperatorAnswer>, socrates_search::platform::PlatformError> {
+        self.inner.ask(q, timeout).await
+    }
+    async fn status(&mut self, status: &socrates_proto::MissionStatus) {
+        self.inner.status(status).await;
+    }
+    async fn event(&mut self, event: socrates_proto::MissionEvent) {
+        self.inner.event(event).await;
+    }
+}
+
+#[test]
+fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let dad = m.map.scenario.person("dad").unwrap();
+    let run = |judge: bool, method: SearchMethod| {
+        let operator = SimOperator::new(&m.map, Some("dad".into()));
+        let oracle = SimOracle { noise: OracleNoise::exact() };
+        let inner = FastSim::new(&m.world, &planner, dad.starts()[1], oracle, operator);
+        let mut platform = SeenOnce { inner, person: (dad.pose().x, dad.pose().y), first: None };
+        let mut cfg = SearchConfig::new(method, m.map.scenario.budget);
+        cfg.lost_judged_on_first_look = judge;
+        let req = request(&m, "dad", method);
+        let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+        // Direct search never asks the detector.
+        assert!(platform.first.is_some() || method == SearchMethod::KnowledgePrior, "the dad was never seen");
+        (out, kinds(&platform.inner.events))
+    };
+    // Lost from the viewpoint, the dad is asked about on the frame that found him: found,
+    // with no false detection (strangers who read wrong there are not asked about).
+    let (out, k) = run(true, SearchMethod::Socrates);
+    assert!(out.result.is_ok(), "{k:?}");
+    assert_eq!(out.false_detections, 0, "{k:?}");
+    let lost = k.iter().position(|e| e == "lost").unwrap_or_else(|| panic!("never lost: {k:?}"));
+    let first = k.iter().position(|e| e == "first_look").unwrap_or_else(|| panic!("no first look: {k:?}"));
+    let question = k.iter().rposition(|e| e == "operator_question").unwrap();
+    assert!(lost < first && first < question, "{k:?}");
+    assert_eq!(k.iter().filter(|e| *e == "first_look").count(), 1, "{k:?}");
+    // Without it the only view of him is dropped, and the search never sees him again.
+    let (without, k_without) = run(false, SearchMethod::Socrates);
+    assert!(without.result.is_err(), "{k_without:?}");
+    assert!(!k_without.iter().any(|e| e == "first_look"));
+    // Direct search has no viewpoint to lose him from: it asks about the frame it has.
+    let (direct, k_direct) = run(true, SearchMethod::KnowledgePrior);
+    assert!(direct.result.is_ok(), "{k_direct:?}");
+    assert!(!k_direct.iter().any(|e| e == "first_look" || e == "lost"), "{k_direct:?}");
+}
