@@ -184,6 +184,8 @@ pub fn viewpoint(
     let whole = |p: (f64, f64)| sees_whole_person(map, p, person);
     let centre = |p: (f64, f64)| map.grid.line_of_sight(p, person);
     let sights: [&dyn Fn((f64, f64)) -> bool; 2] = [&whole, &centre];
+    // Bound before it is returned: the iterator borrows the two closures above.
+    #[allow(clippy::let_and_return)]
     let found = sights
         .into_iter()
         .find_map(|sees| viewpoint_where(map, planner, dist, ideal, person, distance, anywhere, sees));

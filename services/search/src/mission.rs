@@ -322,7 +322,10 @@ pub async fn run<P: Platform>(
         area: String::new(),
         searched_again: vec![false; map_ref.areas.len()],
     };
-    let result = s.search().await;
+    let result = match s.search().await {
+        Ok(found) => s.close_in(found).await,
+        Err(e) => Err(e),
+    };
     let phase = match &result {
         Ok(_) if cfg.hand_off => MissionPhase::Approaching,
         Ok(_) => MissionPhase::Succeeded,
@@ -421,6 +424,34 @@ impl<P: Platform> Search<'_, P> {
             }
             Err(e) => Err(platform_failure(e)),
         }
+    }
+
+    /// A search succeeds with the person localized within the viewpoint distance (the paper:
+    /// within 5 m, and confirmed): a person confirmed from farther (direct search asks about
+    /// whatever the frame shows, from up to the camera's range) is closed in on first, and
+    /// that path counts.
+    async fn close_in(&mut self, mut found: Found) -> Result<Found, Failure> {
+        let here = self.pose().await?;
+        let d = (found.person.0 - here.x).hypot(found.person.1 - here.y);
+        let within = self.cfg.view_distance_m;
+        if d <= within {
+            return Ok(found);
+        }
+        self.event(Severity::Info, "closing_in", format!("confirmed from {d:.1} m: moving to within {within:.1} m"))
+            .await;
+        let dist = self
+            .planner
+            .distances_from((here.x, here.y))
+            .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+        let viewpoint =
+            explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), found.person, within - 0.1, true);
+        if let Some(vp) = viewpoint {
+            self.drive(vp).await?;
+            let here = self.pose().await?;
+            let bearing = (found.person.1 - here.y).atan2(found.person.0 - here.x);
+            found.robot = self.platform.turn_to(bearing).await.map_err(platform_failure)?;
+        }
+        Ok(found)
     }
 
     async fn search(&mut self) -> Result<Found, Failure> {

@@ -79,7 +79,7 @@ const CONJUNCTIONS: &[&str] = &["and", "or", "but", "nor"];
 /// living room" | "watching TV".
 pub fn phrases(text: &str) -> Vec<String> {
     let mut out = Vec::new();
-    for clause in text.split(|c: char| matches!(c, ',' | '.' | ';' | ':' | '!' | '?' | '(' | ')' | '"' | '\n')) {
+    for clause in text.split([',', '.', ';', ':', '!', '?', '(', ')', '"', '\n']) {
         let mut phrase: Vec<&str> = Vec::new();
         for w in clause.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()) {
             if CONJUNCTIONS.contains(&w.to_lowercase().as_str()) {

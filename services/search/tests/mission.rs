@@ -669,3 +669,34 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
     assert!(direct.result.is_ok(), "{k_direct:?}");
     assert!(!k_direct.iter().any(|e| e == "first_look" || e == "lost"), "{k_direct:?}");
 }
+
+#[test]
+fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_five_metres() {
+    let m = house();
+    let grid = grid_with_people(&m.world);
+    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let mut closed_in = 0;
+    for method in [SearchMethod::Cow, SearchMethod::KnowledgePrior, SearchMethod::Socrates] {
+        for person in &m.map.scenario.people {
+            for start in person.starts() {
+                let operator = SimOperator::new(&m.map, Some(person.id.clone()));
+                // Every person in view is detected out to the camera's range: direct search
+                // asks about them from there.
+                let oracle = SimOracle { noise: OracleNoise::exact() };
+                let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+                let cfg = SearchConfig::new(method, m.map.scenario.budget);
+                let req = request(&m, &person.id, method);
+                let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
+                let k = kinds(&fast.events);
+                let Ok(found) = out.result else { continue };
+                let d = (found.person.0 - found.robot.x).hypot(found.person.1 - found.robot.y);
+                assert!(d <= cfg.view_distance_m, "{}: ended {d:.2} m from them ({k:?})", person.id);
+                if let Some(i) = k.iter().position(|e| e == "closing_in") {
+                    closed_in += 1;
+                    assert_eq!(k[i + 1], "found", "{k:?}");
+                }
+            }
+        }
+    }
+    assert!(closed_in > 0, "nobody was confirmed from beyond 5 m");
+}
