@@ -8,12 +8,15 @@ use std::path::Path;
 use socrates_map::{Budget, GridPlanner};
 use socrates_nav::PLAN_RADIUS_M;
 use socrates_perception::{OracleNoise, SimOracle};
-use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
+use socrates_proto::{
+    AppearanceAnswer, ApproachMethod, BoundingBox, CameraFrame, MissionEvent, MissionRequest, PersonDetection, Pose2D,
+    SearchMethod,
+};
 use socrates_search::eval::{self, Episode, EvalMap};
 use socrates_search::explore;
 use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
-use socrates_search::platform::{grid_with_people, locate, FastSim};
+use socrates_search::platform::{grid_with_people, locate, FastSim, Platform, PlatformError};
 use socrates_search::prior::Prior;
 
 fn house() -> EvalMap {
@@ -233,51 +236,93 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
     assert_eq!(csv.lines().count(), 1 + episodes.len());
 }
 
-/// The fast simulator, except that the person near `misread` comes back a near miss (the shirt
+/// A [`Tweak`] of the fast simulator: the person near `misread` comes back a near miss (the shirt
 /// misread, the hair right: what one confused colour does) until the search announces the
 /// event `until` (a second look at them, or any `posterior`). `done` = they were checked at
 /// least once.
-struct MisreadOnce<'w> {
-    inner: FastSim<'w>,
+struct MisreadOnce {
     misread: (f64, f64),
     done: bool,
     until: &'static str,
 }
 
-impl socrates_search::platform::Platform for MisreadOnce<'_> {
-    async fn state(&mut self) -> Result<socrates_proto::RobotState, socrates_search::platform::PlatformError> {
+/// Changes to what the fast simulator's perception reports, for [`Tweaked`].
+trait Tweak {
+    fn detections(&mut self, _frame: &CameraFrame, _people: &mut Vec<PersonDetection>) {}
+    fn answer(
+        &mut self,
+        _frame: &CameraFrame,
+        _person: Option<BoundingBox>,
+        _answer: &mut AppearanceAnswer,
+        _events: &[MissionEvent],
+    ) {
+    }
+}
+
+/// The fast simulator with its perception changed by `tweak`.
+struct Tweaked<'w, T> {
+    inner: FastSim<'w>,
+    tweak: T,
+}
+
+impl<T: Tweak> Platform for Tweaked<'_, T> {
+    async fn state(&mut self) -> Result<socrates_proto::RobotState, PlatformError> {
         self.inner.state().await
     }
-    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, PlatformError> {
         self.inner.go_to(goal).await
     }
-    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, socrates_search::platform::PlatformError> {
+    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError> {
         self.inner.turn_to(heading).await
     }
-    async fn capture(&mut self) -> Result<socrates_proto::CameraFrame, socrates_search::platform::PlatformError> {
+    async fn capture(&mut self) -> Result<CameraFrame, PlatformError> {
         self.inner.capture().await
     }
-    async fn detect(
-        &mut self,
-        frame: &socrates_proto::CameraFrame,
-    ) -> Result<Vec<socrates_proto::PersonDetection>, socrates_search::platform::PlatformError> {
-        self.inner.detect(frame).await
+    async fn detect(&mut self, frame: &CameraFrame) -> Result<Vec<PersonDetection>, PlatformError> {
+        let mut people = self.inner.detect(frame).await?;
+        self.tweak.detections(frame, &mut people);
+        Ok(people)
     }
     async fn appearance(
         &mut self,
-        frame: &socrates_proto::CameraFrame,
-        person: Option<socrates_proto::BoundingBox>,
+        frame: &CameraFrame,
+        person: Option<BoundingBox>,
         text: &str,
-    ) -> Result<socrates_proto::AppearanceAnswer, socrates_search::platform::PlatformError> {
+    ) -> Result<AppearanceAnswer, PlatformError> {
         let mut a = self.inner.appearance(frame, person, text).await?;
+        self.tweak.answer(frame, person, &mut a, &self.inner.events);
+        Ok(a)
+    }
+    async fn ask(
+        &mut self,
+        q: socrates_proto::OperatorQuestion,
+        timeout: std::time::Duration,
+    ) -> Result<Option<socrates_proto::OperatorAnswer>, PlatformError> {
+        self.inner.ask(q, timeout).await
+    }
+    async fn status(&mut self, status: &socrates_proto::MissionStatus) {
+        self.inner.status(status).await;
+    }
+    async fn event(&mut self, event: MissionEvent) {
+        self.inner.event(event).await;
+    }
+}
+
+impl Tweak for MisreadOnce {
+    fn answer(
+        &mut self,
+        frame: &CameraFrame,
+        person: Option<BoundingBox>,
+        a: &mut AppearanceAnswer,
+        events: &[MissionEvent],
+    ) {
         let here = person.and_then(|b| locate(frame, &b));
         // A second look clears the misread only when it is at this person.
         let at_them = |m: &str| {
             let (x, y) = parse_position(m);
             (x - self.misread.0).hypot(y - self.misread.1) < 1.0
         };
-        let cleared =
-            self.inner.events.iter().any(|e| e.kind == self.until && (e.kind != "second_look" || at_them(&e.message)));
+        let cleared = events.iter().any(|e| e.kind == self.until && (e.kind != "second_look" || at_them(&e.message)));
         if !cleared && here.is_some_and(|p| (p.0 - self.misread.0).hypot(p.1 - self.misread.1) < 1.0) {
             self.done = true;
             a.matches = false;
@@ -287,20 +332,6 @@ impl socrates_search::platform::Platform for MisreadOnce<'_> {
                 e.score = 0.1;
             }
         }
-        Ok(a)
-    }
-    async fn ask(
-        &mut self,
-        q: socrates_proto::OperatorQuestion,
-        timeout: std::time::Duration,
-    ) -> Result<Option<socrates_proto::OperatorAnswer>, socrates_search::platform::PlatformError> {
-        self.inner.ask(q, timeout).await
-    }
-    async fn status(&mut self, status: &socrates_proto::MissionStatus) {
-        self.inner.status(status).await;
-    }
-    async fn event(&mut self, event: socrates_proto::MissionEvent) {
-        self.inner.event(event).await;
     }
 }
 
@@ -318,10 +349,10 @@ fn dad_misread_in_the_kitchen(
     let operator = SimOperator::new(&m.map, Some("dad".into()));
     let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
     let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
-    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until };
+    let mut platform = Tweaked { inner, tweak: MisreadOnce { misread: (dad.x, dad.y), done: false, until } };
     let req = request(m, "dad", SearchMethod::Socrates);
     let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(m), cfg));
-    assert!(platform.done, "the dad was never checked");
+    assert!(platform.tweak.done, "the dad was never checked");
     (out, platform.inner.events)
 }
 
@@ -367,14 +398,15 @@ fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
     let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
     // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
     let inner = FastSim::new(&m.world, &planner, Pose2D::new(4.0, 3.0, 3.0), oracle, operator);
-    let mut platform = MisreadOnce { inner, misread: (dad.x, dad.y), done: false, until: "second_look" };
+    let tweak = MisreadOnce { misread: (dad.x, dad.y), done: false, until: "second_look" };
+    let mut platform = Tweaked { inner, tweak };
     let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 0.6 } else { 0.5 }).collect();
     let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
     let cfg = SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
     let req = request(&m, "dad", SearchMethod::Socrates);
     let out = block_on(mission::run(&mut platform, m.map.clone(), &req, prior, &cfg));
     let kinds: Vec<String> = platform.inner.events.iter().map(|e| e.kind.clone()).collect();
-    assert!(platform.done && out.result.is_ok(), "{kinds:?}");
+    assert!(platform.tweak.done && out.result.is_ok(), "{kinds:?}");
     let at = |k: &str| kinds.iter().position(|x| x == k).unwrap_or_else(|| panic!("no {k}: {kinds:?}"));
     // Deferred in the kitchen; every area searched before the dad's second look confirms them.
     assert!(at("second_looks_deferred") < at("second_look"), "{kinds:?}");
@@ -569,65 +601,25 @@ fn a_person_seated_by_a_desk_is_half_hidden_along_its_edge_and_the_viewpoint_see
     assert!((vp.0 - e1.0).hypot(vp.1 - e1.1) < 6.6, "{vp:?}");
 }
 
-/// The fast simulator, except that the person at `person` is detected in one frame only (the
+/// A [`Tweak`] of the fast simulator: the person at `person` is detected in one frame only (the
 /// first that finds them): from the viewpoint the robot moves to, they are not in view.
-struct SeenOnce<'w> {
-    inner: FastSim<'w>,
+struct SeenOnce {
     person: (f64, f64),
     /// The capture time of the frame that found them.
     first: Option<u64>,
 }
 
-impl socrates_search::platform::Platform for SeenOnce<'_> {
-    async fn state(&mut self) -> Result<socrates_proto::RobotState, socrates_search::platform::PlatformError> {
-        self.inner.state().await
-    }
-    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, socrates_search::platform::PlatformError> {
-        self.inner.go_to(goal).await
-    }
-    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, socrates_search::platform::PlatformError> {
-        self.inner.turn_to(heading).await
-    }
-    async fn capture(&mut self) -> Result<socrates_proto::CameraFrame, socrates_search::platform::PlatformError> {
-        self.inner.capture().await
-    }
-    async fn detect(
-        &mut self,
-        frame: &socrates_proto::CameraFrame,
-    ) -> Result<Vec<socrates_proto::PersonDetection>, socrates_search::platform::PlatformError> {
-        let mut people = self.inner.detect(frame).await?;
+impl Tweak for SeenOnce {
+    fn detections(&mut self, frame: &CameraFrame, people: &mut Vec<PersonDetection>) {
         let person = self.person;
-        let is_them = |d: &socrates_proto::PersonDetection| {
-            locate(frame, &d.bbox).is_some_and(|p| (p.0 - person.0).hypot(p.1 - person.1) < 1.0)
-        };
+        let is_them =
+            |d: &PersonDetection| locate(frame, &d.bbox).is_some_and(|p| (p.0 - person.0).hypot(p.1 - person.1) < 1.0);
         if people.iter().any(is_them) {
             let first = *self.first.get_or_insert(frame.stamp_ns);
             if first != frame.stamp_ns {
                 people.retain(|d| !is_them(d));
             }
         }
-        Ok(people)
-    }
-    async fn appearance(
-        &mut self,
-        frame: &socrates_proto::CameraFrame,
-        person: Option<socrates_proto::BoundingBox>,
-        text: &str,
-    ) -> Result<socrates_proto::AppearanceAnswer, socrates_search::platform::PlatformError> {
-        self.inner.appearance(frame, person, text).await
-    }
-    async fn ask(
-        &mut self,
-        q: socrates_proto::OperatorQuestion,
-        timeout: std::time::Duration,
-    ) -> Result<Option<socrates_proto::OperatorAnswer>, socrates_search::platform::PlatformError> {
-        self.inner.ask(q, timeout).await
-    }
-    async fn status(&mut self, status: &socrates_proto::MissionStatus) {
-        self.inner.status(status).await;
-    }
-    async fn event(&mut self, event: socrates_proto::MissionEvent) {
-        self.inner.event(event).await;
     }
 }
 
@@ -641,13 +633,13 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
         let operator = SimOperator::new(&m.map, Some("dad".into()));
         let oracle = SimOracle { noise: OracleNoise::exact() };
         let inner = FastSim::new(&m.world, &planner, dad.starts()[1], oracle, operator);
-        let mut platform = SeenOnce { inner, person: (dad.pose().x, dad.pose().y), first: None };
+        let mut platform = Tweaked { inner, tweak: SeenOnce { person: (dad.pose().x, dad.pose().y), first: None } };
         let mut cfg = SearchConfig::new(method, m.map.scenario.budget);
         cfg.lost_judged_on_first_look = judge;
         let req = request(&m, "dad", method);
         let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(&m), &cfg));
         // Direct search never asks the detector.
-        assert!(platform.first.is_some() || method == SearchMethod::KnowledgePrior, "the dad was never seen");
+        assert!(platform.tweak.first.is_some() || method == SearchMethod::KnowledgePrior, "the dad was never seen");
         (out, kinds(&platform.inner.events))
     };
     // Lost from the viewpoint, the dad is asked about on the frame that found him: found,
