@@ -191,17 +191,12 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
     assert!(done.path_length_m < 20.0, "{}", done.path_length_m);
     assert_eq!(done.false_detections, 0);
-    // A finished mission frees the service for the next one (the task ends a moment after
-    // its final status).
-    within(Duration::from_secs(5), "the next start", async {
-        while !matches!(
-            command(&node, &keys, MissionCommand::Start(mom_request("m3"))).await,
-            MissionReply::Accepted { .. }
-        ) {
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    })
-    .await;
+    // A finished mission frees the service for the next one as soon as its final status is
+    // out (its task winds down a moment later): a start right away is accepted.
+    match command(&node, &keys, MissionCommand::Start(mom_request("m3"))).await {
+        MissionReply::Accepted { mission_id } => assert_eq!(mission_id, "m3"),
+        other => panic!("a start right after the end: {other:?}"),
+    }
     assert!(matches!(
         command(&node, &keys, MissionCommand::Cancel { mission_id: "m3".into() }).await,
         MissionReply::Accepted { .. }

@@ -318,6 +318,8 @@ pub struct ZenohPlatform {
     timeouts: ZenohTimeouts,
     last_status: Option<MissionStatus>,
     mission_id: String,
+    /// Cancelled just before a final status (succeeded, failed, cancelled) is published.
+    ended: CancellationToken,
     /// Every robot position seen while driving (for plots).
     pub trajectory: Vec<(f64, f64)>,
 }
@@ -355,8 +357,16 @@ impl ZenohPlatform {
             timeouts,
             last_status: None,
             mission_id,
+            ended: CancellationToken::new(),
             trajectory: Vec::new(),
         })
+    }
+
+    /// `ended` is cancelled just before a final status is published (so whoever waits for the
+    /// mission's end knows it as soon as anyone who sees that status can).
+    pub fn ends(mut self, ended: CancellationToken) -> Self {
+        self.ended = ended;
+        self
     }
 
     /// Blocks while the mission is paused (the robot stands still: the navigator sends nothing
@@ -675,6 +685,10 @@ impl Platform for ZenohPlatform {
 
     async fn status(&mut self, status: &MissionStatus) {
         self.last_status = Some(status.clone());
+        use socrates_proto::MissionPhase::{Cancelled, Failed, Succeeded};
+        if matches!(status.phase, Succeeded | Failed { .. } | Cancelled) {
+            self.ended.cancel();
+        }
         if let Err(e) = self.status_pub.put(status).await {
             tracing::warn!("publishing mission status: {e}");
         }

@@ -149,6 +149,10 @@ struct Running {
     cancel: CancellationToken,
     control: watch::Sender<Control>,
     done: tokio::task::JoinHandle<()>,
+    /// Cancelled just before the mission's last status goes out: from then the service is
+    /// free for a new start while the task winds down (a client that saw the end may start
+    /// the next mission at once).
+    ended: CancellationToken,
 }
 
 /// Runs the search service until `shutdown`.
@@ -168,12 +172,15 @@ pub async fn run(
         if priors.llm.is_some() { "LLM prior configured" } else { "embedding prior (no LLM configured)" },
     );
     let mut running: Option<Running> = None;
+    // Which start is the latest: a mission that ended only reports the service idle while no
+    // newer one has started.
+    let starts = Arc::new(std::sync::atomic::AtomicU64::new(0));
     loop {
         let q = tokio::select! {
             _ = shutdown.cancelled() => break,
             q = queries.recv() => match q { Some(q) => q, None => break },
         };
-        if running.as_ref().is_some_and(|r| r.done.is_finished()) {
+        if running.as_ref().is_some_and(|r| r.done.is_finished() || r.ended.is_cancelled()) {
             running = None;
         }
         let span = tracing::info_span!("mission_command");
@@ -181,14 +188,16 @@ pub async fn run(
         let reply = {
             let _g = span.enter();
             match q.msg.clone() {
-                MissionCommand::Start(req) => match start(&node, &keys, &config, &priors, &running, req, &health) {
-                    Ok(r) => {
-                        let id = r.mission_id.clone();
-                        running = Some(r);
-                        MissionReply::Accepted { mission_id: id }
+                MissionCommand::Start(req) => {
+                    match start(&node, &keys, &config, &priors, &running, req, (&health, &starts)) {
+                        Ok(r) => {
+                            let id = r.mission_id.clone();
+                            running = Some(r);
+                            MissionReply::Accepted { mission_id: id }
+                        }
+                        Err(e) => MissionReply::Rejected { reason: e.to_string() },
                     }
-                    Err(e) => MissionReply::Rejected { reason: e.to_string() },
-                },
+                }
                 MissionCommand::Cancel { mission_id } => match &running {
                     Some(r) if r.mission_id == mission_id => {
                         r.cancel.cancel();
@@ -229,7 +238,7 @@ fn start(
     priors: &PriorEngine,
     running: &Option<Running>,
     req: MissionRequest,
-    health: &HealthReporter,
+    (health, starts): (&HealthReporter, &Arc<std::sync::atomic::AtomicU64>),
 ) -> Result<Running, StartError> {
     if let Some(r) = running {
         return Err(StartError::Busy(r.mission_id.clone()));
@@ -242,6 +251,7 @@ fn start(
         .map_err(|e| StartError::Map { name: name.to_owned(), message: e.to_string() })?;
     let map = Arc::new(map);
     let cancel = CancellationToken::new();
+    let ended = CancellationToken::new();
     let (control, control_rx) = watch::channel(Control::Run);
     let mut cfg = SearchConfig::new(req.search, config.budget.unwrap_or(map.scenario.budget));
     cfg.operator_timeout = config.operator_timeout;
@@ -249,21 +259,37 @@ fn start(
         (node.clone(), keys.clone(), priors.clone(), config.timeouts, cancel.clone());
     let health = health.clone();
     let mission_id = req.mission_id.clone();
+    let this_start = starts.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+    let (starts, task_ended) = (starts.clone(), ended.clone());
     // A child of the start command's span (which follows the caller's trace), entered for the
     // whole mission: every perception and operator query carries it on.
     let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
     let mission = async move {
         health.set(HealthState::Ready, format!("mission {} running", req.mission_id));
         let llm_failed = std::sync::atomic::AtomicBool::new(false);
-        let outcome =
-            run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, token, timeouts, (&health, &llm_failed)).await;
+        let outcome = run_one(
+            &node,
+            &keys,
+            map,
+            &req,
+            &priors,
+            &cfg,
+            control_rx,
+            (token, task_ended.clone()),
+            timeouts,
+            (&health, &llm_failed),
+        )
+        .await;
+        task_ended.cancel();
         match outcome {
             Ok(o) => {
                 tracing::info!(result = ?o.result.as_ref().map(|_| ()), path = o.path_length_m, fd = o.false_detections, "mission ended");
             }
             Err(e) => tracing::warn!("mission could not run: {e}"),
         }
-        if llm_failed.load(std::sync::atomic::Ordering::Relaxed) {
+        if starts.load(std::sync::atomic::Ordering::SeqCst) != this_start {
+            // A newer mission runs and reports its own health.
+        } else if llm_failed.load(std::sync::atomic::Ordering::Relaxed) {
             health
                 .set(HealthState::Degraded, "idle; the LLM was unreachable in the last mission (embedding prior used)");
         } else {
@@ -271,7 +297,7 @@ fn start(
         }
     };
     let done = tokio::spawn(tracing::Instrument::instrument(mission, span));
-    Ok(Running { mission_id, cancel, control, done })
+    Ok(Running { mission_id, cancel, control, done, ended })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -283,7 +309,7 @@ async fn run_one(
     priors: &PriorEngine,
     cfg: &SearchConfig,
     control: watch::Receiver<Control>,
-    cancel: CancellationToken,
+    (cancel, ended): (CancellationToken, CancellationToken),
     timeouts: ZenohTimeouts,
     (health, llm_failed): (&socrates_runtime::HealthReporter, &std::sync::atomic::AtomicBool),
 ) -> Result<mission::MissionOutcome, String> {
@@ -337,10 +363,11 @@ async fn run_one(
     }
     let mut platform =
         match ZenohPlatform::new(node, keys, map.clone(), req.mission_id.clone(), control, cancel, timeouts).await {
-            Ok(p) => p,
+            Ok(p) => p.ends(ended.clone()),
             Err(e) => {
                 let mut s = planning.clone();
                 s.phase = MissionPhase::Failed { reason: e.to_string() };
+                ended.cancel();
                 let _ = status_pub.put(&s).await;
                 return Err(e.to_string());
             }
@@ -380,6 +407,7 @@ async fn run_one(
     };
     let _ = event_pub.put(&event(severity, kind, message)).await;
     status.stamp_ns = now_ns();
+    ended.cancel();
     let _ = status_pub.put(&status).await;
     if let Err(f) = approached {
         outcome.result = Err(f);
