@@ -439,10 +439,7 @@ impl<P: Platform> Search<'_, P> {
         }
         self.event(Severity::Info, "closing_in", format!("confirmed from {d:.1} m: moving to within {within:.1} m"))
             .await;
-        let dist = self
-            .planner
-            .distances_from((here.x, here.y))
-            .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+        let dist = self.distances_from((here.x, here.y))?;
         let viewpoint =
             explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), found.person, within - 0.1, true);
         if let Some(vp) = viewpoint {
@@ -452,6 +449,11 @@ impl<P: Platform> Search<'_, P> {
             found.robot = self.platform.turn_to(bearing).await.map_err(platform_failure)?;
         }
         Ok(found)
+    }
+
+    /// Path lengths from `p` to every cell.
+    fn distances_from(&self, p: (f64, f64)) -> Result<Vec<f64>, Failure> {
+        self.planner.distances_from(p).map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))
     }
 
     async fn search(&mut self) -> Result<Found, Failure> {
@@ -491,10 +493,7 @@ impl<P: Platform> Search<'_, P> {
         while !unvisited.is_empty() {
             self.check_budget().await?;
             let here = self.pose().await?;
-            let dist = self
-                .planner
-                .distances_from((here.x, here.y))
-                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            let dist = self.distances_from((here.x, here.y))?;
             // c_l = ||p_r − p_a|| + w_e (1 − p): path length to the area's closest reachable point.
             let mut best: Option<(usize, (f64, f64), f64)> = None;
             let mut unreachable = Vec::new();
@@ -620,10 +619,7 @@ impl<P: Platform> Search<'_, P> {
             let here = self.pose().await?;
             self.history.push((here.x, here.y));
             self.status.waypoints.push(here);
-            let dist = self
-                .planner
-                .distances_from((here.x, here.y))
-                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            let dist = self.distances_from((here.x, here.y))?;
             let Some(goal) = explore::frontier_goal(
                 self.map,
                 &self.map.areas[area],
@@ -799,8 +795,8 @@ impl<P: Platform> Search<'_, P> {
             let mut first_look = None;
             if far && self.cfg.screen_from_afar {
                 first_look = self.read_first_look(frame, bbox).await?;
-                if first_look.as_ref().is_some_and(|a| self.reads_none(a)) {
-                    self.ruled_out_from_afar(first_look.as_ref(), person).await;
+                if let Some(a) = first_look.as_ref().filter(|a| self.reads_none(a)) {
+                    self.ruled_out_from_afar(a, person).await;
                     // Not again from here; from elsewhere the view is a new one.
                     self.checked.lost(person, here);
                     continue;
@@ -860,10 +856,10 @@ impl<P: Platform> Search<'_, P> {
         verifiable.peek().is_some() && verifiable.all(|e| e.score < self.cfg.t_c)
     }
 
-    async fn ruled_out_from_afar(&mut self, answer: Option<&socrates_proto::AppearanceAnswer>, person: (f64, f64)) {
+    async fn ruled_out_from_afar(&mut self, answer: &socrates_proto::AppearanceAnswer, person: (f64, f64)) {
         let evidence: Vec<String> = answer
+            .evidence
             .iter()
-            .flat_map(|a| a.evidence.iter())
             .filter(|e| e.verifiable)
             .map(|e| format!("{} {}", e.attribute, e.measured))
             .collect();
@@ -887,10 +883,7 @@ impl<P: Platform> Search<'_, P> {
         let cfg = self.cfg;
         if d > view + cfg.view_tolerance_m || d < cfg.min_view_distance_m {
             let want = if d < cfg.min_view_distance_m { cfg.min_view_distance_m + 0.5 } else { view };
-            let dist = self
-                .planner
-                .distances_from((here.x, here.y))
-                .map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?;
+            let dist = self.distances_from((here.x, here.y))?;
             if let Some(vp) =
                 explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), person, want, anywhere)
             {

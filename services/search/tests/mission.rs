@@ -41,6 +41,23 @@ fn kitchen_prior(m: &EvalMap) -> Prior {
     Prior { source: socrates_proto::PriorSource::Embedding, p }
 }
 
+/// The fast simulator on `m` from `start`, the sim operator confirming only `target`.
+fn sim<'w>(
+    m: &'w EvalMap,
+    planner: &'w GridPlanner<'w>,
+    start: Pose2D,
+    target: &str,
+    noise: OracleNoise,
+) -> FastSim<'w> {
+    let operator = SimOperator::new(&m.map, Some(target.to_owned()));
+    FastSim::new(&m.world, planner, start, SimOracle { noise }, operator)
+}
+
+/// The oracle's default detection, with every colour read right.
+fn no_confusion() -> OracleNoise {
+    OracleNoise { confusion: 0.0, ..Default::default() }
+}
+
 fn block_on<F: std::future::Future>(f: F) -> F::Output {
     tokio::runtime::Builder::new_current_thread().build().unwrap().block_on(f)
 }
@@ -51,8 +68,7 @@ fn socrates_finds_the_dad_in_the_kitchen_and_reports_how() {
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let start = m.map.scenario.person("dad").unwrap().starts()[1];
-    let operator = SimOperator::new(&m.map, Some("dad".into()));
-    let mut fast = FastSim::new(&m.world, &planner, start, SimOracle::default(), operator);
+    let mut fast = sim(&m, &planner, start, "dad", OracleNoise::default());
     let cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
     let req = request(&m, "dad", SearchMethod::Socrates);
     let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
@@ -77,9 +93,7 @@ fn an_operator_who_always_says_no_ends_the_mission_on_false_detections() {
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let start = m.map.default_start();
     // Nobody is "nobody": every candidate is refused.
-    let operator = SimOperator::new(&m.map, Some("nobody".into()));
-    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-    let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let mut fast = sim(&m, &planner, start, "nobody", no_confusion());
     let budget = Budget { path_length_m: 500.0, max_false_detections: 1 };
     let cfg = SearchConfig::new(SearchMethod::Socrates, budget);
     // "white shirt" matches the dad and the uncle: two refusals exceed one.
@@ -96,8 +110,7 @@ fn a_short_path_budget_ends_the_mission_with_that_reason() {
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let start = m.map.scenario.person("grandma").unwrap().starts()[0];
-    let operator = SimOperator::new(&m.map, Some("grandma".into()));
-    let mut fast = FastSim::new(&m.world, &planner, start, SimOracle::default(), operator);
+    let mut fast = sim(&m, &planner, start, "grandma", OracleNoise::default());
     let cfg = SearchConfig::new(SearchMethod::Cow, Budget { path_length_m: 3.0, max_false_detections: 3 });
     let req = request(&m, "grandma", SearchMethod::Cow);
     let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
@@ -346,9 +359,7 @@ fn dad_misread_in_the_kitchen(
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let dad = m.map.scenario.person("dad").unwrap().pose();
     let start = m.map.scenario.person("dad").unwrap().starts()[1];
-    let operator = SimOperator::new(&m.map, Some("dad".into()));
-    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-    let inner = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let inner = sim(m, &planner, start, "dad", no_confusion());
     let mut platform = Tweaked { inner, tweak: MisreadOnce { misread: (dad.x, dad.y), done: false, until } };
     let req = request(m, "dad", SearchMethod::Socrates);
     let out = block_on(mission::run(&mut platform, m.map.clone(), &req, kitchen_prior(m), cfg));
@@ -394,10 +405,8 @@ fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let dad = m.map.scenario.person("dad").unwrap().pose();
-    let operator = SimOperator::new(&m.map, Some("dad".into()));
-    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
     // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
-    let inner = FastSim::new(&m.world, &planner, Pose2D::new(4.0, 3.0, 3.0), oracle, operator);
+    let inner = sim(&m, &planner, Pose2D::new(4.0, 3.0, 3.0), "dad", no_confusion());
     let tweak = MisreadOnce { misread: (dad.x, dad.y), done: false, until: "second_look" };
     let mut platform = Tweaked { inner, tweak };
     let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 0.6 } else { 0.5 }).collect();
@@ -489,9 +498,7 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let start = m.map.default_start();
-    let operator = SimOperator::new(&m.map, Some("nobody".into()));
-    let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-    let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+    let mut fast = sim(&m, &planner, start, "nobody", no_confusion());
     let cfg = SearchConfig::new(SearchMethod::CowIndirect, Budget { path_length_m: 400.0, max_false_detections: 10 });
     // Nobody fits a hat: the search runs to its end.
     let mut req = request(&m, "dad", SearchMethod::CowIndirect);
@@ -529,9 +536,7 @@ fn strangers_ruled_out_from_afar_cost_no_trip_and_the_target_is_never_ruled_out(
     let grid = grid_with_people(&m.world);
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let run = |screen: bool, person: &socrates_map::ScenarioPerson, start: Pose2D| {
-        let operator = SimOperator::new(&m.map, Some(person.id.clone()));
-        let oracle = SimOracle { noise: OracleNoise { confusion: 0.0, ..Default::default() } };
-        let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+        let mut fast = sim(&m, &planner, start, &person.id, no_confusion());
         let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
         cfg.screen_from_afar = screen;
         let req = MissionRequest {
@@ -630,9 +635,7 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
     let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
     let dad = m.map.scenario.person("dad").unwrap();
     let run = |judge: bool, method: SearchMethod| {
-        let operator = SimOperator::new(&m.map, Some("dad".into()));
-        let oracle = SimOracle { noise: OracleNoise::exact() };
-        let inner = FastSim::new(&m.world, &planner, dad.starts()[1], oracle, operator);
+        let inner = sim(&m, &planner, dad.starts()[1], "dad", OracleNoise::exact());
         let mut platform = Tweaked { inner, tweak: SeenOnce { person: (dad.pose().x, dad.pose().y), first: None } };
         let mut cfg = SearchConfig::new(method, m.map.scenario.budget);
         cfg.lost_judged_on_first_look = judge;
@@ -671,11 +674,9 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
     for method in [SearchMethod::Cow, SearchMethod::KnowledgePrior, SearchMethod::Socrates] {
         for person in &m.map.scenario.people {
             for start in person.starts() {
-                let operator = SimOperator::new(&m.map, Some(person.id.clone()));
                 // Every person in view is detected out to the camera's range: direct search
                 // asks about them from there.
-                let oracle = SimOracle { noise: OracleNoise::exact() };
-                let mut fast = FastSim::new(&m.world, &planner, start, oracle, operator);
+                let mut fast = sim(&m, &planner, start, &person.id, OracleNoise::exact());
                 let cfg = SearchConfig::new(method, m.map.scenario.budget);
                 let req = request(&m, &person.id, method);
                 let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
