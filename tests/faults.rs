@@ -630,7 +630,11 @@ fn priors_with_llm(port: u16) -> PriorEngine {
     cfg.retries = 1;
     cfg.backoff = Duration::from_millis(50);
     cfg.cache_dir = None;
-    PriorEngine { embedder: Some(Arc::new(embedder)), llm: Some(socrates_search::llm::ChatClient::new(cfg).unwrap()) }
+    PriorEngine {
+        embedder: Some(Arc::new(embedder)),
+        llm: Some(socrates_search::llm::ChatClient::new(cfg).unwrap()),
+        ..Default::default()
+    }
 }
 
 /// Setup → the LLM at `port` is down or hangs → Expected: the embedding prior, named in the

@@ -15,13 +15,15 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use socrates_proto::{PersonAttributes, Pose2D};
 
+pub mod generate;
 mod grid;
 pub mod palette;
 mod plan;
 pub mod render;
+pub mod venue;
 
 pub use grid::{parse_pgm, Cell, MapMetadata, OccupancyGrid};
-pub use plan::{path_length, GridPlanner, PlanError};
+pub use plan::{path_length, GridPlanner, PlanError, COMFORT_M, COMFORT_PENALTY, MAKE_WAY_COST, PASS_CLEARANCE_M};
 
 /// Why a map was refused.
 #[derive(Debug, thiserror::Error)]

@@ -27,7 +27,21 @@ pub struct GridPlanner<'a> {
     /// Metres from each cell centre to the nearest non-free cell.
     clearance: Vec<f64>,
     radius: f64,
+    /// Metres from each cell centre to the nearest person's surface ([`Self::with_people`]);
+    /// empty without people.
+    people: Vec<f64>,
 }
+
+/// Closest the robot's centre comes to a person's surface when it passes them: its own radius
+/// and a hand's breadth (the walls keep the planning radius; people get less, and slowness).
+pub const PASS_CLEARANCE_M: f64 = crate::ROBOT_RADIUS_M + 0.05;
+/// Within this of a person's surface a path costs more (people prefer a robot that keeps its
+/// distance), up to [`COMFORT_PENALTY`] times the length at [`PASS_CLEARANCE_M`].
+pub const COMFORT_M: f64 = 1.2;
+pub const COMFORT_PENALTY: f64 = 2.0;
+/// Cost factor of cells nearer a person than [`PASS_CLEARANCE_M`]: the robot can only go there
+/// after asking the person to make way, so a path does so only where no other way is short.
+pub const MAKE_WAY_COST: f64 = 25.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Open {
@@ -60,7 +74,82 @@ const NEIGHBOURS: [(i64, i64, f64); 8] = [
 impl<'a> GridPlanner<'a> {
     /// Prepares a planner for a robot of `radius` metres.
     pub fn new(grid: &'a OccupancyGrid, radius: f64) -> Self {
-        Self { grid, clearance: clearance_field(grid), radius }
+        Self { grid, clearance: clearance_field(grid), radius, people: Vec::new() }
+    }
+
+    /// The same planner with people standing at `people` (centres, metres; discs of
+    /// `person_radius`). People are not walls: a path keeps its distance where there is room,
+    /// passes them at [`PASS_CLEARANCE_M`] where there is not, and where even that does not fit
+    /// it goes through at [`MAKE_WAY_COST`] (the robot asks them to make way, see
+    /// [`Self::make_way_point`]). Path lengths ([`Self::distances_from`]) are metres as if they
+    /// had stepped aside, so no person makes a place unreachable.
+    pub fn with_people(mut self, people: &[(f64, f64)], person_radius: f64) -> Self {
+        let (w, h) = (self.grid.width(), self.grid.height());
+        let mut d = vec![f64::INFINITY; w * h];
+        let reach = COMFORT_M + person_radius + self.grid.resolution();
+        let (ox, oy) = self.grid.origin();
+        let res = self.grid.resolution();
+        let cell_range = |lo: f64, hi: f64, o: f64, n: usize| {
+            let a = ((lo - o) / res).floor().max(0.0) as usize;
+            let b = (((hi - o) / res).floor().max(0.0) as usize).min(n.saturating_sub(1));
+            (a, b)
+        };
+        for &(px, py) in people.iter().filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            let (x0, x1) = cell_range(px - reach, px + reach, ox, w);
+            let (y0, y1) = cell_range(py - reach, py + reach, oy, h);
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    let (x, y) = self.grid.centre_of(cx, cy);
+                    let i = cy * w + cx;
+                    d[i] = d[i].min(((x - px).hypot(y - py) - person_radius).max(0.0));
+                }
+            }
+        }
+        self.people = d;
+        self
+    }
+
+    /// Metres from `(x, y)` to the nearest person's surface (infinite without people).
+    pub fn person_clearance_at(&self, x: f64, y: f64) -> f64 {
+        match (self.people.is_empty(), self.grid.cell_of(x, y)) {
+            (false, Some((cx, cy))) => self.people[cy * self.grid.width() + cx],
+            _ => f64::INFINITY,
+        }
+    }
+
+    /// The first point of `path` where the robot would come nearer a person than
+    /// [`PASS_CLEARANCE_M`]: where it must stop and ask them to make way. A path that starts
+    /// that near someone (the robot is there already: it asked) counts only once it has left
+    /// them.
+    pub fn make_way_point(&self, path: &[(f64, f64)]) -> Option<(f64, f64)> {
+        let step = self.grid.resolution() / 2.0;
+        let mut leaving = path.first().is_some_and(|p| self.person_clearance_at(p.0, p.1) < PASS_CLEARANCE_M);
+        for w in path.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let n = ((b.0 - a.0).hypot(b.1 - a.1) / step).ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let t = k as f64 / n as f64;
+                let p = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+                let near = self.person_clearance_at(p.0, p.1) < PASS_CLEARANCE_M;
+                if near && !leaving {
+                    return Some(p);
+                }
+                leaving &= near;
+            }
+        }
+        None
+    }
+
+    /// Cost factor of a cell for its nearness to people.
+    fn people_penalty(&self, idx: usize) -> f64 {
+        let Some(&d) = self.people.get(idx) else { return 1.0 };
+        if d < PASS_CLEARANCE_M {
+            MAKE_WAY_COST
+        } else if d < COMFORT_M {
+            1.0 + (COMFORT_PENALTY - 1.0) * (COMFORT_M - d) / (COMFORT_M - PASS_CLEARANCE_M)
+        } else {
+            1.0
+        }
     }
 
     pub fn grid(&self) -> &OccupancyGrid {
@@ -76,12 +165,23 @@ impl<'a> GridPlanner<'a> {
         self.clearance[idx] > self.radius
     }
 
-    /// True when the robot disc fits at `(x, y)`.
-    pub fn fits(&self, x: f64, y: f64) -> bool {
-        self.grid.cell_of(x, y).is_some_and(|(cx, cy)| self.traversable(cy * self.grid.width() + cx))
+    /// True where the robot may stop: the disc fits, and no nearer a person than
+    /// [`PASS_CLEARANCE_M`].
+    fn standable(&self, idx: usize) -> bool {
+        self.traversable(idx) && self.people.get(idx).is_none_or(|&d| d >= PASS_CLEARANCE_M)
     }
 
-    /// The traversable cell centre nearest to `(x, y)` (breadth-first), if any.
+    /// [`Self::fits`] for the cell with row-major index `idx` (bottom row first).
+    pub fn fits_cell(&self, idx: usize) -> bool {
+        idx < self.clearance.len() && self.standable(idx)
+    }
+
+    /// True when the robot disc fits at `(x, y)` (and leaves people their room).
+    pub fn fits(&self, x: f64, y: f64) -> bool {
+        self.grid.cell_of(x, y).is_some_and(|(cx, cy)| self.standable(cy * self.grid.width() + cx))
+    }
+
+    /// The cell centre nearest to `(x, y)` (breadth-first) where the robot may stop, if any.
     pub fn nearest_free(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         let w = self.grid.width();
         let (cx, cy) = self.grid.cell_of(x, y)?;
@@ -89,7 +189,7 @@ impl<'a> GridPlanner<'a> {
         let mut queue = VecDeque::from([cy * w + cx]);
         seen[cy * w + cx] = true;
         while let Some(i) = queue.pop_front() {
-            if self.traversable(i) {
+            if self.standable(i) {
                 return Some(self.grid.centre_of(i % w, i / w));
             }
             for (nx, ny, _) in self.neighbours(i) {
@@ -162,7 +262,7 @@ impl<'a> GridPlanner<'a> {
         let w = self.grid.width();
         let s = self.start_index(start)?;
         let g = match self.grid.cell_of(goal.0, goal.1) {
-            Some((cx, cy)) if self.traversable(cy * w + cx) => cy * w + cx,
+            Some((cx, cy)) if self.standable(cy * w + cx) => cy * w + cx,
             _ => return Err(PlanError::GoalBlocked(goal.0, goal.1)),
         };
         let res = self.grid.resolution();
@@ -186,7 +286,7 @@ impl<'a> GridPlanner<'a> {
                 }
                 // Up to +50 % cost within 0.5 m of the inflated obstacle boundary.
                 let margin = (self.clearance[j] - self.radius).max(0.0);
-                let penalty = 1.0 + 0.5 * (1.0 - (margin / 0.5).min(1.0));
+                let penalty = (1.0 + 0.5 * (1.0 - (margin / 0.5).min(1.0))) * self.people_penalty(j);
                 let nc = cost[idx] + c * res * penalty;
                 if nc < cost[j] {
                     cost[j] = nc;
@@ -214,7 +314,7 @@ impl<'a> GridPlanner<'a> {
         Ok(self.shortcut(&pts))
     }
 
-    /// True when the robot disc fits everywhere along the segment.
+    /// True when the robot disc fits everywhere along the segment (people aside).
     pub fn segment_fits(&self, a: (f64, f64), b: (f64, f64)) -> bool {
         let d = (b.0 - a.0).hypot(b.1 - a.1);
         let step = self.grid.resolution() / 2.0;
@@ -222,6 +322,24 @@ impl<'a> GridPlanner<'a> {
         (0..=n).all(|k| {
             let t = k as f64 / n as f64;
             self.fits(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t)
+        })
+    }
+
+    /// A shortcut must fit and must not take the robot nearer people than the path it replaces
+    /// is allowed to (only the grid path itself may go through a make-way cell).
+    fn shortcut_fits(&self, a: (f64, f64), b: (f64, f64)) -> bool {
+        if !self.segment_fits(a, b) {
+            return false;
+        }
+        if self.people.is_empty() {
+            return true;
+        }
+        let floor = self.person_clearance_at(a.0, a.1).min(self.person_clearance_at(b.0, b.1)).min(COMFORT_M);
+        let d = (b.0 - a.0).hypot(b.1 - a.1);
+        let n = (d / (self.grid.resolution() / 2.0)).ceil().max(1.0) as usize;
+        (0..=n).all(|k| {
+            let t = k as f64 / n as f64;
+            self.person_clearance_at(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t) >= floor - 1e-9
         })
     }
 
@@ -234,7 +352,7 @@ impl<'a> GridPlanner<'a> {
         while i + 1 < pts.len() {
             // Furthest point visible from pts[i] (bounded look-ahead keeps this linear-ish).
             let mut j = (i + 1).max((i + 400).min(pts.len() - 1));
-            while j > i + 1 && !self.segment_fits(pts[i], pts[j]) {
+            while j > i + 1 && !self.shortcut_fits(pts[i], pts[j]) {
                 j -= 1;
             }
             out.push(pts[j]);

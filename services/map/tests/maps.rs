@@ -183,3 +183,66 @@ fn render_draws_areas_people_and_starts() {
         .any(|(x, y)| img.get_pixel(x, y).0 == [220, 20, 20]);
     assert!(red_ring, "target ring missing");
 }
+
+/// A 12 × 4 m strip with a corridor `width` metres wide across its middle.
+fn corridor_grid(width: f64) -> socrates_map::OccupancyGrid {
+    let (w, h, res) = (240usize, 80usize, 0.05);
+    let cells = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f64 * res + res / 2.0, (i / w) as f64 * res + res / 2.0);
+            let in_corridor = (y - 2.0).abs() < width / 2.0 && x > 0.1 && x < 11.9;
+            if in_corridor {
+                Cell::Free
+            } else {
+                Cell::Occupied
+            }
+        })
+        .collect();
+    socrates_map::OccupancyGrid::from_cells(w, h, res, (0.0, 0.0), cells).unwrap()
+}
+
+#[test]
+fn people_are_passed_at_reduced_clearance_or_asked_to_make_way_never_walls() {
+    use socrates_map::{COMFORT_M, PASS_CLEARANCE_M};
+    let radius = ROBOT_RADIUS_M + 0.05;
+    // Room to pass at a comfortable distance: the path bends away from them.
+    let grid = corridor_grid(4.0);
+    let planner = GridPlanner::new(&grid, radius).with_people(&[(6.0, 2.0)], 0.25);
+    let path = planner.plan((1.0, 2.0), (11.0, 2.0)).unwrap();
+    assert!(planner.make_way_point(&path).is_none());
+    let closest = path_min_clearance(&planner, &path);
+    assert!(closest > 0.8, "{closest}");
+    // Nobody is asked to move for a goal: the robot does not stop inside their room.
+    assert!(!planner.fits(6.0, 2.4) && planner.fits(6.0, 3.0));
+    // A 2.2 m corridor: passed at reduced clearance, not asked.
+    let grid = corridor_grid(2.2);
+    let planner = GridPlanner::new(&grid, radius).with_people(&[(6.0, 2.0)], 0.25);
+    let path = planner.plan((1.0, 2.0), (11.0, 2.0)).unwrap();
+    assert!(planner.make_way_point(&path).is_none());
+    let closest = path_min_clearance(&planner, &path);
+    assert!((PASS_CLEARANCE_M..COMFORT_M).contains(&closest), "{closest}");
+    // A 1.2 m corridor: no way past, so the path goes through and says where to ask.
+    let grid = corridor_grid(1.2);
+    let planner = GridPlanner::new(&grid, radius).with_people(&[(6.0, 2.0)], 0.25);
+    let path = planner.plan((1.0, 2.0), (11.0, 2.0)).unwrap();
+    let ask = planner.make_way_point(&path).unwrap();
+    assert!(ask.0 > 5.0 && ask.0 < 6.0, "{ask:?}");
+    // Lengths are metres as if they stepped aside: finite, about the straight line.
+    let d = planner.distances_from((1.0, 2.0)).unwrap();
+    let (cx, cy) = grid.cell_of(11.0, 2.0).unwrap();
+    assert!((d[cy * grid.width() + cx] - 10.0).abs() < 0.2);
+    // A robot already beside them (it asked) is not told to ask again on its way out.
+    let out = planner.plan((5.6, 2.0), (11.0, 2.0)).unwrap();
+    assert!(planner.make_way_point(&out).is_none(), "{out:?}");
+}
+
+fn path_min_clearance(p: &GridPlanner, path: &[(f64, f64)]) -> f64 {
+    let mut best = f64::INFINITY;
+    for w in path.windows(2) {
+        for k in 0..=100 {
+            let t = f64::from(k) / 100.0;
+            best = best.min(p.person_clearance_at(w[0].0 + (w[1].0 - w[0].0) * t, w[0].1 + (w[1].1 - w[0].1) * t));
+        }
+    }
+    best
+}

@@ -14,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for p in &map.scenario.people {
             let pose = p.pose();
             let truth = map.area_at(pose.x, pose.y).map_or("-", |a| a.label.as_str());
-            let pr = prior::from_clue(&emb, &labels, &p.clue)?;
+            let pr = prior::from_clue(&emb, &labels, &p.clue, &prior::Calibration::default())?;
             let best = labels[pr.p.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i)];
             let ps: Vec<String> = pr.p.iter().map(|v| format!("{v:.2}")).collect();
             println!("  {:<40} truth {:<22} best {:<22} {}", p.clue, truth, best, ps.join(" "));

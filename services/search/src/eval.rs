@@ -19,14 +19,13 @@ use std::sync::Arc;
 
 use serde::Serialize;
 use socrates_map::{AnnotatedMap, GridPlanner};
-use socrates_nav::PLAN_RADIUS_M;
 use socrates_perception::{OracleNoise, SimOracle};
 use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
 use socrates_robot::sim::{SimConfig, SimWorld};
 
 use crate::mission::{self, Failure, SearchConfig};
 use crate::operator::SimOperator;
-use crate::platform::{grid_with_people, FastSim};
+use crate::platform::{people_planner, FastSim};
 use crate::prior::Prior;
 
 /// The method names used on the command line and in results.
@@ -223,13 +222,9 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
     }
 }
 
-/// A planner over the world's people-aware grid, for [`run_episode`].
-pub fn planning_grid(m: &EvalMap) -> socrates_map::OccupancyGrid {
-    grid_with_people(&m.world)
-}
-
-pub fn planner(grid: &socrates_map::OccupancyGrid) -> GridPlanner<'_> {
-    GridPlanner::new(grid, PLAN_RADIUS_M)
+/// The planner of the map's world with its people ([`people_planner`]), for [`run_episode`].
+pub fn planner(m: &EvalMap) -> GridPlanner<'_> {
+    people_planner(&m.world)
 }
 
 fn hash(s: &str) -> u64 {

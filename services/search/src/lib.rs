@@ -6,6 +6,7 @@
 //! - [`embed`]: MiniLM sentence embeddings through ONNX Runtime;
 //! - [`llm`]: an OpenAI-compatible chat client with retries and an on-disk answer cache;
 //! - [`prior`]: the paper's prompt and p(a_i | t2), and the embedding prior used without an LLM;
+//! - [`prior_eval`]: how good a prior is on clue cases (top-1, top-3, p of the truth);
 //! - [`mission`]: the search itself, written against the [`platform::Platform`] trait;
 //! - [`platform`]: the robot, camera, perception and operator as the mission sees them, over
 //!   Zenoh ([`platform::ZenohPlatform`]) or fast-forward in the simulator ([`platform::FastSim`]);
@@ -22,6 +23,7 @@ pub mod mission;
 pub mod operator;
 pub mod platform;
 pub mod prior;
+pub mod prior_eval;
 pub mod service;
 
 pub use mission::{MissionOutcome, SearchConfig};

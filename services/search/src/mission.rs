@@ -275,6 +275,9 @@ struct Search<'a, P: Platform> {
     area: String,
     /// Areas searched in vain once in this pass and queued again with a discounted prior.
     searched_again: Vec<bool>,
+    /// 1 / the likeliest area's starting probability: the area cost weighs the prior relative
+    /// to the likeliest area, however many areas share the mass.
+    prior_scale: f64,
 }
 
 /// Runs one mission to its end.
@@ -287,6 +290,8 @@ pub async fn run<P: Platform>(
 ) -> MissionOutcome {
     let map_ref: &AnnotatedMap = &map;
     let prior = if uses_prior(cfg.method) { prior } else { Prior::uniform(map_ref.areas.len()) };
+    let best = prior.p.iter().copied().fold(0.0, f64::max);
+    let prior_scale = if best > 0.0 && best.is_finite() { 1.0 / best } else { 1.0 };
     let status = MissionStatus {
         mission_id: request.mission_id.clone(),
         phase: MissionPhase::Planning,
@@ -321,6 +326,7 @@ pub async fn run<P: Platform>(
         areas_visited: Vec::new(),
         area: String::new(),
         searched_again: vec![false; map_ref.areas.len()],
+        prior_scale,
     };
     let result = match s.search().await {
         Ok(found) => s.close_in(found).await,
@@ -500,7 +506,7 @@ impl<P: Platform> Search<'_, P> {
             for &i in &unvisited {
                 match explore::closest_point(self.map, &self.map.areas[i], &dist) {
                     Some((p, d)) => {
-                        let cost = d + self.cfg.w_e * (1.0 - self.prior.p[i]);
+                        let cost = d + self.cfg.w_e * (1.0 - self.prior.p[i] * self.prior_scale);
                         if best.is_none_or(|(_, _, c)| cost < c) {
                             best = Some((i, p, cost));
                         }

@@ -10,14 +10,14 @@
 
 use std::time::Duration;
 
-use socrates_map::{GridPlanner, OccupancyGrid};
-use socrates_nav::{NavError, Navigator};
+use socrates_map::GridPlanner;
+use socrates_nav::{NavError, Navigator, PLAN_RADIUS_M};
 use socrates_perception::{PerceptionBackend, SimOracle};
 use socrates_proto::keys::Service;
 use socrates_proto::{
     AppearanceAnswer, ApproachCommand, ApproachReply, ApproachRequest, BoundingBox, CameraFrame, Gaze, Image,
     ImageEncoding, Keys, MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput,
-    PerceptionReply, PerceptionRequest, PersonDetection, Pose2D, RobotState, Twist2D,
+    PerceptionReply, PerceptionRequest, PersonDetection, Pose2D, RobotState, Severity, Twist2D,
 };
 use socrates_robot::sim::{SimWorld, PERSON_RADIUS_M};
 use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError, RuntimeError};
@@ -134,19 +134,11 @@ pub fn crop(frame: &CameraFrame, bbox: &BoundingBox) -> Image {
 
 // ---------------------------------------------------------------- fast-forward simulation
 
-/// The planning grid of a simulated world: the map plus its people as obstacles (what the
-/// navigator sees through the laser).
-pub fn grid_with_people(world: &SimWorld) -> OccupancyGrid {
-    let mut points = Vec::new();
-    for p in &world.people {
-        for k in 0..24 {
-            let a = std::f64::consts::TAU * f64::from(k) / 24.0;
-            for r in [0.05, PERSON_RADIUS_M * 0.5, PERSON_RADIUS_M] {
-                points.push((p.pose.x + r * a.cos(), p.pose.y + r * a.sin()));
-            }
-        }
-    }
-    world.map.grid.with_obstacles(points)
+/// The planner of a simulated world: its map, with its people as people — passed at reduced
+/// clearance, asked to make way where nothing else fits — rather than walls.
+pub fn people_planner(world: &SimWorld) -> GridPlanner<'_> {
+    let people: Vec<(f64, f64)> = world.people.iter().map(|p| (p.pose.x, p.pose.y)).collect();
+    GridPlanner::new(&world.map.grid, PLAN_RADIUS_M).with_people(&people, PERSON_RADIUS_M)
 }
 
 /// Fast-forward platform for benchmarks (see the module docs). Motion follows planned paths
@@ -165,7 +157,7 @@ pub struct FastSim<'w> {
 }
 
 impl<'w> FastSim<'w> {
-    /// `planner` plans on [`grid_with_people`] of `world`.
+    /// `planner` is [`people_planner`] of `world`.
     pub fn new(
         world: &'w SimWorld,
         planner: &'w GridPlanner<'w>,
@@ -211,13 +203,27 @@ impl Platform for FastSim<'_> {
         } else {
             self.planner
                 .nearest_free(goal.0, goal.1)
-                .filter(|g| (g.0 - goal.0).hypot(g.1 - goal.1) < 0.5)
+                // A goal a person covers moves beside them.
+                .filter(|g| (g.0 - goal.0).hypot(g.1 - goal.1) < 1.0)
                 .ok_or_else(|| PlatformError::Unreachable(format!("({:.1}, {:.1}) is blocked", goal.0, goal.1)))?
         };
         let path = self
             .planner
             .plan((self.pose.x, self.pose.y), goal)
             .map_err(|e| PlatformError::Unreachable(e.to_string()))?;
+        if let Some(p) = self.planner.make_way_point(&path) {
+            // The simulated person steps aside when asked (the path then runs where they stood).
+            self.stamp_ns += 1;
+            self.events.push(MissionEvent {
+                // The mission's id, from the first event it published (its prior).
+                mission_id: self.events.first().map(|e| e.mission_id.clone()).unwrap_or_default(),
+                severity: Severity::Warning,
+                kind: "make_way".into(),
+                message: format!("a person stands in the way at ({:.1}, {:.1}): asking them to make way", p.0, p.1),
+                pose: Some(self.pose),
+                stamp_ns: self.stamp_ns,
+            });
+        }
         self.odometer += socrates_map::path_length(&path);
         if let [.., a, b] = path.as_slice() {
             self.pose.theta = (b.1 - a.1).atan2(b.0 - a.0);

@@ -13,7 +13,12 @@
 //!   gram votes, as every answer does in the LLM prior) rather than taking the best gram keeps
 //!   one role word from deciding: "employee" resembles "office desks" more than "rest"
 //!   resembles "break room", but "taking a rest" speaks through several grams.
-//! - **Uniform**: every area 1 (CoW and CoW + indirect ignore language).
+//! - **Uniform**: every area alike (CoW and CoW + indirect ignore language).
+//!
+//! Every prior is a distribution: the scores above are turned into probabilities that sum to 1
+//! and never reach 0 ([`Calibration`]), so no area is ruled out by a clue the model misread. An
+//! LLM answer that names an area (its label, up to plurals, possessives and case) votes for that
+//! area outright; only answers that name none are scored by n-gram similarity.
 
 use socrates_proto::PriorSource;
 
@@ -45,7 +50,61 @@ pub struct Prior {
 
 impl Prior {
     pub fn uniform(n: usize) -> Self {
-        Self { source: PriorSource::Uniform, p: vec![1.0; n] }
+        Self { source: PriorSource::Uniform, p: vec![1.0 / n.max(1) as f64; n] }
+    }
+
+    /// Each area's probability relative to the likeliest one (the likeliest has 1): what the
+    /// search's area cost weighs, so that the cost does not depend on how many areas share the
+    /// probability mass.
+    pub fn relative(&self) -> Vec<f64> {
+        let best = self.p.iter().copied().fold(0.0, f64::max);
+        if best > 0.0 {
+            self.p.iter().map(|v| v / best).collect()
+        } else {
+            vec![1.0; self.p.len()]
+        }
+    }
+}
+
+/// How raw area scores (each ≥ 0, larger = likelier) become probabilities:
+/// q_i ∝ s_i^sharpness, then p_i = (1 − uniform_mix) q_i + uniform_mix / n. Every area keeps at
+/// least uniform_mix / n, and the probabilities sum to 1. The defaults were chosen on the tuning
+/// venues of `maps/venues` (`socrates prior-eval`, docs/search.md); the held-back venues were
+/// measured once with them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    pub sharpness: f64,
+    pub uniform_mix: f64,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Self { sharpness: DEFAULT_SHARPNESS, uniform_mix: DEFAULT_UNIFORM_MIX }
+    }
+}
+
+/// Chosen on the tuning venues (docs/search.md, "Calibration").
+pub const DEFAULT_SHARPNESS: f64 = 2.0;
+/// Chosen on the tuning venues (docs/search.md, "Calibration").
+pub const DEFAULT_UNIFORM_MIX: f64 = 0.3;
+
+impl Calibration {
+    /// Probabilities from scores; all-zero (or non-finite) scores give the uniform prior.
+    pub fn apply(&self, scores: &[f64]) -> Vec<f64> {
+        let n = scores.len();
+        if n == 0 {
+            return Vec::new();
+        }
+        let mix = self.uniform_mix.clamp(0.0, 1.0);
+        let q: Vec<f64> = scores
+            .iter()
+            .map(|&s| if s.is_finite() && s > 0.0 { s.powf(self.sharpness.max(1e-3)) } else { 0.0 })
+            .collect();
+        let total: f64 = q.iter().sum();
+        if total <= 0.0 || !total.is_finite() {
+            return vec![1.0 / n as f64; n];
+        }
+        q.iter().map(|v| (1.0 - mix) * v / total + mix / n as f64).collect()
     }
 }
 
@@ -135,15 +194,79 @@ pub enum PriorError {
     OffTopic { on_topic: usize, total: usize },
 }
 
-/// The paper's p(a_i | t2) from M answers.
-pub fn from_answers(emb: &SentenceEmbedder, labels: &[&str], answers: &[String]) -> Result<Prior, PriorError> {
+/// A word as labels and answers are compared: lower case, a plural or possessive ending off
+/// ("nurses'", "nurse's" and "nurses" are all "nurse"; "counters" is "counter").
+fn stem(word: &str) -> String {
+    let w = word.to_lowercase();
+    let w = w.trim_end_matches(['\'', '’']);
+    let w = w.strip_suffix("'s").or_else(|| w.strip_suffix("’s")).unwrap_or(w);
+    if w.len() > 4 && w.ends_with("ies") {
+        return format!("{}y", &w[..w.len() - 3]);
+    }
+    if w.len() > 4 && (w.ends_with("ches") || w.ends_with("shes") || w.ends_with("sses") || w.ends_with("xes")) {
+        return w[..w.len() - 2].to_owned();
+    }
+    if w.len() > 3 && w.ends_with('s') && !w.ends_with("ss") && !w.ends_with("us") && !w.ends_with("is") {
+        return w[..w.len() - 1].to_owned();
+    }
+    w.to_owned()
+}
+
+/// The stemmed words of `text`, with apostrophes kept inside words and hyphens splitting them.
+fn stemmed_words(text: &str) -> Vec<String> {
+    text.split(|c: char| !(c.is_alphanumeric() || c == '\'' || c == '’'))
+        .map(|w| w.trim_matches(['\'', '’']))
+        .filter(|w| !w.is_empty())
+        .map(stem)
+        .collect()
+}
+
+/// The areas an answer names: labels whose words (stemmed) occur in a row in the answer. A
+/// label inside a longer named label ("room" in "waiting room") is not named by it.
+pub fn named_areas(labels: &[&str], answer: &str) -> Vec<usize> {
+    let words = stemmed_words(answer);
+    let mut spans: Vec<(usize, usize, usize)> = Vec::new(); // (label, start, end)
+    for (i, label) in labels.iter().enumerate() {
+        let lw = stemmed_words(label);
+        if lw.is_empty() || lw.len() > words.len() {
+            continue;
+        }
+        for start in 0..=words.len() - lw.len() {
+            if words[start..start + lw.len()] == lw[..] {
+                spans.push((i, start, start + lw.len()));
+            }
+        }
+    }
+    let mut named: Vec<usize> = spans
+        .iter()
+        .filter(|&&(i, s, e)| !spans.iter().any(|&(j, s2, e2)| j != i && s2 <= s && e <= e2 && e2 - s2 > e - s))
+        .map(|&(i, _, _)| i)
+        .collect();
+    named.sort_unstable();
+    named.dedup();
+    named
+}
+
+/// The paper's p(a_i | t2) from M answers: an answer that names areas votes 1 for each of them;
+/// one that names none votes the best n-gram similarity per area. The mean vote is calibrated.
+pub fn from_answers(
+    emb: &SentenceEmbedder,
+    labels: &[&str],
+    answers: &[String],
+    calibration: &Calibration,
+) -> Result<Prior, PriorError> {
     if answers.is_empty() {
         return Err(PriorError::NoAnswers);
     }
     let mut sum = vec![0.0; labels.len()];
     let mut on_topic = 0;
     for a in answers {
-        let s = best_similarity(emb, labels, &grams(a))?;
+        let named = named_areas(labels, a);
+        let s = if named.is_empty() {
+            best_similarity(emb, labels, &grams(a))?
+        } else {
+            (0..labels.len()).map(|i| if named.contains(&i) { 1.0 } else { 0.0 }).collect()
+        };
         if s.iter().any(|&v| v >= ON_TOPIC_SIMILARITY) {
             on_topic += 1;
         }
@@ -153,11 +276,22 @@ pub fn from_answers(emb: &SentenceEmbedder, labels: &[&str], answers: &[String])
         return Err(PriorError::OffTopic { on_topic, total: answers.len() });
     }
     let m = answers.len() as f64;
-    Ok(Prior { source: PriorSource::Llm, p: sum.into_iter().map(|t| t / m).collect() })
+    let mean: Vec<f64> = sum.into_iter().map(|t| t / m).collect();
+    Ok(Prior { source: PriorSource::Llm, p: calibration.apply(&mean) })
 }
 
-/// The embedded default: contrastive clue-to-label similarity, relative to the best area.
-pub fn from_clue(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<Prior, EmbedError> {
+/// The embedded default: contrastive clue-to-label similarity, calibrated.
+pub fn from_clue(
+    emb: &SentenceEmbedder,
+    labels: &[&str],
+    clue: &str,
+    calibration: &Calibration,
+) -> Result<Prior, EmbedError> {
+    Ok(Prior { source: PriorSource::Embedding, p: calibration.apply(&clue_scores(emb, labels, clue)?) })
+}
+
+/// The embedding prior's raw scores (≥ 0; the likeliest area highest), before calibration.
+pub fn clue_scores(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<Vec<f64>, EmbedError> {
     let mut candidates = grams(clue);
     candidates.push(clue.trim().to_lowercase());
     let lv = emb.embed(labels)?;
@@ -175,9 +309,7 @@ pub fn from_clue(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<
                 .max(0.0)
         })
         .collect();
-    let best = s.iter().copied().fold(0.0, f64::max);
-    let p = if best > 0.0 { s.iter().map(|v| v / best).collect() } else { vec![1.0; labels.len()] };
-    Ok(Prior { source: PriorSource::Embedding, p })
+    Ok(s)
 }
 
 #[cfg(test)]
@@ -206,6 +338,34 @@ mod tests {
         assert!(g.contains(&"tv".to_owned()));
         assert!(!g.iter().any(|w| w == "the" || w == "x"));
         assert!(grams("the and of").is_empty());
+    }
+
+    #[test]
+    fn an_answer_names_an_area_by_its_label_up_to_plurals_possessives_and_case() {
+        let labels = ["waiting room", "nurses' station", "pharmacy", "room", "check-in counters"];
+        assert_eq!(named_areas(&labels, "X is most likely in the Waiting Room."), [0]);
+        assert_eq!(named_areas(&labels, "at the nurse's station"), [1]);
+        assert_eq!(named_areas(&labels, "by the nurses station or in the pharmacies"), [1, 2]);
+        assert_eq!(named_areas(&labels, "near the check-in counter"), [4]);
+        // "room" alone is named only where no longer label covers it.
+        assert_eq!(named_areas(&labels, "in a room next to the waiting room"), [0, 3]);
+        assert!(named_areas(&labels, "somewhere in the hospital").is_empty());
+    }
+
+    #[test]
+    fn calibrated_priors_sum_to_one_and_keep_every_area_above_the_floor() {
+        let c = Calibration { sharpness: 1.0, uniform_mix: 0.2 };
+        let p = c.apply(&[3.0, 1.0, 0.0, 0.0]);
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!((p[2] - 0.05).abs() < 1e-12 && p[3] == p[2], "{p:?}");
+        assert!((p[0] - (0.8 * 0.75 + 0.05)).abs() < 1e-12, "{p:?}");
+        // Nothing to go on: uniform.
+        assert_eq!(c.apply(&[0.0, f64::NAN]), [0.5, 0.5]);
+        assert!(c.apply(&[]).is_empty());
+        let sharp = Calibration { sharpness: 2.0, uniform_mix: 0.0 }.apply(&[2.0, 1.0]);
+        assert!((sharp[0] - 0.8).abs() < 1e-12, "{sharp:?}");
+        let r = Prior { source: PriorSource::Llm, p: vec![0.2, 0.5, 0.3] }.relative();
+        assert_eq!(r, [0.4, 1.0, 0.6]);
     }
 
     #[test]

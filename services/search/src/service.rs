@@ -27,6 +27,8 @@ use crate::prior::{self, Prior};
 pub struct PriorEngine {
     pub embedder: Option<Arc<SentenceEmbedder>>,
     pub llm: Option<ChatClient>,
+    /// How scores become probabilities (both priors).
+    pub calibration: prior::Calibration,
 }
 
 /// A prior and what happened on the way to it.
@@ -56,20 +58,28 @@ impl PriorEngine {
                 None
             }
         });
-        Self { embedder, llm }
+        Self { embedder, llm, calibration: prior::Calibration::default() }
     }
 
     /// The prior over `map`'s areas for `clue`.
     pub async fn prior(&self, map: &AnnotatedMap, clue: &str) -> PriorReport {
-        let labels: Vec<String> = map.labels().iter().map(|l| (*l).to_owned()).collect();
+        self.prior_over(&map.place(), &map.labels(), clue).await
+    }
+
+    /// The prior over `labels` (areas of a `place`: "hospital", "house") for `clue`.
+    pub async fn prior_over(&self, place: &str, labels: &[&str], clue: &str) -> PriorReport {
+        let labels: Vec<String> = labels.iter().map(|l| (*l).to_owned()).collect();
+        let n = labels.len();
+        let calibration = self.calibration;
         let mut warnings = Vec::new();
         let mut notes = Vec::new();
         let Some(emb) = self.embedder.clone() else {
             warnings.push("no sentence-embedding model: uniform prior".into());
-            return PriorReport { prior: Prior::uniform(labels.len()), warnings, notes };
+            return PriorReport { prior: Prior::uniform(n), warnings, notes };
         };
         if let Some(llm) = &self.llm {
-            let prompt = prior::prompt(&map.place(), &map.labels(), clue);
+            let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+            let prompt = prior::prompt(place, &refs, clue);
             match llm.answers(&prompt).await {
                 Ok((answers, provenance)) => {
                     notes.push(format!(
@@ -81,7 +91,7 @@ impl PriorEngine {
                     let (emb, labels) = (emb.clone(), labels.clone());
                     let r = tokio::task::spawn_blocking(move || {
                         let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
-                        prior::from_answers(&emb, &refs, &answers)
+                        prior::from_answers(&emb, &refs, &answers, &calibration)
                     })
                     .await;
                     match r {
@@ -96,7 +106,7 @@ impl PriorEngine {
         let clue = clue.to_owned();
         let r = tokio::task::spawn_blocking(move || {
             let refs: Vec<&str> = labels.iter().map(String::as_str).collect();
-            prior::from_clue(&emb, &refs, &clue).map_err(|e| e.to_string())
+            prior::from_clue(&emb, &refs, &clue, &calibration).map_err(|e| e.to_string())
         })
         .await
         .map_err(|e| e.to_string())
@@ -105,7 +115,7 @@ impl PriorEngine {
             Ok(p) => PriorReport { prior: p, warnings, notes },
             Err(e) => {
                 warnings.push(format!("embedding prior failed ({e}): uniform prior"));
-                PriorReport { prior: Prior::uniform(map.areas.len()), warnings, notes }
+                PriorReport { prior: Prior::uniform(n), warnings, notes }
             }
         }
     }

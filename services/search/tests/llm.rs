@@ -176,7 +176,11 @@ fn house() -> AnnotatedMap {
 
 fn engine(url: Option<&str>) -> PriorEngine {
     let embedder = Arc::new(SentenceEmbedder::from_env().expect("SOCRATES_EMBEDDINGS: run the tests through .ci/run"));
-    PriorEngine { embedder: Some(embedder), llm: url.map(|u| ChatClient::new(config(u, None)).unwrap()) }
+    PriorEngine {
+        embedder: Some(embedder),
+        llm: url.map(|u| ChatClient::new(config(u, None)).unwrap()),
+        ..Default::default()
+    }
 }
 
 fn argmax(p: &[f64]) -> usize {
@@ -247,4 +251,33 @@ async fn the_embedding_prior_ranks_the_paper_clues_and_missing_models_are_named(
     let dir = tempfile::tempdir().unwrap();
     let err = SentenceEmbedder::load(dir.path()).unwrap_err().to_string();
     assert!(err.contains("model.onnx"), "{err}");
+}
+
+#[test]
+fn llm_answers_that_name_an_area_count_for_it_and_the_prior_is_a_distribution_with_a_floor() {
+    use socrates_search::prior::{self, Calibration};
+    let emb = SentenceEmbedder::from_env().expect("SOCRATES_EMBEDDINGS: run the tests through .ci/run");
+    let labels = ["reception", "waiting room", "patient ward", "nurses' station", "pharmacy", "operating theatre"];
+    // Twenty answers naming the waiting room: n-gram similarity alone let "room" and
+    // "station" pull other areas up; a named area now takes the vote.
+    let answers: Vec<String> = (0..20)
+        .map(|k| match k % 3 {
+            0 => "X is most likely in the Waiting Room.".to_owned(),
+            1 => "Probably in the waiting rooms, reading a magazine.".to_owned(),
+            _ => "The waiting room, since they wait for the nurse.".to_owned(),
+        })
+        .collect();
+    let c = Calibration::default();
+    let p = prior::from_answers(&emb, &labels, &answers, &c).unwrap().p;
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{p:?}");
+    let floor = c.uniform_mix / labels.len() as f64;
+    assert!((p[1] - (1.0 - c.uniform_mix + floor)).abs() < 1e-9, "{p:?}");
+    for (i, v) in p.iter().enumerate().filter(|(i, _)| *i != 1) {
+        assert!((v - floor).abs() < 1e-9, "{}: {v} ({p:?})", labels[i]);
+    }
+    // Answers that name nothing still go by similarity, and keep every area above the floor.
+    let vague: Vec<String> = (0..20).map(|_| "somewhere they can get their medicine".to_owned()).collect();
+    let p = prior::from_answers(&emb, &labels, &vague, &c).unwrap().p;
+    assert_eq!(argmax(&p), 4, "{p:?}");
+    assert!(p.iter().all(|&v| v >= floor - 1e-12), "{p:?}");
 }

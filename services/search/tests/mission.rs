@@ -16,7 +16,7 @@ use socrates_search::eval::{self, Episode, EvalMap};
 use socrates_search::explore;
 use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
-use socrates_search::platform::{grid_with_people, locate, FastSim, Platform, PlatformError};
+use socrates_search::platform::{locate, people_planner, FastSim, Platform, PlatformError};
 use socrates_search::prior::Prior;
 
 fn house() -> EvalMap {
@@ -65,8 +65,7 @@ fn block_on<F: std::future::Future>(f: F) -> F::Output {
 #[test]
 fn socrates_finds_the_dad_in_the_kitchen_and_reports_how() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let start = m.map.scenario.person("dad").unwrap().starts()[1];
     let mut fast = sim(&m, &planner, start, "dad", OracleNoise::default());
     let cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
@@ -89,8 +88,7 @@ fn socrates_finds_the_dad_in_the_kitchen_and_reports_how() {
 #[test]
 fn an_operator_who_always_says_no_ends_the_mission_on_false_detections() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let start = m.map.default_start();
     // Nobody is "nobody": every candidate is refused.
     let mut fast = sim(&m, &planner, start, "nobody", no_confusion());
@@ -107,8 +105,7 @@ fn an_operator_who_always_says_no_ends_the_mission_on_false_detections() {
 #[test]
 fn a_short_path_budget_ends_the_mission_with_that_reason() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let start = m.map.scenario.person("grandma").unwrap().starts()[0];
     let mut fast = sim(&m, &planner, start, "grandma", OracleNoise::default());
     let cfg = SearchConfig::new(SearchMethod::Cow, Budget { path_length_m: 3.0, max_false_detections: 3 });
@@ -229,8 +226,7 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
         let prior = m.map.labels().iter().map(|l| if *l == area { 1.0 } else { 0.2 }).collect();
         m.priors.insert(p.id.clone(), Prior { source: socrates_proto::PriorSource::Embedding, p: prior });
     }
-    let grid = eval::planning_grid(&m);
-    let planner = eval::planner(&grid);
+    let planner = eval::planner(&m);
     let methods = [SearchMethod::Cow, SearchMethod::Socrates];
     let specs = m.specs(0, &methods, &[0]);
     assert_eq!(specs.len(), 4 * 2 * 2);
@@ -355,8 +351,7 @@ fn dad_misread_in_the_kitchen(
     until: &'static str,
     cfg: &SearchConfig,
 ) -> (mission::MissionOutcome, Vec<socrates_proto::MissionEvent>) {
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let dad = m.map.scenario.person("dad").unwrap().pose();
     let start = m.map.scenario.person("dad").unwrap().starts()[1];
     let inner = sim(m, &planner, start, "dad", no_confusion());
@@ -402,8 +397,7 @@ fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
 #[test]
 fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let dad = m.map.scenario.person("dad").unwrap().pose();
     // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
     let inner = sim(&m, &planner, Pose2D::new(4.0, 3.0, 3.0), "dad", no_confusion());
@@ -495,8 +489,7 @@ fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_one
 #[test]
 fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let start = m.map.default_start();
     let mut fast = sim(&m, &planner, start, "nobody", no_confusion());
     let cfg = SearchConfig::new(SearchMethod::CowIndirect, Budget { path_length_m: 400.0, max_false_detections: 10 });
@@ -507,7 +500,8 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
     let k = kinds(&fast.events);
     assert_eq!(out.result.unwrap_err(), Failure::Exhausted, "{k:?}");
     assert!(!k.iter().any(|x| x == "search_again"), "{k:?}");
-    // Each area once per pass, and every area searched in vain discounted to 0.2 then 0.04.
+    // Each area once per pass, and every area searched in vain discounted twice by 1 − 0.8
+    // (from a third each: 0.2 / 3 then 0.04 / 3).
     let selected: Vec<&str> = fast
         .events
         .iter()
@@ -523,7 +517,7 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
         v.len()
     };
     assert_eq!((distinct(first), distinct(second)), (3, 3), "{selected:?}");
-    assert!(out.prior.p.iter().all(|p| (p - 0.04).abs() < 1e-9), "{:?}", out.prior.p);
+    assert!(out.prior.p.iter().all(|p| (p - 0.04 / 3.0).abs() < 1e-9), "{:?}", out.prior.p);
 }
 
 /// A person seen beyond the viewpoint distance whose every asked-for attribute reads wrong on
@@ -533,8 +527,7 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
 #[test]
 fn strangers_ruled_out_from_afar_cost_no_trip_and_the_target_is_never_ruled_out() {
     let m = EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/office")).unwrap();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let run = |screen: bool, person: &socrates_map::ScenarioPerson, start: Pose2D| {
         let mut fast = sim(&m, &planner, start, &person.id, no_confusion());
         let mut cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
@@ -631,8 +624,7 @@ impl Tweak for SeenOnce {
 #[test]
 fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let dad = m.map.scenario.person("dad").unwrap();
     let run = |judge: bool, method: SearchMethod| {
         let inner = sim(&m, &planner, dad.starts()[1], "dad", OracleNoise::exact());
@@ -668,8 +660,7 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
 #[test]
 fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_five_metres() {
     let m = house();
-    let grid = grid_with_people(&m.world);
-    let planner = GridPlanner::new(&grid, PLAN_RADIUS_M);
+    let planner = people_planner(&m.world);
     let mut closed_in = 0;
     for method in [SearchMethod::Cow, SearchMethod::KnowledgePrior, SearchMethod::Socrates] {
         for person in &m.map.scenario.people {
@@ -692,4 +683,79 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
         }
     }
     assert!(closed_in > 0, "nobody was confirmed from beyond 5 m");
+}
+
+/// Two rooms joined by a corridor of `corridor_w` metres with a bystander standing in its middle:
+/// the robot starts in the left room, the target stands in the right one.
+fn pinch_map(dir: &Path, corridor_w: f64) -> EvalMap {
+    let (w, h, res) = (320usize, 120usize, 0.05);
+    let mut free = vec![false; w * h];
+    let mut open = |x0: f64, y0: f64, x1: f64, y1: f64| {
+        for cy in (y0 / res).round() as usize..(y1 / res).round() as usize {
+            for cx in (x0 / res).round() as usize..(x1 / res).round() as usize {
+                free[cy * w + cx] = true;
+            }
+        }
+    };
+    open(0.2, 0.2, 6.0, 5.8);
+    open(10.0, 0.2, 15.8, 5.8);
+    open(6.0, 3.0 - corridor_w / 2.0, 10.0, 3.0 + corridor_w / 2.0);
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    for row in (0..h).rev() {
+        pgm.extend(free[row * w..(row + 1) * w].iter().map(|&f| if f { 254u8 } else { 0 }));
+    }
+    std::fs::write(dir.join("map.pgm"), pgm).unwrap();
+    std::fs::write(
+        dir.join("map.yaml"),
+        "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("areas.yaml"),
+        "areas:\n  - label: office\n    polygon: [[0.2, 0.2], [6.0, 0.2], [6.0, 5.8], [0.2, 5.8]]\n  - label: storage\n    polygon: [[10.0, 0.2], [15.8, 0.2], [15.8, 5.8], [10.0, 5.8]]\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("scenarios.yaml"),
+        "budget: {path_length_m: 60, max_false_detections: 3}\npeople:\n  - id: t1\n    appearance: \"wearing a red shirt with black hair\"\n    clue: \"a clerk counting boxes\"\n    pose: [14.0, 3.0, 3.1]\n    attributes: {upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}\n    starts:\n      - [2.0, 3.0, 0.0]\ndistractors:\n  - id: bystander\n    pose: [8.0, 3.0, 1.57]\n    attributes: {upper_colour: blue, upper_garment: coat, pattern: plain, hair_colour: brown, hat: null}\n",
+    )
+    .unwrap();
+    EvalMap::load(dir).unwrap()
+}
+
+#[test]
+fn a_person_in_a_corridor_pinch_is_passed_or_asked_to_make_way_and_the_target_is_still_found() {
+    for (corridor_w, asks) in [(2.2, false), (1.6, true), (0.9, true)] {
+        let dir = tempfile::tempdir().unwrap();
+        let m = pinch_map(dir.path(), corridor_w);
+        // Burned into the grid as a wall (the old rule), the bystander cuts the map in two
+        // wherever the robot cannot pass them at full clearance.
+        let walls = m.map.grid.with_obstacles((0..24).flat_map(|k| {
+            let a = std::f64::consts::TAU * f64::from(k) / 24.0;
+            [0.05, 0.125, 0.25].map(|r| (8.0 + r * a.cos(), 3.0 + r * a.sin()))
+        }));
+        let old = GridPlanner::new(&walls, PLAN_RADIUS_M);
+        assert_eq!(old.plan((2.0, 3.0), (13.0, 3.0)).is_err(), asks, "{corridor_w} m: the old rule");
+        let planner = people_planner(&m.world);
+        let path = planner.plan((2.0, 3.0), (13.0, 3.0)).unwrap();
+        assert_eq!(planner.make_way_point(&path).is_some(), asks, "{corridor_w} m corridor");
+        // The metric's shortest path is finite.
+        let target = m.map.scenario.person("t1").unwrap();
+        let shortest = eval::shortest_to_success(&m.map, &planner, target.starts()[0], (14.0, 3.0), 5.0);
+        assert!(shortest.is_finite() && shortest > 5.0, "{shortest}");
+
+        let mut fast = sim(&m, &planner, target.starts()[0], "t1", no_confusion());
+        let cfg = SearchConfig::new(SearchMethod::Socrates, m.map.scenario.budget);
+        let mut req = request(&m, "t1", SearchMethod::Socrates);
+        req.map = m.map.name.clone();
+        let prior = Prior { source: socrates_proto::PriorSource::Embedding, p: vec![0.1, 0.9] };
+        let out = block_on(mission::run(&mut fast, m.map.clone(), &req, prior, &cfg));
+        let k = kinds(&fast.events);
+        out.result.unwrap_or_else(|e| panic!("{corridor_w} m: {e} ({k:?})"));
+        assert_eq!(k.iter().any(|e| e == "make_way"), asks, "{corridor_w} m: {k:?}");
+        if asks {
+            let e = fast.events.iter().find(|e| e.kind == "make_way").unwrap();
+            assert!(e.message.contains("make way") && e.mission_id == req.mission_id, "{e:?}");
+        }
+    }
 }

@@ -15,7 +15,9 @@ use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
 
 mod approach_cli;
+mod map_cli;
 mod perceive;
+mod prior_cli;
 mod search_cli;
 mod tour;
 
@@ -220,6 +222,23 @@ enum Command {
         /// Skip the trajectory plots.
         #[arg(long)]
         no_plots: bool,
+        /// Instead of --maps: generate this many buildings (venues in turn, seeds 0, 1, ...)
+        /// into OUT/maps and run on them, reported overall, per split and per venue.
+        #[arg(long)]
+        generated: Option<usize>,
+        /// With --generated: only these venues (comma-separated).
+        #[arg(long, value_delimiter = ',', requires = "generated")]
+        venues: Vec<String>,
+        /// With --generated: only the `tune` or the `holdout` venues.
+        #[arg(long, requires = "generated")]
+        split: Option<socrates_map::venue::Split>,
+        /// Folder of venue files, for --generated.
+        #[arg(long, default_value = "maps/venues")]
+        venue_dir: PathBuf,
+        /// Diagnostic: a prior from an LLM whose every answer names the target's true area
+        /// (how well the search does with a perfect language model).
+        #[arg(long)]
+        oracle_llm: bool,
     },
     /// Run the robot service alone (simulator backend).
     Robot {
@@ -337,6 +356,41 @@ enum Command {
         #[arg(long, conflicts_with = "sim_confusion")]
         sim_exact: bool,
     },
+    /// Print the search prior: each area's probability for a clue, likeliest first (LLM when
+    /// `SOCRATES_LLM_URL` is set, else the embedding prior).
+    Prior {
+        /// Map folder or name.
+        #[arg(long)]
+        map: String,
+        /// Location clue t2, e.g. "a nurse updating patient charts".
+        #[arg(long)]
+        clue: String,
+        /// One JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure the prior on clue cases: top-1, top-3, mean p of the true area, how often it
+    /// gets below 0.05; overall, per venue and per clue kind. The JSON report is the last line.
+    PriorEval {
+        /// CSV with columns venue,areas,clue,expected (areas separated by `|`).
+        #[arg(long, conflicts_with = "venues")]
+        cases: Option<PathBuf>,
+        /// Or every clue of the venue banks in this folder (`maps/venues`).
+        #[arg(long)]
+        venues: Option<PathBuf>,
+        /// With --venues: only the `tune` or the `holdout` venues.
+        #[arg(long, requires = "venues")]
+        split: Option<socrates_map::venue::Split>,
+        /// Print the JSON report as the last line.
+        #[arg(long)]
+        json: bool,
+        /// Also fit the embedding prior's calibration (sharpness x uniform mix) on these cases.
+        #[arg(long)]
+        calibrate: bool,
+        /// Write per-case results (cases.csv) and the report (report.json) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Map tools.
     Map {
         #[command(subcommand)]
@@ -425,6 +479,42 @@ enum ApproachCli {
 
 #[derive(Debug, Subcommand)]
 enum MapCommand {
+    /// Generate a building of a venue type (rooms, corridor, doors, furniture, labelled areas,
+    /// targets with clues from the venue's bank, look-alikes, people in the way, starts, budget)
+    /// as a map folder; prints what it made.
+    Generate {
+        /// Venue name: a file `VENUE.yaml` in --venues (hospital, school, airport, ...).
+        #[arg(long)]
+        venue: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Map folder to write (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder of venue files.
+        #[arg(long, default_value = "maps/venues")]
+        venues: PathBuf,
+        /// Targets (two starts each).
+        #[arg(long, default_value_t = 6)]
+        targets: usize,
+        /// Labelled rooms (at most the venue's areas).
+        #[arg(long, default_value_t = 8)]
+        areas: usize,
+        /// Also draw it to this PNG.
+        #[arg(long)]
+        render: Option<PathBuf>,
+    },
+    /// Write the clue cases of the venue banks as a CSV for `prior-eval --cases`.
+    ClueCases {
+        /// Folder of venue files.
+        #[arg(long, default_value = "maps/venues")]
+        venues: PathBuf,
+        /// Only the `tune` or the `holdout` venues.
+        #[arg(long)]
+        split: Option<socrates_map::venue::Split>,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a map folder and draw it (areas, people, starts) to a PNG.
     Render {
         map: String,
@@ -515,7 +605,12 @@ async fn main() -> std::process::ExitCode {
     // Commands that print their own progress log only warnings unless RUST_LOG says otherwise.
     let quiet = matches!(
         cli.command,
-        Command::Run { .. } | Command::Mission { .. } | Command::Eval { .. } | Command::Tour { .. }
+        Command::Run { .. }
+            | Command::Mission { .. }
+            | Command::Eval { .. }
+            | Command::Tour { .. }
+            | Command::Prior { .. }
+            | Command::PriorEval { .. }
     );
     let default_filter = if quiet { "warn" } else { "info" };
     // Compose passes an unset variable as "": no collector.
@@ -690,12 +785,39 @@ async fn dispatch(cli: Cli) -> Result<()> {
             search_cli::plot(&map, &followed, &plot)?;
             search_cli::conclude(&followed, &plot)
         }
-        Command::Eval { maps, methods, out, seed, seeds, threads, no_plots } => {
-            let maps: Vec<PathBuf> = maps.iter().map(|m| resolve_map(m)).collect::<Result<_>>()?;
+        Command::Eval {
+            maps,
+            methods,
+            out,
+            seed,
+            seeds,
+            threads,
+            no_plots,
+            generated,
+            venues,
+            split,
+            venue_dir,
+            oracle_llm,
+        } => {
             let methods: Vec<_> = methods.iter().map(|m| search_cli::method(m)).collect::<Result<_>>()?;
             let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             let seeds: Vec<u64> = (seed..seed.saturating_add(seeds)).collect();
-            search_cli::eval(&maps, &methods, &out, &seeds, threads, !no_plots).await?;
+            match generated {
+                Some(n) => {
+                    let made = map_cli::generate_set(&venue_dir, n, &venues, split, &out.join("maps"))?;
+                    let dirs: Vec<PathBuf> = made.iter().map(|m| m.dir.clone()).collect();
+                    // Hundreds of trajectory plots help nobody: only with --no-plots unset and
+                    // few maps.
+                    let plots = !no_plots && dirs.len() <= 4;
+                    let (_, episodes) =
+                        search_cli::eval(&dirs, &methods, &out, &seeds, threads, plots, oracle_llm).await?;
+                    map_cli::report_generated(&methods, &episodes, &made, &out)?;
+                }
+                None => {
+                    let maps: Vec<PathBuf> = maps.iter().map(|m| resolve_map(m)).collect::<Result<_>>()?;
+                    search_cli::eval(&maps, &methods, &out, &seeds, threads, !no_plots, oracle_llm).await?;
+                }
+            }
             Ok(())
         }
         Command::Robot { sim } => {
@@ -835,6 +957,24 @@ async fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Estop { reason } => send_control(&cli.common, keys, RobotControl::EStop { reason }).await,
         Command::Reset => send_control(&cli.common, keys, RobotControl::Reset).await,
+        Command::Prior { map, clue, json } => {
+            let map = AnnotatedMap::load(resolve_map(&map)?)?;
+            prior_cli::show(&map, &clue, json).await
+        }
+        Command::PriorEval { cases, venues, split, json, calibrate, out } => {
+            let cases = prior_cli::cases(cases.as_deref(), venues.as_deref(), split)?;
+            prior_cli::eval(&cases, json, calibrate, out.as_ref()).await
+        }
+        Command::Map { command: MapCommand::Generate { venue, seed, out, venues, targets, areas, render } } => {
+            map_cli::generate_one(&venues, &venue, seed, targets, areas, &out, render.as_deref())
+        }
+        Command::Map { command: MapCommand::ClueCases { venues, split, out } } => {
+            let cases = prior_cli::cases(None, Some(&venues), split)?;
+            std::fs::write(&out, socrates_map::venue::write_cases(&cases))
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!("{} clue cases -> {}", cases.len(), out.display());
+            Ok(())
+        }
         Command::Map { command: MapCommand::Render { map, out, scale } } => {
             let map = AnnotatedMap::load(resolve_map(&map)?)?;
             let overlay = render::Overlay {

@@ -256,7 +256,8 @@ pub async fn eval(
     seeds: &[u64],
     threads: usize,
     plots: bool,
-) -> Result<eval::Results> {
+    oracle_llm: bool,
+) -> Result<(eval::Results, Vec<eval::Episode>)> {
     anyhow::ensure!(!seeds.is_empty(), "no noise seeds to run");
     let priors = PriorEngine::from_env();
     let mut loaded = Vec::new();
@@ -265,6 +266,10 @@ pub async fn eval(
         let people: Vec<(String, String)> =
             m.map.scenario.people.iter().map(|p| (p.id.clone(), p.clue.clone())).collect();
         for (id, clue) in people {
+            if oracle_llm {
+                m.priors.insert(id.clone(), oracle_llm_prior(&priors, &m, &id)?);
+                continue;
+            }
             let report = priors.prior(&m.map, &clue).await;
             for w in &report.warnings {
                 eprintln!("warning: {}: {id}: {w}", m.map.name);
@@ -285,11 +290,10 @@ pub async fn eval(
     let started = Instant::now();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, eval::Episode)>> = Mutex::new(Vec::new());
-    let grids: Vec<socrates_map::OccupancyGrid> = loaded.iter().map(eval::planning_grid).collect();
     std::thread::scope(|scope| {
         for _ in 0..threads.max(1) {
             scope.spawn(|| {
-                let planners: Vec<_> = grids.iter().map(eval::planner).collect();
+                let planners: Vec<_> = loaded.iter().map(eval::planner).collect();
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = specs.get(i) else { break };
@@ -345,7 +349,17 @@ pub async fn eval(
             _ => "",
         }
     );
-    Ok(results)
+    Ok((results, episodes))
+}
+
+/// A diagnostic: the LLM prior when every one of the M answers names the person's true area
+/// (the search's bound with a perfect language model; the named-area path of the real prior).
+fn oracle_llm_prior(priors: &PriorEngine, m: &EvalMap, id: &str) -> Result<socrates_search::prior::Prior> {
+    let emb = priors.embedder.as_ref().context("--oracle-llm needs SOCRATES_EMBEDDINGS")?;
+    let pose = m.map.scenario.person(id).context("no such person")?.pose();
+    let truth = m.map.area_at(pose.x, pose.y).with_context(|| format!("{id} stands in no area"))?;
+    let answers = vec![format!("X is most likely in the {}.", truth.label); socrates_search::prior::ANSWERS_M];
+    Ok(socrates_search::prior::from_answers(emb, &m.map.labels(), &answers, &priors.calibration)?)
 }
 
 /// Each method's SPL per noise seed (dots), its mean and a 95 % interval (± 1.96 standard

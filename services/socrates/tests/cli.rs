@@ -38,7 +38,7 @@ fn run_finds_the_person_and_writes_a_trajectory_plot() {
     assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("looking for \"wearing a white shirt with black hair\""), "{stdout}");
     // The embedding prior (MiniLM from the set-up) sends the robot to the kitchen first.
-    assert!(stdout.contains("Embedding prior: kitchen 1.00"), "{stdout}");
+    assert!(stdout.contains("Embedding prior: kitchen 0.80"), "{stdout}");
     assert!(stdout.contains("area_selected      kitchen"), "{stdout}");
     assert!(stdout.contains("operator_answer    sim: yes"), "{stdout}");
     assert!(stdout.contains("found the person:"), "{stdout}");
@@ -305,5 +305,106 @@ fn sim_detection_range_compares_the_real_models_with_the_oracle() {
         for v in row(line).iter().skip(2).filter(|v| v.contains('.')) {
             assert!((0.0..=1.0).contains(&rate(v)), "{line}");
         }
+    }
+}
+
+#[test]
+fn map_generate_writes_a_building_that_loads_and_renders_and_refuses_unknown_venues() {
+    let dir = tempfile::tempdir().unwrap();
+    let (map, png) = (dir.path().join("ward"), dir.path().join("ward.png"));
+    let o = socrates()
+        .args(["map", "generate", "--venue", "hospital", "--seed", "7", "--out"])
+        .arg(&map)
+        .arg("--render")
+        .arg(&png)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.starts_with("hospital-7 (tune): 8 areas") && stdout.contains("6 targets"), "{stdout}");
+    assert!(image::open(&png).unwrap().width() > 400);
+    // The written folder is an ordinary map: render checks it again.
+    let o =
+        socrates().args(["map", "render"]).arg(&map).arg("--out").arg(dir.path().join("again.png")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = socrates()
+        .args(["map", "generate", "--venue", "spaceport", "--out"])
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no venue \"spaceport\"") && err.contains("hospital"), "{err}");
+}
+
+#[test]
+fn prior_prints_each_area_and_prior_eval_reports_the_held_back_venues_as_json() {
+    let o = socrates()
+        .args(["prior", "--map", "maps/office", "--clue", "employee and taking a rest", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let areas = v["areas"].as_array().unwrap();
+    assert_eq!(v["source"], "Embedding");
+    assert_eq!(areas[0]["label"], "break room", "{v}");
+    let total: f64 = areas.iter().map(|a| a["probability"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9 && areas.iter().all(|a| a["probability"].as_f64().unwrap() > 0.0), "{v}");
+    let o = socrates().args(["prior", "--map", "maps/office", "--clue", " "]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("empty"));
+
+    let o =
+        socrates().args(["prior-eval", "--venues", "maps/venues", "--split", "holdout", "--json"]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    // Three held-back venues of eight areas, eight clues each.
+    assert_eq!(last["cases"], 192, "{last}");
+    let top1 = last["top1"].as_f64().unwrap();
+    let top3 = last["top3"].as_f64().unwrap();
+    let p = last["mean_p_truth"].as_f64().unwrap();
+    // Better than chance (1/8) by far, and the table says the same numbers.
+    assert!(top1 > 0.4 && top3 >= top1 && p > 0.2 && p < top1 + 0.2, "{last}");
+    assert_eq!(last["by_venue"].as_object().unwrap().len(), 3);
+    assert!(stdout.contains(&format!("| all | 192 | {top1:.3} | {top3:.3} | {p:.3} |")), "{stdout}");
+    let o = socrates().args(["prior-eval", "--cases", "no/such.csv"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no/such.csv"));
+}
+
+#[test]
+fn eval_on_generated_buildings_reports_each_split_and_venue() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args([
+            "eval",
+            "--generated",
+            "2",
+            "--venues",
+            "school,museum",
+            "--methods",
+            "knowledge-prior,socrates",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(out.path().join("generated.md")).unwrap();
+    assert!(
+        report.contains("## tune venues (1 buildings)") && report.contains("## holdout venues (1 buildings)"),
+        "{report}"
+    );
+    assert!(
+        report.contains("| school | tune | 1 | socrates |") && report.contains("| museum | holdout | 1 | socrates |")
+    );
+    // Both generated maps are ordinary map folders, and every episode has a finite shortest path.
+    assert!(
+        out.path().join("maps/school-0/map.yaml").exists() && out.path().join("maps/museum-0/scenarios.yaml").exists()
+    );
+    let episodes = std::fs::read_to_string(out.path().join("episodes.csv")).unwrap();
+    assert_eq!(episodes.lines().count(), 1 + 2 * 6 * 2 * 2);
+    for line in episodes.lines().skip(1) {
+        let shortest: f64 = line.split(',').nth(8).unwrap().parse().unwrap();
+        assert!(shortest.is_finite() && shortest > 0.0, "{line}");
     }
 }
