@@ -435,7 +435,10 @@ impl PerceptionBackend for SimOracle {
         let mut check = |attribute: &str, wanted: Option<&str>, truth: &str| {
             if let Some(w) = wanted {
                 let seen = self.perceived(p, attribute, truth, frame, whole);
-                let ok = socrates_map::palette::canonical(&seen).unwrap_or(&seen) == w || seen == w;
+                // Compared as the description's words are read: a navy shirt is what "navy" (and
+                // "blue") asks for, since the text reads both as blue.
+                let canonical = socrates_map::palette::canonical(&seen).unwrap_or(&seen);
+                let ok = canonical == w || seen == w || text::colour_word(canonical) == Some(w);
                 evidence.push(Evidence {
                     attribute: attribute.into(),
                     wanted: w.into(),

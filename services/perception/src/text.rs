@@ -125,6 +125,13 @@ const STOP: &[&str] = &[
 ];
 
 /// Parses `text` into [`Constraints`].
+/// The colour a description means by `word` ("navy" and "denim" mean blue, "grey" gray), as
+/// [`parse`] reads it; `None` for a word that names no colour.
+pub fn colour_word(word: &str) -> Option<&'static str> {
+    let w = word.trim().to_lowercase();
+    COLOUR_WORDS.iter().find(|(k, _)| *k == w).map(|(_, c)| *c)
+}
+
 pub fn parse(text: &str) -> Result<Constraints, TextError> {
     let trimmed = text.trim();
     if trimmed.is_empty() {

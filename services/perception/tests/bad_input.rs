@@ -143,3 +143,22 @@ fn the_oracle_misses_more_people_far_away_and_is_deterministic() {
     let b = handle(&oracle, &PerceptionRequest::Detect { inputs: vec![sim_input()] });
     assert_eq!(a, b);
 }
+
+#[test]
+fn the_oracle_reads_a_navy_garment_as_the_description_means_it() {
+    // The description's words are read with the text model's colours ("navy" means blue): a
+    // navy-shirted person must match "navy" (a generated building found every navy target
+    // unmatchable: the truth "navy" was compared with the text's "blue").
+    let mut input = sim_input();
+    input.sim_truth.as_mut().unwrap()[0].attributes.upper_colour = "navy".into();
+    let exact = SimOracle { noise: socrates_perception::OracleNoise::exact() };
+    let ask = |text: &str| {
+        let r = handle(&exact, &PerceptionRequest::Appearance { inputs: vec![input.clone()], person: None, appearance: text.into() });
+        let PerceptionReply::Appearance(v) = r else { panic!("{r:?}") };
+        v[0].as_ref().unwrap().matches
+    };
+    assert!(ask("wearing a navy sweater with black hair"));
+    assert!(ask("wearing a blue shirt with black hair"));
+    assert!(!ask("wearing a red shirt with black hair"));
+    assert!(!ask("wearing a navy shirt with blonde hair"));
+}
