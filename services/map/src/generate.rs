@@ -375,16 +375,7 @@ fn attempt_layout(
         let ri = rng.random_range(0..rooms.len());
         let Some((x, y)) = place_person(&grid, &planner, &dist, rooms[ri].interior, &taken, rng) else { continue };
         taken.push((x, y));
-        distractors.push(Person {
-            id: format!("d{}", distractors.len() + 1),
-            appearance: String::new(),
-            clue: String::new(),
-            pose: (x, y, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)),
-            colour,
-            garment,
-            hair,
-            starts: Vec::new(),
-        });
+        distractors.push(bystander(distractors.len() + 1, (x, y), (colour, garment, hair), rng));
     }
     // People in the way: two in the corridor, one in a doorway.
     let mut in_the_way: Vec<(f64, f64)> = Vec::new();
@@ -407,20 +398,11 @@ fn attempt_layout(
             taken.push(p);
         }
     }
-    for (x, y) in in_the_way {
+    for at in in_the_way {
         let colour = (*COLOURS.choose(rng).unwrap_or(&"gray")).to_owned();
         let garment = (*GARMENTS.choose(rng).unwrap_or(&"coat")).to_owned();
         let hair = (*HAIR.choose(rng).unwrap_or(&"brown")).to_owned();
-        distractors.push(Person {
-            id: format!("d{}", distractors.len() + 1),
-            appearance: String::new(),
-            clue: String::new(),
-            pose: (x, y, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)),
-            colour,
-            garment,
-            hair,
-            starts: Vec::new(),
-        });
+        distractors.push(bystander(distractors.len() + 1, at, (colour, garment, hair), rng));
     }
 
     // Starts, two per target, away from everyone, at least MIN_START_PATH_M of path away.
@@ -466,6 +448,21 @@ fn attempt_layout(
         scenarios_yaml: scenarios_yaml(venue, opts.seed, width, height, budget, &people, &distractors),
         name,
     })
+}
+
+/// Distractor number `n` standing at `at` in `clothes` (colour, garment, hair), facing anywhere.
+fn bystander(n: usize, at: (f64, f64), clothes: (String, String, String), rng: &mut StdRng) -> Person {
+    let (colour, garment, hair) = clothes;
+    Person {
+        id: format!("d{n}"),
+        appearance: String::new(),
+        clue: String::new(),
+        pose: (at.0, at.1, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)),
+        colour,
+        garment,
+        hair,
+        starts: Vec::new(),
+    }
 }
 
 /// Calls `f(index, centre)` for every grid cell whose centre lies in `r`.

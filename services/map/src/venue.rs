@@ -172,7 +172,7 @@ pub fn clue_cases<'a>(venues: impl IntoIterator<Item = &'a Venue>) -> Vec<ClueCa
     out
 }
 
-/// Why a cases CSV was refused.
+/// Why a cases CSV (clue cases here, appearance cases in perception) was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum CasesError {
     #[error("{path}: {source}")]
@@ -238,8 +238,9 @@ fn quote_csv(field: &str) -> String {
     }
 }
 
-/// Splits one CSV line: commas outside double quotes, `""` inside quotes is a quote.
-fn split_csv(line: &str) -> Vec<String> {
+/// Splits one CSV line: commas outside double quotes, `""` inside quotes is a quote (also the
+/// perception case files' reader).
+pub fn split_csv(line: &str) -> Vec<String> {
     let mut out = vec![String::new()];
     let mut quoted = false;
     let mut chars = line.chars().peekable();

@@ -14,18 +14,8 @@ pub struct Case {
     pub expected: bool,
 }
 
-/// Why a case file could not be read.
-#[derive(Debug, thiserror::Error)]
-pub enum CasesError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path} line {line}: {message}")]
-    Format { path: PathBuf, line: usize, message: String },
-}
+/// Why a case file could not be read (the same error as the clue-case files').
+pub use socrates_map::venue::CasesError;
 
 /// Reads a case file; images are relative to its folder. Appearance texts may be quoted.
 pub fn read_cases(path: &Path) -> Result<Vec<Case>, CasesError> {
@@ -47,7 +37,7 @@ pub fn read_cases(path: &Path) -> Result<Vec<Case>, CasesError> {
         if line.trim().is_empty() {
             continue;
         }
-        let fields = split_csv(line);
+        let fields = socrates_map::venue::split_csv(line);
         let get = |i: usize| fields.get(i).map(|s| s.trim().to_owned());
         let bad = |message: String| CasesError::Format { path: path.to_owned(), line: n + 1, message };
         let image = get(ci).ok_or_else(|| bad("missing image".into()))?;
@@ -60,31 +50,6 @@ pub fn read_cases(path: &Path) -> Result<Vec<Case>, CasesError> {
         cases.push(Case { image: dir.join(image), appearance, expected });
     }
     Ok(cases)
-}
-
-/// Splits one CSV line, honouring double quotes.
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = vec![String::new()];
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                chars.next();
-                if let Some(last) = out.last_mut() {
-                    last.push('"');
-                }
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(String::new()),
-            c => {
-                if let Some(last) = out.last_mut() {
-                    last.push(c);
-                }
-            }
-        }
-    }
-    out
 }
 
 /// The outcome of one case.

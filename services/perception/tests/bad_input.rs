@@ -153,7 +153,10 @@ fn the_oracle_reads_a_navy_garment_as_the_description_means_it() {
     input.sim_truth.as_mut().unwrap()[0].attributes.upper_colour = "navy".into();
     let exact = SimOracle { noise: socrates_perception::OracleNoise::exact() };
     let ask = |text: &str| {
-        let r = handle(&exact, &PerceptionRequest::Appearance { inputs: vec![input.clone()], person: None, appearance: text.into() });
+        let r = handle(
+            &exact,
+            &PerceptionRequest::Appearance { inputs: vec![input.clone()], person: None, appearance: text.into() },
+        );
         let PerceptionReply::Appearance(v) = r else { panic!("{r:?}") };
         v[0].as_ref().unwrap().matches
     };
