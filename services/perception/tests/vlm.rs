@@ -51,11 +51,14 @@ fn server(mode: Mode, n: usize) -> (String, Arc<Mutex<Vec<Value>>>) {
             }
             let mut body = vec![0u8; len];
             reader.read_exact(&mut body).unwrap();
-            assert!(request_line.starts_with("POST /v1/chat/completions"), "{request_line}");
+            // A panic here would end the server thread, not the test: a request to any other
+            // path is answered 404, which the backend reports, so the test that made it fails.
+            let wrong_path = !request_line.starts_with("POST /v1/chat/completions");
             let json: Value = serde_json::from_slice(&body).unwrap();
             let prompt = json.pointer("/messages/0/content/0/text").and_then(Value::as_str).unwrap_or("").to_owned();
             log.lock().unwrap().push(json);
             let (status, reply) = match mode {
+                _ if wrong_path => ("404 Not Found", r#"{"error":"no such endpoint"}"#.to_owned()),
                 Mode::Answer => {
                     let word = if prompt.contains("white") { "Yes" } else { "No" };
                     let content = if prompt.starts_with("Describe") {

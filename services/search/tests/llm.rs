@@ -51,7 +51,9 @@ async fn server(mode: Mode) -> Server {
                 let mut reader = BufReader::new(stream);
                 let mut line = String::new();
                 reader.read_line(&mut line).await.unwrap();
-                assert!(line.starts_with("POST /v1/chat/completions"), "{line}");
+                // A panic here would end this task, not the test: a request to any other path is
+                // answered 404, which the client reports, so the test that made it fails.
+                let wrong_path = !line.starts_with("POST /v1/chat/completions");
                 let mut len = 0;
                 loop {
                     line.clear();
@@ -71,6 +73,7 @@ async fn server(mode: Mode) -> Server {
                 let k = count.fetch_add(1, Ordering::SeqCst);
                 let choice = |text: &str| json!({"index": 0, "message": {"role": "assistant", "content": text}});
                 let (status, reply) = match mode {
+                    _ if wrong_path => (404, "no such endpoint".to_owned()),
                     Mode::Kitchen => {
                         (200, json!({"choices": vec![choice("X is probably in the kitchen, cooking."); n]}).to_string())
                     }

@@ -662,6 +662,7 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
     let m = house();
     let planner = people_planner(&m.world);
     let mut closed_in = 0;
+    let mut failures = Vec::new();
     for method in [SearchMethod::Cow, SearchMethod::KnowledgePrior, SearchMethod::Socrates] {
         for person in &m.map.scenario.people {
             for start in person.starts() {
@@ -672,7 +673,13 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
                 let req = request(&m, &person.id, method);
                 let out = block_on(mission::run(&mut fast, m.map.clone(), &req, kitchen_prior(&m), &cfg));
                 let k = kinds(&fast.events);
-                let Ok(found) = out.result else { continue };
+                let found = match out.result {
+                    Ok(f) => f,
+                    Err(e) => {
+                        failures.push(format!("{} from {:?} ({method:?}): {e}", person.id, (start.x, start.y)));
+                        continue;
+                    }
+                };
                 let d = (found.person.0 - found.robot.x).hypot(found.person.1 - found.robot.y);
                 assert!(d <= cfg.view_distance_m, "{}: ended {d:.2} m from them ({k:?})", person.id);
                 if let Some(i) = k.iter().position(|e| e == "closing_in") {
@@ -683,6 +690,8 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
         }
     }
     assert!(closed_in > 0, "nobody was confirmed from beyond 5 m");
+    // With the exact oracle every search succeeds: a failure is not skipped over.
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 /// Two rooms joined by a corridor of `corridor_w` metres with a bystander standing in its middle:
