@@ -106,17 +106,59 @@ fn eval_writes_the_table_the_json_the_episodes_and_the_logs() {
     assert!(stdout.contains("| socrates |") && stdout.contains("16 episodes"), "{stdout}");
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.path().join("results.json")).unwrap()).unwrap();
-    for m in ["cow", "socrates"] {
-        for k in ["sr", "spl", "spf", "fd", "episodes"] {
-            assert!(json["overall"][m][k].is_number(), "{m}.{k} in {json}");
-        }
-        assert_eq!(json["overall"][m]["episodes"], 8);
-    }
     let csv = std::fs::read_to_string(out.path().join("episodes.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17);
+    // The aggregates are the episodes' (SR the share of successes, SPL their mean), and the
+    // seeded run is deterministic: a second run writes the same numbers.
+    for m in ["cow", "socrates"] {
+        let rows = episode_rows(&csv, m);
+        assert_eq!(json["overall"][m]["episodes"], 8);
+        let sr = rows.iter().filter(|r| r.success).count() as f64 / 8.0;
+        let spl = rows.iter().map(|r| r.spl).sum::<f64>() / 8.0;
+        assert_eq!(json["overall"][m]["sr"].as_f64().unwrap(), sr, "{m}: {json}");
+        assert!((json["overall"][m]["spl"].as_f64().unwrap() - spl).abs() < 1e-3, "{m}: {json}");
+        assert!(rows.iter().all(|r| r.spl >= 0.0 && r.spl <= 1.0 && (r.spl > 0.0) == r.success), "{m}: {csv}");
+    }
+    // On the house with seed 0 the prior-led search finds everyone, more efficiently than CoW.
+    assert_eq!(json["overall"]["socrates"]["sr"], 1.0, "{json}");
+    assert!(json["overall"]["socrates"]["spl"].as_f64() > json["overall"]["cow"]["spl"].as_f64(), "{json}");
+    let again = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["eval", "--maps", "maps/house", "--methods", "cow,socrates", "--no-plots", "--out"])
+        .arg(again.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert_eq!(std::fs::read_to_string(again.path().join("episodes.csv")).unwrap(), csv, "not deterministic");
     assert_eq!(std::fs::read_dir(out.path().join("logs")).unwrap().count(), 16);
     let o = socrates().args(["eval", "--maps", "maps/house", "--methods", "magic"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+}
+
+/// One row of `episodes.csv`.
+#[derive(Debug)]
+struct EpisodeRow {
+    person: String,
+    start: usize,
+    seed: u64,
+    success: bool,
+    spl: f64,
+}
+
+/// The rows of `method` in an `episodes.csv`.
+fn episode_rows(csv: &str, method: &str) -> Vec<EpisodeRow> {
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[4] == method)
+        .map(|f| EpisodeRow {
+            person: f[1].to_owned(),
+            start: f[2].parse().unwrap(),
+            seed: f[3].parse().unwrap(),
+            success: f[5] == "true",
+            spl: f[9].parse().unwrap(),
+        })
+        .collect()
 }
 
 #[test]
@@ -138,8 +180,30 @@ fn eval_over_several_seeds_reports_the_spread_and_the_ordering_and_refuses_zero_
     assert_eq!(json["spread"]["socrates"]["spl"].as_array().unwrap().len(), 2);
     assert!(json["spread"]["socrates"]["spl_se"].is_number(), "{json}");
     assert_eq!(json["ordering"][0]["pairs"], 16);
-    assert!(["holds", "within_noise", "reversed"].contains(&json["ordering"][0]["verdict"].as_str().unwrap()));
     let csv = std::fs::read_to_string(out.path().join("episodes.csv")).unwrap();
+    // The ordering step is recomputed from the paired episodes: the mean SPL difference, its
+    // standard error, and the verdict at 1.96 standard errors.
+    let (better, worse) = (episode_rows(&csv, "socrates"), episode_rows(&csv, "cow"));
+    let diffs: Vec<f64> = better
+        .iter()
+        .map(|b| {
+            b.spl - worse.iter().find(|w| (&w.person, w.start, w.seed) == (&b.person, b.start, b.seed)).unwrap().spl
+        })
+        .collect();
+    let n = diffs.len() as f64;
+    let mean = diffs.iter().sum::<f64>() / n;
+    let se = (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    let step = &json["ordering"][0];
+    assert!((step["spl_difference"].as_f64().unwrap() - mean).abs() < 2e-3, "{step} vs {mean}");
+    assert!((step["se"].as_f64().unwrap() - se).abs() < 2e-3, "{step} vs {se}");
+    let verdict = if mean - 1.96 * se > 0.0 {
+        "holds"
+    } else if mean + 1.96 * se < 0.0 {
+        "reversed"
+    } else {
+        "within_noise"
+    };
+    assert_eq!(step["verdict"], verdict, "{step}");
     assert!(csv.starts_with("map,person,start,seed,method,"), "{csv}");
     assert_eq!(csv.lines().filter(|l| l.contains(",8,socrates,")).count(), 8, "{csv}");
     assert!(out.path().join("logs/house_dad_0_socrates_s8.log").exists());
