@@ -126,8 +126,9 @@ fn laser_sees_walls_and_people() {
     assert!((f64::from(east) - 0.5).abs() < 0.03, "east {east}");
 }
 
+/// Render speed is a benchmark's business, not a test's: this checks the encoding only.
 #[test]
-fn jpeg_frames_and_render_speed() {
+fn jpeg_frames_decode_at_the_camera_resolution_and_are_compressed() {
     let mut cfg = house();
     cfg.camera.encoding = socrates_proto::ImageEncoding::Jpeg;
     let robot = SimRobot::new(&cfg).unwrap();
@@ -135,4 +136,5 @@ fn jpeg_frames_and_render_speed() {
     assert_eq!(frame.image.encoding, socrates_proto::ImageEncoding::Jpeg);
     let img = image::load_from_memory(&frame.image.data).unwrap();
     assert_eq!((img.width(), img.height()), (640, 480));
+    assert!(frame.image.data.len() < 640 * 480 * 3 / 4, "{} bytes", frame.image.data.len());
 }
