@@ -52,18 +52,6 @@ impl Prior {
     pub fn uniform(n: usize) -> Self {
         Self { source: PriorSource::Uniform, p: vec![1.0 / n.max(1) as f64; n] }
     }
-
-    /// Each area's probability relative to the likeliest one (the likeliest has 1): what the
-    /// search's area cost weighs, so that the cost does not depend on how many areas share the
-    /// probability mass.
-    pub fn relative(&self) -> Vec<f64> {
-        let best = self.p.iter().copied().fold(0.0, f64::max);
-        if best > 0.0 {
-            self.p.iter().map(|v| v / best).collect()
-        } else {
-            vec![1.0; self.p.len()]
-        }
-    }
 }
 
 /// How raw area scores (each ≥ 0, larger = likelier) become probabilities:
@@ -364,8 +352,6 @@ mod tests {
         assert!(c.apply(&[]).is_empty());
         let sharp = Calibration { sharpness: 2.0, uniform_mix: 0.0 }.apply(&[2.0, 1.0]);
         assert!((sharp[0] - 0.8).abs() < 1e-12, "{sharp:?}");
-        let r = Prior { source: PriorSource::Llm, p: vec![0.2, 0.5, 0.3] }.relative();
-        assert_eq!(r, [0.4, 1.0, 0.6]);
     }
 
     #[test]
