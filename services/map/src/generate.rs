@@ -539,19 +539,9 @@ fn furnish(room: &Room, rng: &mut StdRng) -> Vec<Rect> {
         }
         Furniture::Desks => {
             // Rows of desks along the corridor wall's direction, 1.6 m aisles.
-            let (dd, dl, gap) = (0.8, 1.6, 1.0);
-            let mut y = near_y + toward_far * 1.8;
-            while (far_y - y) * toward_far > dd + 1.0 {
-                let mut x = r.x0 + 1.0;
-                while x + dl <= r.x1 - 1.0 {
-                    let piece = Rect::new(x, y, x + dl, y + toward_far * dd);
-                    if keep(&piece) {
-                        out.push(piece);
-                    }
-                    x += dl + gap;
-                }
-                y += toward_far * (dd + 1.6);
-            }
+            let spec =
+                Rows { first: 1.8, depth: 0.8, length: 1.6, side_margin: 1.0, gap: 1.0, aisle: 1.6, far_margin: 1.0 };
+            out.extend(rows(r, near_y, far_y, &spec).into_iter().filter(&keep));
         }
         Furniture::Beds => {
             // Beds head-on to both side walls.
@@ -567,19 +557,9 @@ fn furnish(room: &Room, rng: &mut StdRng) -> Vec<Rect> {
             }
         }
         Furniture::Benches => {
-            let (bd, bl) = (0.45, 2.0);
-            let mut y = near_y + toward_far * 2.0;
-            while (far_y - y) * toward_far > bd + 1.2 {
-                let mut x = r.x0 + 1.2;
-                while x + bl <= r.x1 - 1.2 {
-                    let piece = Rect::new(x, y, x + bl, y + toward_far * bd);
-                    if keep(&piece) {
-                        out.push(piece);
-                    }
-                    x += bl + 1.3;
-                }
-                y += toward_far * (bd + 1.5);
-            }
+            let spec =
+                Rows { first: 2.0, depth: 0.45, length: 2.0, side_margin: 1.2, gap: 1.3, aisle: 1.5, far_margin: 1.2 };
+            out.extend(rows(r, near_y, far_y, &spec).into_iter().filter(&keep));
         }
         Furniture::Counters => {
             // One counter across most of the room, a third of the way in from the far wall.
@@ -610,6 +590,35 @@ fn furnish(room: &Room, rng: &mut StdRng) -> Vec<Rect> {
                 }
             }
         }
+    }
+    out
+}
+
+/// Rows of pieces (desks, benches) parallel to the corridor wall, from `first` metres in from it
+/// towards the far wall: pieces `length` long and `depth` deep, `gap` apart along a row,
+/// `aisle` between rows, `side_margin` from the side walls, `far_margin` clear at the far wall.
+#[derive(Debug)]
+struct Rows {
+    first: f64,
+    depth: f64,
+    length: f64,
+    side_margin: f64,
+    gap: f64,
+    aisle: f64,
+    far_margin: f64,
+}
+
+fn rows(r: Rect, near_y: f64, far_y: f64, spec: &Rows) -> Vec<Rect> {
+    let toward_far = if far_y > near_y { 1.0 } else { -1.0 };
+    let mut out = Vec::new();
+    let mut y = near_y + toward_far * spec.first;
+    while (far_y - y) * toward_far > spec.depth + spec.far_margin {
+        let mut x = r.x0 + spec.side_margin;
+        while x + spec.length <= r.x1 - spec.side_margin {
+            out.push(Rect::new(x, y, x + spec.length, y + toward_far * spec.depth));
+            x += spec.length + spec.gap;
+        }
+        y += toward_far * (spec.depth + spec.aisle);
     }
     out
 }

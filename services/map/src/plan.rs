@@ -122,14 +122,9 @@ impl<'a> GridPlanner<'a> {
     /// that near someone (the robot is there already: it asked) counts only once it has left
     /// them.
     pub fn make_way_point(&self, path: &[(f64, f64)]) -> Option<(f64, f64)> {
-        let step = self.grid.resolution() / 2.0;
         let mut leaving = path.first().is_some_and(|p| self.person_clearance_at(p.0, p.1) < PASS_CLEARANCE_M);
         for w in path.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let n = ((b.0 - a.0).hypot(b.1 - a.1) / step).ceil().max(1.0) as usize;
-            for k in 0..=n {
-                let t = k as f64 / n as f64;
-                let p = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+            for p in self.along(w[0], w[1]) {
                 let near = self.person_clearance_at(p.0, p.1) < PASS_CLEARANCE_M;
                 if near && !leaving {
                     return Some(p);
@@ -138,6 +133,15 @@ impl<'a> GridPlanner<'a> {
             }
         }
         None
+    }
+
+    /// Points along the segment from `a` to `b`, half a cell apart, both ends included.
+    fn along(&self, a: (f64, f64), b: (f64, f64)) -> impl Iterator<Item = (f64, f64)> {
+        let n = ((b.0 - a.0).hypot(b.1 - a.1) / (self.grid.resolution() / 2.0)).ceil().max(1.0) as usize;
+        (0..=n).map(move |k| {
+            let t = k as f64 / n as f64;
+            (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t)
+        })
     }
 
     /// Cost factor of a cell for its nearness to people.
@@ -316,13 +320,7 @@ impl<'a> GridPlanner<'a> {
 
     /// True when the robot disc fits everywhere along the segment (people aside).
     pub fn segment_fits(&self, a: (f64, f64), b: (f64, f64)) -> bool {
-        let d = (b.0 - a.0).hypot(b.1 - a.1);
-        let step = self.grid.resolution() / 2.0;
-        let n = (d / step).ceil().max(1.0) as usize;
-        (0..=n).all(|k| {
-            let t = k as f64 / n as f64;
-            self.fits(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t)
-        })
+        self.along(a, b).all(|p| self.fits(p.0, p.1))
     }
 
     /// A shortcut must fit and must not take the robot nearer people than the path it replaces
@@ -335,12 +333,7 @@ impl<'a> GridPlanner<'a> {
             return true;
         }
         let floor = self.person_clearance_at(a.0, a.1).min(self.person_clearance_at(b.0, b.1)).min(COMFORT_M);
-        let d = (b.0 - a.0).hypot(b.1 - a.1);
-        let n = (d / (self.grid.resolution() / 2.0)).ceil().max(1.0) as usize;
-        (0..=n).all(|k| {
-            let t = k as f64 / n as f64;
-            self.person_clearance_at(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t) >= floor - 1e-9
-        })
+        self.along(a, b).all(|p| self.person_clearance_at(p.0, p.1) >= floor - 1e-9)
     }
 
     fn shortcut(&self, pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
