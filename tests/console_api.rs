@@ -2,7 +2,8 @@
 //! the mission is readable without a session; writes need the CSRF token and a same origin;
 //! the E-stop reaches the simulated robot with no mission service running; bad mission starts
 //! are refused with reasons; live updates arrive as server-sent events; and when two pages
-//! (or two console servers) answer the same question, exactly one answer counts.
+//! (or two console servers) answer the same question, exactly one answer counts. The page's
+//! mission buttons pause, resume and cancel a real search service's mission.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -12,8 +13,8 @@ use std::time::Duration;
 use reqwest::{header, StatusCode};
 use serde_json::{json, Value};
 use socrates_proto::{
-    Image, ImageEncoding, Keys, MissionEvent, MissionPhase, MissionStatus, OperatorAnswer, OperatorQuestion, Pose2D,
-    RobotState, Service, Severity,
+    CommandSource, Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer,
+    OperatorQuestion, Pose2D, RobotState, Service, Severity, Twist2D, VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
@@ -152,37 +153,32 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
     let (status, _) = page.post("/api/record/stop", json!({})).await;
     assert_eq!(status, StatusCode::CONFLICT, "nothing to stop");
 
-    // While a mission drives, teleop is refused (two drivers); paused, it is allowed.
-    let mission = node.publisher::<MissionStatus>(keys.mission_status(), Qos::Reliable).await.unwrap();
-    let mut status_msg = MissionStatus {
-        mission_id: "m-drive".into(),
-        phase: MissionPhase::GlobalSearch { area: "kitchen".into() },
-        prior_source: None,
-        prior: vec![],
-        path_length_m: 0.0,
-        false_detections: 0,
-        waypoints: vec![],
-        plan: vec![],
-        stamp_ns: 0,
-    };
-    within(Duration::from_secs(10), "teleop refused during a mission", async {
+    // Navigation drives; teleop from the console outranks it at the robot's command mux (the
+    // console no longer judges who may drive), and the console's state says who drives.
+    let nav = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Reliable).await.unwrap();
+    let creep = VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.05, vy: 0.0, omega: 0.0 }, 300);
+    within(Duration::from_secs(10), "navigation drives", async {
         loop {
-            mission.put(&status_msg).await.unwrap();
-            let (status, body) = page.post("/api/robot/teleop", json!({ "vx": 0.2 })).await;
-            if status == StatusCode::CONFLICT {
-                assert!(body["error"].as_str().unwrap().contains("pause it first"), "{body}");
+            nav.put(&creep).await.unwrap();
+            if state.get().is_some_and(|s| s.msg.driver == Some(CommandSource::Navigation)) {
                 return;
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     })
     .await;
-    status_msg.phase = MissionPhase::Paused;
-    within(Duration::from_secs(10), "teleop allowed while paused", async {
+    let refused_before = state.get().unwrap().msg.refused_commands;
+    within(Duration::from_secs(10), "teleop takes the robot from navigation", async {
         loop {
-            mission.put(&status_msg).await.unwrap();
-            if page.post("/api/robot/teleop", json!({ "vx": 0.0 })).await.0 == StatusCode::OK {
-                return;
+            nav.put(&creep).await.unwrap();
+            let (status, body) = page.post("/api/robot/teleop", json!({ "vx": 0.0 })).await;
+            assert_eq!(status, StatusCode::OK, "teleop is never refused by the console: {body}");
+            let s = state.get().unwrap().msg.clone();
+            if s.driver == Some(CommandSource::Teleop) && s.refused_commands > refused_before {
+                let shown: Value = page.get("/api/state").await.json().await.unwrap();
+                if shown["robot"]["driver"] == "teleop" {
+                    return;
+                }
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
@@ -298,9 +294,30 @@ async fn two_consoles_answering_at_once_count_once() {
 
     // The search's side: ask every operator, take the first answer.
     let asker = Node::new(a.clone(), keys.clone(), Service::Search);
-    // The second console's queryable is declared on the other session: give the declaration a
-    // moment to cross the link before the question goes out.
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    // The second console's queryable is declared on the other session: wait until both answer
+    // (with an error: a garbage probe is refused, never shown as a question) before the question
+    // goes out, or it would reach only the first.
+    within(Duration::from_secs(10), "both consoles' operator queryables", async {
+        loop {
+            let replies = a
+                .get(keys.svc_operator().as_str())
+                .payload(vec![1u8, 2, 3])
+                .target(QueryTarget::All)
+                .timeout(Duration::from_secs(1))
+                .await
+                .unwrap();
+            let mut n = 0;
+            while let Ok(r) = replies.recv_async().await {
+                assert!(r.result().is_err(), "a garbage probe got a value");
+                n += 1;
+            }
+            if n >= 2 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
     let ask = {
         let asker = asker.clone();
         let keys = keys.clone();
@@ -377,4 +394,84 @@ async fn two_consoles_answering_at_once_count_once() {
     for c in [c1, c2] {
         within(Duration::from_secs(10), "console shutdown", c).await.unwrap().unwrap();
     }
+}
+
+/// The mission buttons against the real search service. No perception service runs, so the
+/// mission waits for it and the robot stays put: the phases the page shows come from the
+/// commands alone.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_pauses_resumes_and_cancels_a_mission_of_the_search_service() {
+    socrates_tests::init_tracing();
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("console-mission").unwrap();
+    let stop = CancellationToken::new();
+    let robot =
+        tokio::spawn(socrates_robot::run(b.clone(), keys.clone(), house_robot(), RobotConfig::default(), stop.clone()));
+    let search = tokio::spawn(socrates_search::service::run(
+        b.clone(),
+        keys.clone(),
+        socrates_search::service::SearchServiceConfig::new(maps()),
+        socrates_search::service::PriorEngine::default(),
+        stop.clone(),
+    ));
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let (url, console) = spawn_console(&a, &keys, &hash, &stop).await;
+    let page = login(&url, "ada").await;
+    // Nothing to pause yet.
+    let (status, body) = page.post("/api/mission/pause", json!({})).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+
+    let start = json!({ "appearance": "wearing a blue shirt with white hair", "clue": "mom and cooking", "map": "house" });
+    let id = within(Duration::from_secs(20), "the search service taking the mission", async {
+        loop {
+            let (status, body) = page.post("/api/mission/start", start.clone()).await;
+            if status == StatusCode::OK {
+                break body["mission_id"].as_str().unwrap().to_owned();
+            }
+            // Until the search's liveliness reaches the console: "not running".
+            assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{body}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await;
+    // Resumed shows as any running phase: neither paused nor ended.
+    let shows = |action: &str, phase: &str| match action {
+        "pause" => phase.contains("Paused"),
+        "resume" => !["Paused", "Succeeded", "Failed", "Cancelled"].iter().any(|p| phase.contains(p)),
+        _ => phase.contains("Cancelled"),
+    };
+    let phase = |action: &'static str| {
+        let page = page.clone();
+        let id = id.clone();
+        async move {
+            within(Duration::from_secs(20), action, async {
+                loop {
+                    let state: Value = page.get("/api/state").await.json().await.unwrap();
+                    let m = &state["mission"];
+                    if m["mission_id"] == json!(id) && shows(action, &m["phase"].to_string()) {
+                        break;
+                    }
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            })
+            .await
+        }
+    };
+    for action in ["pause", "resume", "cancel"] {
+        let (status, body) = page.post(&format!("/api/mission/{action}"), json!({})).await;
+        assert_eq!(status, StatusCode::OK, "{action}: {body}");
+        assert_eq!(body["mission_id"], json!(id), "{body}");
+        phase(action).await;
+    }
+    // The search refuses what no longer applies, and the page says why; an unknown button is
+    // no route.
+    let (status, body) = page.post("/api/mission/resume", json!({})).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+    let (status, _) = page.post("/api/mission/explode", json!({})).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+
+    stop.cancel();
+    within(Duration::from_secs(10), "console shutdown", console).await.unwrap().unwrap();
+    within(Duration::from_secs(5), "search shutdown", search).await.unwrap().unwrap();
+    within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
 }

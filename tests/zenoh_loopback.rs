@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use socrates_proto::{Keys, Meta, MissionCommand, MissionReply, Service, Twist2D, VelocityCommand};
+use socrates_proto::{CommandSource, Keys, Meta, MissionCommand, MissionReply, Service, Twist2D, VelocityCommand};
 use socrates_runtime::{Node, Qos, QueryError};
 use socrates_tests::{eventually, init_tracing, session_pair, within};
 
@@ -16,7 +16,7 @@ fn keys() -> Keys {
 }
 
 fn cmd(vx: f64) -> VelocityCommand {
-    VelocityCommand { twist: Twist2D { vx, vy: 0.0, omega: 0.0 }, ttl_ms: 200 }
+    VelocityCommand::new(CommandSource::Navigation, Twist2D { vx, vy: 0.0, omega: 0.0 }, 200)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -2,8 +2,8 @@
 //! codec ([`codec`]).
 //!
 //! ```
-//! use socrates_proto::{decode, encode, Meta, Pose2D, Twist2D, VelocityCommand};
-//! let cmd = VelocityCommand { twist: Twist2D { vx: 0.3, vy: 0.0, omega: 0.1 }, ttl_ms: 200 };
+//! use socrates_proto::{decode, encode, Meta, Pose2D, Twist2D, VelocityCommand, CommandSource};
+//! let cmd = VelocityCommand { twist: Twist2D { vx: 0.3, vy: 0.0, omega: 0.1 }, ttl_ms: 200, source: CommandSource::Teleop };
 //! let wire = encode(&cmd, &Meta::new::<VelocityCommand>("teleop/1", 0)).unwrap();
 //! let (back, meta) = decode::<VelocityCommand>(&wire.payload, Some(&wire.attachment)).unwrap();
 //! assert_eq!(back, cmd);

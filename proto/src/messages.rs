@@ -99,6 +99,39 @@ impl BoundingBox {
 
 // ---------------------------------------------------------------- robot
 
+/// Who sends a velocity command. The robot's command mux lets one source drive at a time: a
+/// higher one (later in this list) takes over at once, a lower one is refused while the
+/// holder's commands keep coming and for a hold time after (docs/robot.md). The E-stop is not a
+/// source: it is [`RobotControl`], above all of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub enum CommandSource {
+    /// Anything else (scripts, tools).
+    Other,
+    /// The search's navigation (and `socrates goto`).
+    Navigation,
+    /// The approach's controller.
+    Approach,
+    /// A person driving by hand: the console's joystick, `approach record --teleop`.
+    Teleop,
+}
+
+impl CommandSource {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Other => "other",
+            Self::Navigation => "navigation",
+            Self::Approach => "approach",
+            Self::Teleop => "teleop",
+        }
+    }
+}
+
+impl std::fmt::Display for CommandSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// A velocity command. The robot applies it for at most `ttl_ms` after it arrives (and never
 /// longer than its own deadman, 300 ms by default), then stops: safety never trusts the network.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -106,6 +139,14 @@ pub struct VelocityCommand {
     pub twist: Twist2D,
     /// How long the command stays valid after it is received, milliseconds.
     pub ttl_ms: u32,
+    /// Who sends it (for the robot's command mux).
+    pub source: CommandSource,
+}
+
+impl VelocityCommand {
+    pub fn new(source: CommandSource, twist: Twist2D, ttl_ms: u32) -> Self {
+        Self { twist, ttl_ms, source }
+    }
 }
 
 impl Message for VelocityCommand {
@@ -148,6 +189,13 @@ pub struct RobotState {
     pub backend: String,
     /// Backend time of this state, nanoseconds.
     pub stamp_ns: u64,
+    /// Who holds the command mux (drives the robot), if anyone.
+    pub driver: Option<CommandSource>,
+    /// Velocity commands refused since start because another source held the robot.
+    pub refused_commands: u64,
+    /// The collision monitor cut the last command to zero: an obstacle this far ahead of the
+    /// robot's centre, metres.
+    pub blocked_m: Option<f64>,
 }
 
 impl Message for RobotState {
@@ -156,7 +204,8 @@ impl Message for RobotState {
     fn validate(&self) -> Result<(), String> {
         self.pose.check("pose")?;
         self.velocity.check("velocity")?;
-        finite("odometer_m", &[self.odometer_m])
+        finite("odometer_m", &[self.odometer_m])?;
+        finite("blocked_m", &[self.blocked_m.unwrap_or(0.0)])
     }
 }
 

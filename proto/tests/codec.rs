@@ -58,7 +58,7 @@ fn round_trip<M: Message + PartialEq + std::fmt::Debug>(msg: &M) {
 proptest! {
     #[test]
     fn velocity_round_trips(vx in -3.0..3.0f64, vy in -3.0..3.0f64, omega in -3.0..3.0f64, ttl_ms in any::<u32>()) {
-        round_trip(&VelocityCommand { twist: Twist2D { vx, vy, omega }, ttl_ms });
+        round_trip(&VelocityCommand { twist: Twist2D { vx, vy, omega }, ttl_ms, source: CommandSource::Navigation });
     }
 
     #[test]
@@ -79,6 +79,7 @@ proptest! {
         round_trip(&RobotState {
             pose: p, velocity: Twist2D::ZERO, estopped, command_fresh: !estopped, bumped: false,
             odometer_m: odo, backend: "sim".into(), stamp_ns: 1,
+            driver: Some(CommandSource::Approach), refused_commands: 3, blocked_m: estopped.then_some(0.4),
         });
     }
 
@@ -90,6 +91,7 @@ proptest! {
         let wire = encode(&RobotState {
             pose: Pose2D::default(), velocity: Twist2D::ZERO, estopped: false, command_fresh: true,
             bumped: false, odometer_m: 0.0, backend: "sim".into(), stamp_ns: 0,
+            driver: None, refused_commands: 0, blocked_m: None,
         }, &m).unwrap();
         let _ = decode::<RobotState>(&bytes, Some(&wire.attachment));
         let _ = decode::<MissionCommand>(&bytes, Some(&bytes));
@@ -99,7 +101,7 @@ proptest! {
     /// Appending anything to a valid payload is caught as trailing bytes.
     #[test]
     fn trailing_bytes_are_refused(extra in proptest::collection::vec(any::<u8>(), 1..64)) {
-        let cmd = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 200 };
+        let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 200);
         let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
         let mut payload = wire.payload.clone();
         payload.extend_from_slice(&extra);
@@ -118,7 +120,7 @@ proptest! {
 }
 
 fn cmd_wire() -> Encoded {
-    let cmd = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 200 };
+    let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 200);
     encode(&cmd, &meta::<VelocityCommand>()).unwrap()
 }
 
@@ -236,3 +238,49 @@ fn rgb_size_mismatch_is_refused() {
     };
     assert!(matches!(encode(&frame, &meta::<CameraFrame>()), Err(EncodeError::Invalid { .. })));
 }
+
+/// A sender of wire version 1 (velocity commands without a source) is refused with an error
+/// that names both versions, not misread as a command of some source.
+#[test]
+fn a_version_1_velocity_command_is_refused_with_a_clear_error() {
+    let wire = cmd_wire();
+    let mut att = wire.attachment.clone();
+    att[..2].copy_from_slice(&1u16.to_le_bytes());
+    // Version 1's layout: the twist and the ttl, nothing after.
+    let old_payload = &wire.payload[..wire.payload.len() - 1];
+    let err = decode::<VelocityCommand>(old_payload, Some(&att)).unwrap_err();
+    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 2 });
+    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 2)");
+}
+
+/// The layout of the velocity command and the robot state, byte for byte: a change to either
+/// without a wire-version bump fails here.
+#[test]
+fn golden_bytes_of_the_velocity_command_and_the_robot_state() {
+    assert_eq!(WIRE_VERSION, 2, "a wire-version bump: update the golden bytes below with it");
+    let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: -0.25, omega: 1.0 }, 300);
+    let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
+    assert_eq!(hex(&wire.payload), GOLDEN_VELOCITY);
+    let state = RobotState {
+        pose: Pose2D::new(1.0, 2.0, 0.5),
+        velocity: Twist2D::ZERO,
+        estopped: false,
+        command_fresh: true,
+        bumped: false,
+        odometer_m: 3.0,
+        backend: "sim".into(),
+        stamp_ns: 42,
+        driver: Some(CommandSource::Navigation),
+        refused_commands: 2,
+        blocked_m: Some(0.5),
+    };
+    let wire = encode(&state, &meta::<RobotState>()).unwrap();
+    assert_eq!(hex(&wire.payload), GOLDEN_STATE);
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+const GOLDEN_VELOCITY: &str = "000000000000e03f000000000000d0bf000000000000f03ffb2c0103";
+const GOLDEN_STATE: &str = "000000000000f03f0000000000000040000000000000e03f00000000000000000000000000000000000000000000000000010000000000000008400373696d2a01010201000000000000e03f";

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use socrates_map::{AnnotatedMap, GridPlanner, ROBOT_RADIUS_M};
 use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, HealthState, Keys, MissionEvent,
-    Pose2D, RobotState, Service, Severity, VelocityCommand,
+    CommandSource, Pose2D, RobotState, Service, Severity, VelocityCommand,
 };
 use socrates_runtime::{CancellationToken, IncomingQuery, Node, Qos, RuntimeError};
 use socrates_search::llm::ChatClient;
@@ -259,7 +259,7 @@ async fn drive(
     let plan =
         |pose: Pose2D, speed: f64, person: Pose2D| plan_approach(pose, speed, person, reward.as_ref(), free, &cfg);
     let stop = || async {
-        let _ = cmd.put(&VelocityCommand { twist: socrates_proto::Twist2D::ZERO, ttl_ms: COMMAND_TTL_MS }).await;
+        let _ = cmd.put(&VelocityCommand::new(CommandSource::Approach, socrates_proto::Twist2D::ZERO, COMMAND_TTL_MS)).await;
     };
     let mut follower = match plan(first.pose, 0.0, person) {
         Ok(t) => Follower::new(t, cfg),
@@ -331,11 +331,13 @@ async fn drive(
             }
         }
         let step = follower.step(s.pose, person);
-        // The person estimate is only so good: when the robot is stopped by the person (its
-        // bumper, Spot's obstacle avoidance) within a hand's reach, facing them, it has arrived.
+        // The person estimate is only so good: when the robot's collision monitor has stopped
+        // it with something within reach ahead (measured by its own scan), the estimate within
+        // a hand's reach more, facing them, it has arrived. A bump is never an arrival.
         let q = to_person_frame(person, s.pose);
-        let touching =
-            s.bumped && q.x.hypot(q.y) <= cfg.stop_distance_m + 0.25 && facing_error(&q) <= cfg.facing_tolerance;
+        let touching = s.blocked_m.is_some_and(|d| d <= cfg.stop_distance_m)
+            && q.x.hypot(q.y) <= cfg.stop_distance_m + 0.25
+            && facing_error(&q) <= cfg.facing_tolerance;
         if s.pose.distance(&progress.0) > 0.05 {
             progress = (s.pose, Instant::now());
         }
@@ -373,7 +375,7 @@ async fn drive(
             }
             continue;
         }
-        if let Err(err) = cmd.put(&VelocityCommand { twist: step.twist, ttl_ms: COMMAND_TTL_MS }).await {
+        if let Err(err) = cmd.put(&VelocityCommand::new(CommandSource::Approach, step.twist, COMMAND_TTL_MS)).await {
             tracing::warn!("velocity command: {err}");
         }
     }

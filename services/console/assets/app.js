@@ -151,7 +151,13 @@ function renderRobot() {
   const r = live.robot;
   if (!r) { $('robot-line').textContent = 'no robot state'; return; }
   const p = r.pose;
-  const flags = [r.stale ? 'STALE' : null, r.estopped ? 'E-STOPPED' : null, r.bumped ? 'bumped' : null].filter(Boolean);
+  const flags = [
+    r.stale ? 'STALE' : null,
+    r.estopped ? 'E-STOPPED' : null,
+    r.bumped ? 'bumped' : null,
+    r.blocked_m != null ? `blocked ${r.blocked_m.toFixed(2)} m ahead` : null,
+    r.driver ? `driven by ${r.driver}` : null,
+  ].filter(Boolean);
   $('robot-line').textContent = `${r.backend} at (${p.x.toFixed(2)}, ${p.y.toFixed(2)}) ${(p.theta * 180 / Math.PI).toFixed(0)}° · ${r.odometer_m.toFixed(1)} m ${flags.join(' ')}`;
   $('estop').textContent = r.estopped ? 'STOPPED' : 'STOP';
 }

@@ -19,8 +19,8 @@ use socrates_approach::demo::DemoSet;
 use socrates_approach::record::Recorder;
 use socrates_map::AnnotatedMap;
 use socrates_proto::{
-    ApproachMethod, Keys, MissionCommand, MissionPhase, MissionReply, MissionRequest, Pose2D, RobotControl,
-    SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
+    ApproachMethod, Keys, MissionCommand, MissionReply, MissionRequest, Pose2D, RobotControl,
+    CommandSource, SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
 };
 use socrates_runtime::{Node, Publisher, Qos, QueryError, RuntimeError};
 use tracing::Instrument;
@@ -550,27 +550,15 @@ async fn teleop(
     if ![b.vx, b.vy, b.omega].iter().all(|v| v.is_finite()) {
         return Err(ApiError::BadRequest("velocities must be finite".into()));
     }
-    // Driving by hand while a mission drives would be two drivers: pause it first.
-    if let Some(m) = app.hub.mission() {
-        let idle = matches!(
-            m.phase,
-            MissionPhase::Idle
-                | MissionPhase::Paused
-                | MissionPhase::Succeeded
-                | MissionPhase::Failed { .. }
-                | MissionPhase::Cancelled
-        );
-        if !idle {
-            return Err(ApiError::Conflict(format!("mission {} is driving: pause it first", m.mission_id)));
-        }
-    }
+    // Who drives is the robot's command mux's call (teleop outranks a mission's navigation
+    // and approach; a second console is refused while the first drives): the robot state says.
     let twist = Twist2D {
         vx: b.vx.clamp(-app.cfg.max_speed, app.cfg.max_speed),
         vy: b.vy.clamp(-app.cfg.max_speed, app.cfg.max_speed),
         omega: b.omega.clamp(-app.cfg.max_turn, app.cfg.max_turn),
     };
     app.velocity
-        .put(&VelocityCommand { twist, ttl_ms: TELEOP_TTL_MS })
+        .put(&VelocityCommand::new(CommandSource::Teleop, twist, TELEOP_TTL_MS))
         .await
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     Ok(Json(json!({ "twist": twist })))

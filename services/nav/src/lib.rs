@@ -9,7 +9,7 @@
 use std::time::Duration;
 
 use socrates_map::{path_length, AnnotatedMap, GridPlanner, PlanError, ROBOT_RADIUS_M};
-use socrates_proto::{Keys, LaserScan, Pose2D, RobotState, Twist2D, VelocityCommand};
+use socrates_proto::{CommandSource, Keys, LaserScan, Pose2D, RobotState, Twist2D, VelocityCommand};
 use socrates_runtime::{CancellationToken, Latest, Node, Publisher, Qos, RuntimeError};
 
 /// Follower gains and limits.
@@ -327,7 +327,7 @@ impl Navigator {
                 best_remaining = f64::INFINITY;
                 last_progress = tokio::time::Instant::now();
             }
-            self.cmd.put(&VelocityCommand { twist: step.twist, ttl_ms: CMD_TTL_MS }).await?;
+            self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, step.twist, CMD_TTL_MS)).await?;
         }
     }
 
@@ -376,13 +376,13 @@ impl Navigator {
             // the last degrees do not take forever.
             let omega = (1.5 * err).clamp(-1.2, 1.2);
             let omega = if omega.abs() < 0.15 { 0.15 * err.signum() } else { omega };
-            self.cmd.put(&VelocityCommand { twist: Twist2D { vx: 0.0, vy: 0.0, omega }, ttl_ms: CMD_TTL_MS }).await?;
+            self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.0, vy: 0.0, omega }, CMD_TTL_MS)).await?;
         }
     }
 
     /// Sends one zero command (the deadman would stop the robot anyway; this is faster).
     pub async fn stop(&self) {
-        if let Err(e) = self.cmd.put(&VelocityCommand { twist: Twist2D::ZERO, ttl_ms: CMD_TTL_MS }).await {
+        if let Err(e) = self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, Twist2D::ZERO, CMD_TTL_MS)).await {
             tracing::warn!("stop command failed: {e}");
         }
     }

@@ -1,14 +1,18 @@
 //! The `robot` service: the only service that moves the robot.
 //!
-//! It owns the [`SafetyGate`] (velocity deadman, speed limits, latched E-stop) and drives a
+//! It owns the [`CommandMux`] (one driver at a time, by source priority and lease), the
+//! [`SafetyGate`] (velocity deadman, speed limits, latched E-stop) and the
+//! [`CollisionMonitor`] (stop and slow-down zones from its own laser scan), and drives a
 //! [`RobotBackend`] (`sim` here, `spot` later) in a fixed-rate control loop. It publishes
-//! [`RobotState`] at ≥ 20 Hz, camera frames and laser scans, and listens for
-//! [`VelocityCommand`]s and [`RobotControl`] (E-stop / reset).
+//! [`RobotState`] at ≥ 20 Hz (with who drives, refused commands, and what blocks it), camera
+//! frames and laser scans, and listens for [`VelocityCommand`]s and [`RobotControl`]
+//! (E-stop / reset).
 //!
 //! ```text
-//!   cmd/velocity ─┐                      ┌─► state/robot   (20 Hz)
-//!   cmd/control  ─┴─► SafetyGate ─► backend ─► sensor/camera (5 Hz, latest wins)
-//!                                         └─► sensor/scan   (10 Hz)
+//!   cmd/velocity ─► CommandMux ─┐                                       ┌─► state/robot   (20 Hz)
+//!   cmd/control  ───────────────┴─► SafetyGate ─► CollisionMonitor ─► backend ─► sensor/camera (5 Hz)
+//!                                                      ▲                  └─► sensor/scan   (10 Hz)
+//!                                                      └──────── scan ─────────────┘
 //! ```
 
 use std::sync::Arc;
@@ -22,10 +26,14 @@ use tokio::sync::watch;
 use tokio::time::{Instant, MissedTickBehavior};
 
 pub mod backend;
+pub mod collision;
+pub mod mux;
 pub mod safety;
 pub mod sim;
 
 pub use backend::{BackendError, RobotBackend, Sensors, StepResult};
+pub use collision::{CollisionConfig, CollisionMonitor, Verdict};
+pub use mux::{CommandMux, Refused};
 pub use safety::{GateOutput, SafetyGate, SpeedLimits};
 
 /// Robot service settings.
@@ -42,6 +50,10 @@ pub struct RobotConfig {
     /// Longest time a velocity command is applied.
     pub deadman: Duration,
     pub limits: SpeedLimits,
+    /// How long a command source keeps the robot after its last command (the mux's lease).
+    pub mux_hold: Duration,
+    /// The collision monitor (it needs the laser: with `scan_hz` 0 it is off).
+    pub collision: CollisionConfig,
 }
 
 impl Default for RobotConfig {
@@ -53,6 +65,8 @@ impl Default for RobotConfig {
             scan_hz: 10.0,
             deadman: Duration::from_millis(300),
             limits: SpeedLimits::default(),
+            mux_hold: Duration::from_secs(1),
+            collision: CollisionConfig::default(),
         }
     }
 }
@@ -96,9 +110,12 @@ pub async fn run<B: RobotBackend>(
             sensors.clone(),
             |s: &dyn Sensors, p, t| s.camera(p, t),
             publisher,
+            None,
             shutdown.clone(),
         )));
     }
+    // The scan loop hands each scan to the collision monitor too.
+    let (scan_tx, mut scan_rx) = watch::channel::<Option<LaserScan>>(None);
     if config.scan_hz > 0.0 {
         let publisher = node.publisher::<LaserScan>(keys.scan(), Qos::Sensor).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
@@ -107,14 +124,23 @@ pub async fn run<B: RobotBackend>(
             sensors.clone(),
             |s: &dyn Sensors, p, t| s.scan(p, t),
             publisher,
+            Some(scan_tx),
             shutdown.clone(),
         )));
     }
+    let ready = if config.scan_hz > 0.0 {
+        format!("{} backend", backend.name())
+    } else {
+        format!("{} backend; collision monitor off (no laser scan)", backend.name())
+    };
     let _alive = node.declare_alive().await?;
-    health.set(HealthState::Ready, format!("{} backend", backend.name()));
+    health.set(HealthState::Ready, ready.clone());
     tracing::info!(backend = backend.name(), pose = ?backend.pose(), "robot ready");
 
     let mut gate = SafetyGate::new(config.deadman, config.limits);
+    let mut mux = CommandMux::new(config.mux_hold);
+    let mut monitor = CollisionMonitor::new(config.collision);
+    let mut blocked: Option<f64> = None;
     let start = Instant::now();
     let control_hz = config.control_hz.max(50.0);
     let mut tick = tokio::time::interval(period(control_hz));
@@ -142,12 +168,13 @@ pub async fn run<B: RobotBackend>(
                 RobotControl::EStop { reason } => {
                     tracing::warn!(from = %c.meta.source_id, "E-STOP: {reason}");
                     gate.estop(reason);
+                    mux.release();
                     health.set(HealthState::Degraded, "E-stop latched");
                 }
                 RobotControl::Reset => {
                     tracing::info!(from = %c.meta.source_id, "E-stop reset");
                     gate.reset();
-                    health.set(HealthState::Ready, format!("{} backend", backend.name()));
+                    health.set(HealthState::Ready, ready.clone());
                 }
             }
         }
@@ -160,16 +187,39 @@ pub async fn run<B: RobotBackend>(
                 span.in_scope(|| tracing::debug!(twist = ?v.msg.twist, "driving for a new sender span"));
                 last_traceparent.clone_from(&v.meta.traceparent);
             }
-            gate.command(v.msg.twist, Duration::from_millis(u64::from(v.msg.ttl_ms)), now - start);
+            // One driver at a time: the mux decides before the gate sees the command.
+            match mux.offer(v.msg.source, &v.meta.source_id, now - start) {
+                Ok(()) => {
+                    gate.command(v.msg.twist, Duration::from_millis(u64::from(v.msg.ttl_ms)), now - start);
+                }
+                // Counted in the state; logged once per thousand so a refused sender cannot flood the log.
+                Err(refused) if mux.refused() % 1000 == 1 => tracing::warn!("{refused}"),
+                Err(refused) => tracing::debug!("{refused}"),
+            }
+        }
+        if scan_rx.has_changed().unwrap_or(false) {
+            if let Some(scan) = scan_rx.borrow_and_update().as_ref() {
+                monitor.scan(scan, now - start);
+            }
         }
         let out = gate.output(now - start);
         if last_out.is_some_and(|o: GateOutput| o.fresh && !out.fresh && !out.estopped) {
             tracing::debug!("velocity commands went stale: stopping");
         }
         last_out = Some(out);
+        // The collision monitor has the last word, after the clamps.
+        let filtered = monitor.filter(out.twist, backend.pose(), now - start);
+        let now_blocked = match filtered.verdict {
+            Verdict::Blocked { ahead_m } => Some(ahead_m),
+            Verdict::Clear | Verdict::Slowed { .. } => None,
+        };
+        if let (Some(d), None) = (now_blocked, blocked) {
+            tracing::warn!("blocked by an obstacle {d:.2} m ahead: translation cut to zero");
+        }
+        blocked = now_blocked;
         let dt = (now - last_step).as_secs_f64();
         last_step = now;
-        let step = backend.step(out.twist, dt);
+        let step = backend.step(filtered.twist, dt);
         odometer += step.travelled;
         pose_tx.send_replace(step.pose);
         ticks += 1;
@@ -183,6 +233,9 @@ pub async fn run<B: RobotBackend>(
                 odometer_m: odometer,
                 backend: backend.name().to_owned(),
                 stamp_ns: socrates_proto::now_ns(),
+                driver: mux.driver(now - start),
+                refused_commands: mux.refused(),
+                blocked_m: blocked,
             };
             if let Err(e) = state_pub.put(&state).await {
                 tracing::warn!("state publish failed: {e}");
@@ -203,9 +256,10 @@ async fn sensor_loop<M, F>(
     sensors: Arc<dyn Sensors>,
     read: F,
     publisher: socrates_runtime::Publisher<M>,
+    tap: Option<watch::Sender<Option<M>>>,
     shutdown: CancellationToken,
 ) where
-    M: socrates_proto::Message + Send + 'static,
+    M: socrates_proto::Message + Clone + Send + Sync + 'static,
     F: Fn(&dyn Sensors, Pose2D, u64) -> Option<M> + Send + Sync + Copy + 'static,
 {
     let mut tick = tokio::time::interval(every);
@@ -226,6 +280,9 @@ async fn sensor_loop<M, F>(
                 continue;
             }
         };
+        if let Some(tap) = &tap {
+            tap.send_replace(Some(msg.clone()));
+        }
         if let Err(e) = publisher.put(&msg).await {
             tracing::warn!("sensor publish failed: {e}");
         }

@@ -194,6 +194,9 @@ impl Platform for FastSim<'_> {
             odometer_m: self.odometer,
             backend: "fast-sim".into(),
             stamp_ns: self.stamp_ns,
+            driver: None,
+            refused_commands: 0,
+            blocked_m: None,
         })
     }
 

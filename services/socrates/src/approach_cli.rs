@@ -270,7 +270,7 @@ pub async fn record(
     opts: RecordOptions,
     shutdown: CancellationToken,
 ) -> Result<()> {
-    use socrates_proto::{RobotState, Service, VelocityCommand};
+    use socrates_proto::{CommandSource, RobotState, Service, VelocityCommand};
     if opts.gaze > 1 {
         bail!("--gaze is 0 (not looking) or 1 (looking), not {}", opts.gaze);
     }
@@ -304,7 +304,7 @@ pub async fn record(
             _ = tick.tick() => {}
         }
         if let Some(cmd) = &cmd {
-            let _ = cmd.put(&VelocityCommand { twist: *twist_rx.borrow(), ttl_ms: 300 }).await;
+            let _ = cmd.put(&VelocityCommand::new(CommandSource::Teleop, *twist_rx.borrow(), 300)).await;
         }
         if let Some(s) = state.get() {
             if recorder.push(started.elapsed().as_secs_f64(), s.msg.pose) {

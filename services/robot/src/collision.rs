@@ -1,0 +1,296 @@
+//! The collision monitor: the last word on every velocity command, after the mux and the
+//! gate's clamps, from the robot's own laser scan (Nav2's collision monitor, in its
+//! "approach" mode).
+//!
+//! The footprint is a disc, so turning in place never hits anything; only translation is
+//! checked. For the commanded body-frame velocity v (speed s, direction u), each scan point p
+//! ahead of the robot (p·u > 0) that the disc's sweep would touch (|p × u| < r) is reached
+//! after a travel of g = p·u − √(r² − |p × u|²), the gap. With g_min the smallest gap:
+//! - **stop zone**: g_min ≤ `stop_margin_m`: the translation is cut to zero (turning stays
+//!   allowed) and the command reported as blocked, with the obstacle's distance from the centre;
+//! - **slow-down zone**: otherwise the speed is capped so that the time to contact
+//!   (g_min − stop_margin) / s is at least `time_to_collision_s`; a robot driven straight at a
+//!   wall slows down as it closes in and stops at the stop zone's edge, never inside it (a cap
+//!   below `min_speed_mps` is a stop too, so the robot does not creep forever).
+//!
+//! Points are kept in the map frame (each scan carries the pose it was taken from) and seen
+//! from the robot's current pose, so a 10 Hz scan serves a 50 Hz control loop. A scan older
+//! than `max_scan_age` counts as no scan: with no scan nothing is checked, and the state says
+//! the monitor is off (a Spot has its own obstacle avoidance; the simulator always scans).
+//!
+//! Pure and clock-injected, tested without a network like the gate.
+
+use std::time::Duration;
+
+use socrates_proto::{LaserScan, Pose2D, Twist2D};
+
+/// Monitor settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionConfig {
+    /// The footprint disc's radius, metres (the simulator's robot: 0.3).
+    pub footprint_radius_m: f64,
+    /// A command whose path has less than this gap to an obstacle is cut to zero, metres. The
+    /// approach ends 0.6 m from a person's centre, 0.05 m from their 0.25 m disc: smaller.
+    pub stop_margin_m: f64,
+    /// The slow-down zone: the speed is capped so that contact is at least this far ahead, s.
+    pub time_to_collision_s: f64,
+    /// A cap below this is a stop (blocked), m/s.
+    pub min_speed_mps: f64,
+    /// Only returns this near count, metres (far returns cannot matter within the horizon).
+    pub range_m: f64,
+    /// A scan older than this is no scan.
+    pub max_scan_age: Duration,
+}
+
+impl Default for CollisionConfig {
+    fn default() -> Self {
+        Self {
+            footprint_radius_m: 0.3,
+            stop_margin_m: 0.03,
+            time_to_collision_s: 0.5,
+            min_speed_mps: 0.02,
+            range_m: 3.0,
+            max_scan_age: Duration::from_millis(500),
+        }
+    }
+}
+
+/// What the monitor did to a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Verdict {
+    /// Nothing in the way (or nothing to check).
+    Clear,
+    /// Capped to reach the nearest obstacle no sooner than the time to collision.
+    Slowed { gap_m: f64 },
+    /// Translation cut to zero: an obstacle `ahead_m` from the robot's centre.
+    Blocked { ahead_m: f64 },
+}
+
+/// The filtered command and what happened to it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Filtered {
+    pub twist: Twist2D,
+    pub verdict: Verdict,
+}
+
+/// The monitor's state: the latest scan's returns, in the map frame.
+#[derive(Debug, Clone)]
+pub struct CollisionMonitor {
+    config: CollisionConfig,
+    points: Vec<(f64, f64)>,
+    scanned_at: Option<Duration>,
+}
+
+impl CollisionMonitor {
+    pub fn new(config: CollisionConfig) -> Self {
+        Self { config, points: Vec::new(), scanned_at: None }
+    }
+
+    pub fn config(&self) -> &CollisionConfig {
+        &self.config
+    }
+
+    /// Takes a scan received at `now`. A scan with a non-finite pose is ignored.
+    pub fn scan(&mut self, scan: &LaserScan, now: Duration) {
+        if !scan.pose.is_finite() {
+            return;
+        }
+        let p = scan.pose;
+        self.points.clear();
+        for (i, &r) in scan.ranges.iter().enumerate() {
+            let r = f64::from(r);
+            if !r.is_finite() || r <= 0.0 || r >= scan.range_max || r > self.config.range_m {
+                continue;
+            }
+            let a = p.theta + scan.angle_min + i as f64 * scan.angle_increment;
+            self.points.push((p.x + r * a.cos(), p.y + r * a.sin()));
+        }
+        self.scanned_at = Some(now);
+    }
+
+    /// Whether a fresh scan is there to check against at `now`.
+    pub fn active(&self, now: Duration) -> bool {
+        self.scanned_at.is_some_and(|t| now.saturating_sub(t) <= self.config.max_scan_age)
+    }
+
+    /// Filters `twist` (body frame) for a robot at `pose` at `now`.
+    pub fn filter(&self, twist: Twist2D, pose: Pose2D, now: Duration) -> Filtered {
+        let speed = twist.vx.hypot(twist.vy);
+        if speed < 1e-9 || !self.active(now) || !pose.is_finite() {
+            return Filtered { twist, verdict: Verdict::Clear };
+        }
+        let Some(gap) = self.gap(twist, pose) else { return Filtered { twist, verdict: Verdict::Clear } };
+        let c = &self.config;
+        let allowed = (gap - c.stop_margin_m) / c.time_to_collision_s.max(1e-3);
+        if gap <= c.stop_margin_m || allowed < c.min_speed_mps {
+            let stopped = Twist2D { vx: 0.0, vy: 0.0, omega: twist.omega };
+            return Filtered { twist: stopped, verdict: Verdict::Blocked { ahead_m: gap + c.footprint_radius_m } };
+        }
+        if speed <= allowed {
+            return Filtered { twist, verdict: Verdict::Clear };
+        }
+        let k = allowed / speed;
+        Filtered {
+            twist: Twist2D { vx: twist.vx * k, vy: twist.vy * k, omega: twist.omega },
+            verdict: Verdict::Slowed { gap_m: gap },
+        }
+    }
+
+    /// The travel before the footprint, moving along the twist's translation, touches a
+    /// return; `None` when nothing is in the way.
+    fn gap(&self, twist: Twist2D, pose: Pose2D) -> Option<f64> {
+        let speed = twist.vx.hypot(twist.vy);
+        // Direction of travel in the map frame.
+        let (s, c) = pose.theta.sin_cos();
+        let (ux, uy) = ((c * twist.vx - s * twist.vy) / speed, (s * twist.vx + c * twist.vy) / speed);
+        let r = self.config.footprint_radius_m;
+        self.points
+            .iter()
+            .filter_map(|&(x, y)| {
+                let (dx, dy) = (x - pose.x, y - pose.y);
+                let along = dx * ux + dy * uy;
+                let across = dx * uy - dy * ux;
+                (along > 0.0 && across.abs() < r).then(|| (along - (r * r - across * across).sqrt()).max(0.0))
+            })
+            .min_by(f64::total_cmp)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    const MS: fn(u64) -> Duration = Duration::from_millis;
+
+    fn fwd(v: f64) -> Twist2D {
+        Twist2D { vx: v, vy: 0.0, omega: 0.0 }
+    }
+
+    /// A 360-beam scan from `pose` with one return at `range` straight ahead (body +x) and
+    /// nothing else.
+    fn scan_with_return_ahead(pose: Pose2D, range: f32) -> LaserScan {
+        let n = 360;
+        let inc = std::f64::consts::TAU / n as f64;
+        let mut ranges = vec![10.0f32; n];
+        ranges[n / 2] = range; // angle_min = -π: beam n/2 points straight ahead
+        LaserScan { pose, angle_min: -std::f64::consts::PI, angle_increment: inc, range_max: 10.0, ranges, stamp_ns: 0 }
+    }
+
+    fn monitor_with(scan: &LaserScan) -> CollisionMonitor {
+        let mut m = CollisionMonitor::new(CollisionConfig::default());
+        m.scan(scan, MS(0));
+        m
+    }
+
+    #[test]
+    fn nothing_ahead_passes_unchanged_and_turning_is_never_cut() {
+        let pose = Pose2D::new(0.0, 0.0, 0.0);
+        let m = monitor_with(&scan_with_return_ahead(pose, 0.31));
+        // Sideways and backwards: the return is not in the way.
+        for t in [Twist2D { vx: 0.0, vy: 0.5, omega: 0.0 }, fwd(-0.5), Twist2D { vx: 0.0, vy: 0.0, omega: 1.0 }] {
+            assert_eq!(m.filter(t, pose, MS(10)), Filtered { twist: t, verdict: Verdict::Clear }, "{t:?}");
+        }
+        // Straight at it: translation cut, turning kept.
+        let f = m.filter(Twist2D { vx: 0.5, vy: 0.0, omega: 0.4 }, pose, MS(10));
+        assert_eq!(f.twist, Twist2D { vx: 0.0, vy: 0.0, omega: 0.4 });
+        assert!(matches!(f.verdict, Verdict::Blocked { ahead_m } if (ahead_m - 0.31).abs() < 1e-6), "{f:?}");
+    }
+
+    #[test]
+    fn the_slow_down_zone_caps_speed_by_time_to_contact() {
+        let pose = Pose2D::new(2.0, 1.0, std::f64::consts::FRAC_PI_2);
+        // 0.8 m ahead of the centre: a gap of 0.5 m; contact no sooner than 0.5 s away means
+        // at most (0.5 - 0.03) / 0.5 = 0.94 m/s.
+        let m = monitor_with(&scan_with_return_ahead(pose, 0.8));
+        let f = m.filter(fwd(1.0), pose, MS(0));
+        assert!((f.twist.vx - 0.94).abs() < 1e-6 && matches!(f.verdict, Verdict::Slowed { .. }), "{f:?}");
+        assert_eq!(m.filter(fwd(0.5), pose, MS(0)).verdict, Verdict::Clear);
+    }
+
+    #[test]
+    fn a_return_beside_the_path_is_checked_against_the_footprint_not_the_centre_line() {
+        let pose = Pose2D::new(0.0, 0.0, 0.0);
+        let mut scan = scan_with_return_ahead(pose, 10.0);
+        // A return 0.5 m ahead and 0.25 m to the left: inside the 0.3 m disc's sweep, which
+        // touches it after 0.5 - √(0.3² - 0.25²) = 0.334 m (a centre-line check would miss it).
+        let (x, y) = (0.5f64, 0.25f64);
+        let beam = ((y.atan2(x) + std::f64::consts::PI) / scan.angle_increment).round() as usize;
+        scan.ranges[beam] = x.hypot(y) as f32;
+        let m = monitor_with(&scan);
+        let f = m.filter(fwd(1.0), pose, MS(0));
+        // Capped to (0.334 - 0.03) / 0.5 ≈ 0.61 m/s (the beam's 1° quantisation moves it a little).
+        assert!(matches!(f.verdict, Verdict::Slowed { gap_m } if (gap_m - 0.334).abs() < 0.03), "{f:?}");
+        assert!((f.twist.vx - 0.61).abs() < 0.06, "{f:?}");
+        // The same return seen while driving sideways to the right is not in the way.
+        assert_eq!(m.filter(Twist2D { vx: 0.0, vy: -0.5, omega: 0.0 }, pose, MS(0)).verdict, Verdict::Clear);
+    }
+
+    /// A person steps in 1 m ahead of a moving robot (0.45 m from its footprint): the robot
+    /// stops before its stop zone is entered, at 0.5 and at 1.0 m/s, and never touches them
+    /// (the monitor applied every 20 ms to a robot whose velocity follows the filtered
+    /// command, a fresh scan every tick).
+    #[test]
+    fn a_person_stepping_in_front_stops_the_robot_before_the_stop_zone_at_half_and_full_speed() {
+        for speed in [0.5, 1.0] {
+            let mut x = 0.0;
+            let mut person = None;
+            let mut m = CollisionMonitor::new(CollisionConfig::default());
+            let cfg = *m.config();
+            let mut blocked_gap = None;
+            for tick in 0..500u64 {
+                let now = MS(tick * 20);
+                let pose = Pose2D::new(x, 0.0, 0.0);
+                if tick == 10 {
+                    person = Some(x + 1.0);
+                }
+                // The scan sees the nearest point of the person's 0.25 m disc, or nothing.
+                let range = person.map_or(10.0, |p| p - x - 0.25);
+                m.scan(&scan_with_return_ahead(pose, range as f32), now);
+                let f = m.filter(fwd(speed), pose, now);
+                if person.is_none() {
+                    assert_eq!(f.twist.vx, speed, "slowed with nobody there");
+                }
+                x += f.twist.vx * 0.02;
+                if let Some(p) = person {
+                    let gap = p - 0.25 - x - cfg.footprint_radius_m;
+                    assert!(gap >= cfg.stop_margin_m, "entered the stop zone at {speed} m/s: gap {gap:.3} m");
+                    if matches!(f.verdict, Verdict::Blocked { .. }) {
+                        blocked_gap.get_or_insert(gap);
+                    }
+                }
+            }
+            let gap = blocked_gap.expect("the robot was stopped");
+            assert!(gap <= cfg.stop_margin_m + cfg.min_speed_mps * cfg.time_to_collision_s + 1e-9, "{gap}");
+            let moved = x;
+            assert!(moved > 0.2 * speed, "it drove before the person stepped in: {moved}");
+        }
+    }
+
+    #[test]
+    fn no_scan_or_a_stale_scan_checks_nothing_and_says_so() {
+        let pose = Pose2D::new(0.0, 0.0, 0.0);
+        let fresh = monitor_with(&scan_with_return_ahead(pose, 0.31));
+        assert!(fresh.active(MS(500)) && !fresh.active(MS(501)));
+        assert_eq!(fresh.filter(fwd(0.5), pose, MS(501)).verdict, Verdict::Clear, "a stale scan is no scan");
+        let none = CollisionMonitor::new(CollisionConfig::default());
+        assert!(!none.active(MS(0)));
+        let mut bad = scan_with_return_ahead(Pose2D::new(f64::NAN, 0.0, 0.0), 0.31);
+        let mut m = CollisionMonitor::new(CollisionConfig::default());
+        m.scan(&bad, MS(0));
+        assert!(!m.active(MS(0)), "a scan with a NaN pose is ignored");
+        bad.pose = pose;
+        bad.ranges[180] = f32::NAN;
+        m.scan(&bad, MS(0));
+        assert_eq!(m.filter(fwd(0.5), pose, MS(0)).verdict, Verdict::Clear, "NaN ranges are no returns");
+    }
+
+    #[test]
+    fn returns_are_seen_from_where_the_robot_is_now_not_where_it_scanned() {
+        // Scanned at x = 0 with a wall 1.5 m ahead; the robot has since moved 1 m forward.
+        let m = monitor_with(&scan_with_return_ahead(Pose2D::new(0.0, 0.0, 0.0), 1.5));
+        let f = m.filter(fwd(0.5), Pose2D::new(1.0, 0.0, 0.0), MS(100));
+        // 0.5 m from the centre: gap 0.2 m, at most (0.2 - 0.03) / 0.5 = 0.34 m/s.
+        assert!((f.twist.vx - 0.34).abs() < 1e-6, "{f:?}");
+    }
+}
