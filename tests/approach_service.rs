@@ -1,6 +1,7 @@
 //! The approach service over real Zenoh, in real time, against the simulated robot: it walks
 //! up to a person and stops within reach facing them; bad requests are refused with reasons;
-//! a second start while busy is refused; a running approach can be cancelled.
+//! a second start while busy is refused; a running approach can be cancelled. With an LLM
+//! stand-in, its advice shapes the hybrid reward; a failing LLM is named in the result.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -52,9 +53,13 @@ struct Rig {
     approach: tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>,
 }
 
-/// Robot (3 m from the mom, who faces it) and approach service on one session, the asker on
-/// the other.
+/// Robot (3 m from the mom, who faces it) and approach service (no LLM) on one session, the
+/// asker on the other.
 async fn rig() -> Rig {
+    rig_with(None).await
+}
+
+async fn rig_with(llm: Option<socrates_search::llm::ChatClient>) -> Rig {
     let (a, b) = session_pair().await;
     let keys = Keys::new("spot1").unwrap();
     let stop = CancellationToken::new();
@@ -68,7 +73,7 @@ async fn rig() -> Rig {
         keys.clone(),
         ApproachServiceConfig::new(root().join("maps")),
         learned(),
-        None,
+        llm,
         stop.clone(),
     ));
     let node = Node::new(b, keys.clone(), Service::Cli);
@@ -81,13 +86,28 @@ async fn rig() -> Rig {
 }
 
 async fn ask(node: &Node, keys: &Keys, c: &ApproachCommand, timeout: Duration) -> Result<ApproachReply, QueryError> {
+    // Right after discovery a query may find no queryable yet (zenoh#2767): retry that, for a
+    // bounded time only.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
     loop {
         match node.query::<ApproachCommand, ApproachReply>(keys.svc_approach(), c, timeout).await {
-            // Right after discovery a query may find no queryable yet (zenoh#2767).
-            Err(QueryError::NoReply) => tokio::time::sleep(Duration::from_millis(50)).await,
+            Err(QueryError::NoReply) if std::time::Instant::now() < deadline => {
+                tokio::time::sleep(Duration::from_millis(50)).await
+            }
             other => return other.map(|r| r.msg),
         }
     }
+}
+
+/// Waits until mission `id`'s approach is running (it accepts an update of the person).
+async fn running(rig: &Rig, id: &str, person: Pose2D) {
+    let update = ApproachCommand::UpdatePerson { mission_id: id.into(), person };
+    within(Duration::from_secs(10), "the approach running", async {
+        while ask(&rig.node, &rig.keys, &update, Duration::from_secs(5)).await.unwrap() != ApproachReply::Ok {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
 }
 
 async fn shut_down(rig: Rig) {
@@ -96,24 +116,15 @@ async fn shut_down(rig: Rig) {
     within(Duration::from_secs(5), "approach shutdown", rig.approach).await.unwrap().unwrap();
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn the_robot_walks_up_to_the_person_and_stops_within_reach_facing_them() {
-    let rig = rig().await;
+/// Runs mission `id`'s approach with `method` to its end and checks the robot ended within
+/// reach, facing the mom, and stopped.
+async fn approach_the_mom(rig: &Rig, id: &str, method: ApproachMethod) -> socrates_proto::ApproachResult {
     let state = rig.node.latest::<RobotState>(rig.keys.robot_state()).await.unwrap();
     let reply = within(Duration::from_secs(90), "approach", async {
-        ask(
-            &rig.node,
-            &rig.keys,
-            &ApproachCommand::Start(request("a1", ApproachMethod::Hybrid)),
-            Duration::from_secs(80),
-        )
-        .await
-        .unwrap()
+        ask(&rig.node, &rig.keys, &ApproachCommand::Start(request(id, method)), Duration::from_secs(80)).await.unwrap()
     })
     .await;
     let ApproachReply::Arrived(r) = reply else { panic!("{reply:?}") };
-    assert!(r.reward.contains("no LLM configured"), "{}", r.reward);
-    assert_eq!(r.side, "front", "she looks at the robot: {r:?}");
     assert!(r.path_length_m > 1.5, "{r:?}");
     let end = state.get().unwrap().msg.pose;
     let mom = mom();
@@ -122,9 +133,46 @@ async fn the_robot_walks_up_to_the_person_and_stops_within_reach_facing_them() {
     let to_her = (mom.y - end.y).atan2(mom.x - end.x);
     let facing = (to_her - end.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     assert!(facing.abs() < 0.5, "facing error {facing}");
+    // Stopped, and it stays stopped (no late command after the reply).
     tokio::time::sleep(Duration::from_millis(600)).await;
     let s = state.get().unwrap().msg.clone();
     assert!(s.velocity.vx.abs() < 1e-6 && s.velocity.vy.abs() < 1e-6, "the robot stopped: {:?}", s.velocity);
+    // It arrived by distance: the collision monitor never had to cut a command.
+    assert!(!s.bumped, "{s:?}");
+    r
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_robot_walks_up_to_the_person_and_stops_within_reach_facing_them() {
+    let rig = rig().await;
+    let r = approach_the_mom(&rig, "a1", ApproachMethod::Hybrid).await;
+    assert!(r.reward.contains("no LLM configured"), "{}", r.reward);
+    assert_eq!(r.side, "front", "she looks at the robot: {r:?}");
+    shut_down(rig).await;
+}
+
+/// With an LLM (a stand-in speaking the chat-completions protocol) the hybrid approach asks it
+/// about the image caption and the gaze, and plans on the learned reward combined with the
+/// advice distilled from its answers; a failing LLM leaves the learned reward alone, and says why.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn llm_advice_is_distilled_into_the_hybrid_reward_and_a_failing_llm_is_named() {
+    let advice = "Approach her from the front on a curved path, slowly, and do not come from behind.";
+    let llm = socrates_tests::llm::start(200, advice).await;
+    let rig = rig_with(Some(llm.client(5))).await;
+    let r = approach_the_mom(&rig, "k1", ApproachMethod::Hybrid).await;
+    assert!(r.reward.starts_with("hybrid: learned + distilled from"), "{}", r.reward);
+    assert_eq!(r.side, "front", "{r:?}");
+    let asked = llm.requests();
+    assert!(!asked.is_empty());
+    let prompt = asked[0]["messages"].to_string();
+    assert!(prompt.contains("white hair in a blue shirt") && prompt.contains("is looking at a person"), "{prompt}");
+    shut_down(rig).await;
+
+    let down = socrates_tests::llm::start(503, "overloaded").await;
+    let rig = rig_with(Some(down.client(5))).await;
+    let r = approach_the_mom(&rig, "k2", ApproachMethod::Kd).await;
+    assert!(r.reward.starts_with("learned reward alone: the LLM failed"), "{}", r.reward);
+    assert!(!down.requests().is_empty());
     shut_down(rig).await;
 }
 
@@ -157,11 +205,9 @@ async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_
     let first = tokio::spawn(async move {
         ask(&node, &keys, &ApproachCommand::Start(request("c1", ApproachMethod::Lfd)), Duration::from_secs(60)).await
     });
-    tokio::time::sleep(Duration::from_millis(800)).await;
+    running(&rig, "c1", mom()).await;
     let r = ask(&rig.node, &rig.keys, &ApproachCommand::Start(request("c2", ApproachMethod::Lfd)), t).await.unwrap();
     assert!(matches!(&r, ApproachReply::Rejected { reason } if reason.contains("busy with mission c1")), "{r:?}");
-    let moved = ApproachCommand::UpdatePerson { mission_id: "c1".into(), person: mom() };
-    assert_eq!(ask(&rig.node, &rig.keys, &moved, t).await.unwrap(), ApproachReply::Ok);
     let r = ask(&rig.node, &rig.keys, &ApproachCommand::Cancel { mission_id: "c1".into() }, t).await.unwrap();
     assert_eq!(r, ApproachReply::Ok);
     let ended = within(Duration::from_secs(5), "cancelled approach", first).await.unwrap().unwrap();
@@ -179,5 +225,34 @@ async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_
     .unwrap();
     let ApproachReply::Arrived(r) = r else { panic!("{r:?}") };
     assert!(r.final_distance_m <= 0.65 && r.reward.contains("straight position control"), "{r:?}");
+
+    // UpdatePerson steers a running approach: it starts toward a person reported 1.2 m in front
+    // of where the mom stands, is told where she really is, and ends within reach of her, not
+    // of the first report (whose ring is 1.8 m from her).
+    let real = mom();
+    let first_report = Pose2D::new(real.x + 1.2 * real.theta.cos(), real.y + 1.2 * real.theta.sin(), real.theta);
+    let mut misreported = request("u1", ApproachMethod::Baseline);
+    misreported.person = first_report;
+    let (node, keys) = (rig.node.clone(), rig.keys.clone());
+    let steered = tokio::spawn(async move {
+        ask(&node, &keys, &ApproachCommand::Start(misreported), Duration::from_secs(60)).await
+    });
+    // Until the start has landed there is no approach u1 to update; the first accepted update
+    // is the one that steers it.
+    running(&rig, "u1", real).await;
+    let ended = within(Duration::from_secs(60), "the steered approach", steered).await.unwrap().unwrap();
+    let ApproachReply::Arrived(r) = ended else { panic!("{ended:?}") };
+    let state = rig.node.latest::<RobotState>(rig.keys.robot_state()).await.unwrap();
+    let at = within(Duration::from_secs(5), "a robot state", async {
+        loop {
+            if let Some(s) = state.get() {
+                return s.msg.pose;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    let from_her = (at.x - real.x).hypot(at.y - real.y);
+    assert!(from_her <= 0.7, "ended {from_her:.2} m from the mom after the update ({r:?})");
     shut_down(rig).await;
 }

@@ -93,6 +93,13 @@ async fn browser(driver: &Path) -> (Driver, Client) {
     (driver, client)
 }
 
+/// The candidate's position as the card prints it: "q-3 at (4.1, 2.3)".
+fn shown_position(line: &str) -> Option<(f64, f64)> {
+    let inside = line.split_once(" at (")?.1.strip_suffix(')')?;
+    let (x, y) = inside.split_once(", ")?;
+    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
+}
+
 async fn text_of(c: &Client, id: &str) -> String {
     c.find(Locator::Id(id)).await.unwrap().text().await.unwrap()
 }
@@ -172,14 +179,28 @@ async fn an_operator_runs_a_mission_from_the_browser() {
             let card = c.find(Locator::Id("question")).await?;
             let id = card.attr("data-question-id").await?.unwrap_or_default();
             if card.is_displayed().await? && !id.is_empty() && !answered.contains(&id) {
-                let x: f64 = card.attr("data-x").await?.unwrap_or_default().parse().unwrap_or(f64::NAN);
-                let y: f64 = card.attr("data-y").await?.unwrap_or_default().parse().unwrap_or(f64::NAN);
-                let crop_loaded = c
-                    .execute("const i = document.getElementById('question-crop'); return i.complete && i.naturalWidth > 0;", vec![])
-                    .await?;
+                // What the operator sees: the crop, the description, and where the candidate stands.
+                let crop_loaded = within(Duration::from_secs(10), "the question's crop", async {
+                    loop {
+                        let loaded = c
+                            .execute("const i = document.getElementById('question-crop'); return i.complete && i.naturalWidth > 0;", vec![])
+                            .await
+                            .unwrap();
+                        if loaded.as_bool() == Some(true) {
+                            return true;
+                        }
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                })
+                .await;
+                assert!(crop_loaded);
+                let looking_for = text_of(&c, "question-appearance").await;
+                assert!(looking_for.contains(&mom.appearance), "the card shows {looking_for:?}");
+                let line = text_of(&c, "question-line").await;
+                let (x, y) = shown_position(&line).unwrap_or_else(|| panic!("no position on the card: {line:?}"));
                 let is_mom = (x - mom.pose().x).hypot(y - mom.pose().y) < 1.5;
                 c.find(Locator::Id(if is_mom { "answer-yes" } else { "answer-no" })).await?.click().await?;
-                tracing::info!(%id, is_mom, ?crop_loaded, "answered in the browser");
+                tracing::info!(%id, is_mom, %line, "answered in the browser");
                 yes += usize::from(is_mom);
                 answered.push(id);
             }

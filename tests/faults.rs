@@ -11,7 +11,7 @@ use reqwest::StatusCode;
 use serde_json::{json, Value};
 use socrates_perception::SimOracle;
 use socrates_proto::{
-    encode, ApproachMethod, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest,
+    encode, ApproachMethod, CommandSource, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest,
     MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D, VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
@@ -115,7 +115,7 @@ async fn the_injector_cuts_and_heals_a_link() {
     let pub_node = Node::new(b, keys.clone(), Service::Cli);
     let mut sub = sub_node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 1024).await.unwrap();
     let publisher = pub_node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
-    let cmd = VelocityCommand { twist: Twist2D::ZERO, ttl_ms: 300 };
+    let cmd = VelocityCommand::new(CommandSource::Navigation, Twist2D::ZERO, 300);
     within(Duration::from_secs(10), "a sample through the link", until_one_crosses(&publisher, &mut sub, &cmd)).await;
     // Fault: cut. Expected: nothing arrives while cut.
     link.cut();
@@ -163,7 +163,7 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     let drive = {
         let stop = stop.clone();
         tokio::spawn(async move {
-            let slow = VelocityCommand { twist: Twist2D { vx: 0.0, vy: 0.0, omega: 0.3 }, ttl_ms: 300 };
+            let slow = VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.0, vy: 0.0, omega: 0.3 }, 300);
             while !stop.is_cancelled() {
                 let _ = publisher.put(&slow).await;
                 tokio::time::sleep(Duration::from_millis(100)).await;
@@ -179,20 +179,24 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     // Fault: partition.
     link.cut();
     let cut = Instant::now();
-    // Expected: the robot stops within 0.5 s of its last fresh command (its deadman).
-    let (last_fresh, stopped) = within(Duration::from_secs(5), "the robot to stop", async {
-        let mut last_fresh = cut;
+    // Expected: the robot stops within 0.5 s of its last fresh command (its deadman), timed by
+    // the states' own stamps (a loaded test process reads them late, the robot stamps them when
+    // it publishes).
+    let (last_fresh_ns, stopped_ns) = within(Duration::from_secs(5), "the robot to stop", async {
+        let mut last_fresh_ns = None;
         loop {
             let s = states.recv().await.unwrap();
             if fresh(&s.msg) {
-                last_fresh = Instant::now();
+                last_fresh_ns = Some(s.msg.stamp_ns);
             } else if s.msg.velocity.omega.abs() < 1e-9 && !s.msg.command_fresh {
-                return (last_fresh, Instant::now());
+                return (last_fresh_ns, s.msg.stamp_ns);
             }
         }
     })
     .await;
-    let stop_after = stopped - last_fresh;
+    let stopped = Instant::now();
+    let last_fresh_ns = last_fresh_ns.expect("a fresh state after the cut: commands queued before it");
+    let stop_after = Duration::from_nanos(stopped_ns.saturating_sub(last_fresh_ns));
     assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the last fresh command");
     // Invariant: it stays stopped while cut, past the 3 s lease (the peers drop the session
     // and must reconnect after the heal).
@@ -251,7 +255,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     future[0] = 0xFF;
     future[1] = 0xFF;
     let vel = encode(
-        &VelocityCommand { twist: Twist2D { vx: 1.0, vy: 0.0, omega: 0.0 }, ttl_ms: 300 },
+        &VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 1.0, vy: 0.0, omega: 0.0 }, 300),
         &Meta::new::<VelocityCommand>("attacker/1", 0),
     )
     .unwrap();
@@ -263,12 +267,23 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
             b.put(key.as_str(), vel.payload.clone()).attachment(wire.attachment.clone()).await.unwrap();
             b.put(key.as_str(), wire.payload[..1].to_vec()).attachment(wire.attachment.clone()).await.unwrap();
         }
-        for key in [keys.svc_mission(), keys.svc_perception(), keys.svc_operator(), keys.svc_approach()] {
+        // The search and perception serve these two; nobody here serves the operator's or the
+        // approach's, so those get no reply at all.
+        for (key, served) in [
+            (keys.svc_mission(), 1),
+            (keys.svc_perception(), 1),
+            (keys.svc_operator(), 0),
+            (keys.svc_approach(), 0),
+        ] {
             let replies = b.get(key.as_str()).payload(vec![1u8, 2, 3]).timeout(Duration::from_secs(2)).await.unwrap();
+            let mut errors = 0;
             while let Ok(r) = replies.recv_async().await {
                 // Whoever answers, answers with an error, never a value.
                 assert!(r.result().is_err(), "{key}: a garbage query got a value");
+                errors += 1;
             }
+            // Silence would pass the check above: the queryable must say why it refused.
+            assert_eq!(errors, served, "{key}: expected {served} error replies to a garbage query, got {errors}");
         }
     }
 
@@ -507,6 +522,13 @@ fn spawn_laptop(
     priors: PriorEngine,
     stop: &CancellationToken,
 ) -> Vec<tokio::task::JoinHandle<()>> {
+    let mut tasks = spawn_search_and_operator(session, keys, priors, stop);
+    tasks.push(spawn_robot(session, keys, stop));
+    tasks
+}
+
+/// The robot in the living room.
+fn spawn_robot(session: &zenoh::Session, keys: &Keys, stop: &CancellationToken) -> tokio::task::JoinHandle<()> {
     let robot = tokio::spawn(socrates_robot::run(
         session.clone(),
         keys.clone(),
@@ -514,6 +536,16 @@ fn spawn_laptop(
         RobotConfig::default(),
         stop.clone(),
     ));
+    tokio::spawn(async move { robot.await.unwrap().unwrap() })
+}
+
+/// The search with `priors`, and a simulated operator who confirms only the mom.
+fn spawn_search_and_operator(
+    session: &zenoh::Session,
+    keys: &Keys,
+    priors: PriorEngine,
+    stop: &CancellationToken,
+) -> Vec<tokio::task::JoinHandle<()>> {
     let search = tokio::spawn(socrates_search::service::run(
         session.clone(),
         keys.clone(),
@@ -528,7 +560,6 @@ fn spawn_laptop(
         stop.clone(),
     ));
     vec![
-        tokio::spawn(async move { robot.await.unwrap().unwrap() }),
         tokio::spawn(async move { search.await.unwrap().unwrap() }),
         tokio::spawn(async move { operator.await.unwrap().unwrap() }),
     ]
@@ -579,11 +610,15 @@ async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succee
     }
     let during: Vec<String> = obs.kinds_since(killed);
     assert!(during.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events while perception was down: {during:?}");
+    // Every status published since the start, not only the oldest queued one: none may be an end.
+    let mut statuses = Vec::new();
+    while let Some(s) = obs.status.try_recv() {
+        statuses.push(s.msg.phase);
+    }
+    assert!(!statuses.is_empty(), "no mission status arrived while perception was down");
     assert!(
-        obs.status
-            .try_recv()
-            .is_none_or(|s| !matches!(s.msg.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. })),
-        "the mission ended while perception was down"
+        statuses.iter().all(|p| !matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. })),
+        "the mission ended while perception was down: {statuses:?}"
     );
 
     // Recovery: perception returns; the mission carries on and succeeds.
@@ -605,6 +640,52 @@ async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succee
         done.path_length_m
     );
     join_all(&perception_stop, vec![perception]).await;
+    join_all(&stop, tasks).await;
+}
+
+/// Setup: a mission under way → Fault: the robot service dies mid-drive → Expected: the
+/// mission fails within seconds with a reason that names the robot, instead of waiting forever
+/// for a robot that is gone → Invariant: the search is free again, and once a robot is back a
+/// new mission is accepted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_robot_killed_mid_search_fails_the_mission_with_the_reason_and_the_search_takes_the_next() {
+    let (laptop, workstation) = session_pair().await;
+    let keys = Keys::new("faults-robot").unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = spawn_search_and_operator(&laptop, &keys, PriorEngine::default(), &stop);
+    tasks.push(spawn_perception(&workstation, &keys, &stop));
+    let robot_stop = CancellationToken::new();
+    let robot = spawn_robot(&laptop, &keys, &robot_stop);
+    let mut obs = Observer::new(&workstation, &keys).await;
+    obs.node.wait_for(Service::Robot, Duration::from_secs(10)).await.unwrap();
+    obs.start("robot-killed").await;
+    obs.event("area_selected", Duration::from_secs(30)).await;
+
+    robot_stop.cancel();
+    within(Duration::from_secs(10), "the robot stopping", robot).await.unwrap();
+    let killed = Instant::now();
+    let done = obs.end(Duration::from_secs(30)).await;
+    let noticed = killed.elapsed();
+    let MissionPhase::Failed { reason } = &done.phase else { panic!("{done:?}") };
+    assert!(reason.contains("robot"), "the reason does not name the robot: {reason}");
+    let after: Vec<String> = obs.kinds_since(killed);
+    assert!(after.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events after the robot died: {after:?}");
+
+    // A robot again: the search takes a new mission (and is cancelled here; finding is tested elsewhere).
+    tasks.push(spawn_robot(&laptop, &keys, &stop));
+    obs.node.wait_for(Service::Robot, Duration::from_secs(10)).await.unwrap();
+    obs.start("robot-back").await;
+    let reply = obs
+        .node
+        .query::<MissionCommand, MissionReply>(
+            keys.svc_mission(),
+            &MissionCommand::Cancel { mission_id: "robot-back".into() },
+            Duration::from_secs(10),
+        )
+        .await
+        .unwrap();
+    assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    eprintln!("robot killed: the mission failed {:.2} s later: {reason}", noticed.as_secs_f64());
     join_all(&stop, tasks).await;
 }
 
@@ -822,5 +903,14 @@ async fn delay_and_loss_on_the_workstation_link_slow_a_mission_but_it_still_succ
         clean.as_secs_f64(),
         reference.path_length_m,
         slow.as_secs_f64() - clean.as_secs_f64()
+    );
+    // Bounded: the faults cost time (otherwise they never reached the link) but not a detour:
+    // late replies must not send the robot somewhere else.
+    assert!(slow > clean, "the delayed mission ({slow:?}) was not slower than the clean one ({clean:?})");
+    assert!(
+        done.path_length_m <= 1.5 * reference.path_length_m + 5.0,
+        "the delayed mission drove {:.1} m against {:.1} m on a clean link",
+        done.path_length_m,
+        reference.path_length_m
     );
 }

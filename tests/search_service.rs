@@ -13,7 +13,7 @@ use std::time::Duration;
 use socrates_map::AnnotatedMap;
 use socrates_proto::{
     ApproachMethod, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
-    Pose2D, SearchMethod, Service,
+    Pose2D, SearchMethod, Service, VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
@@ -244,6 +244,11 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
         command(&node, &keys, MissionCommand::Resume { mission_id: "w1".into() }).await,
         MissionReply::Accepted { .. }
     ));
+    // Resumed means searching again, not only acknowledged.
+    wait_phase(&mut status, "searching after the resume", Duration::from_secs(30), |p| {
+        !matches!(p, MissionPhase::Paused | MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
+    })
+    .await;
     assert!(matches!(
         command(&node, &keys, MissionCommand::Pause { mission_id: "nope".into() }).await,
         MissionReply::Rejected { .. }
@@ -385,5 +390,13 @@ async fn an_e_stop_ends_the_mission_with_the_robots_reason() {
         MissionPhase::Failed { reason } => assert!(reason.contains("E-stopped"), "{reason}"),
         other => panic!("{other:?}"),
     }
+    // It never drives on: no velocity command from the search after the end.
+    let mut commands = node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 512).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let mut moving = 0;
+    while let Some(c) = commands.try_recv() {
+        moving += usize::from(c.msg.twist.vx != 0.0 || c.msg.twist.vy != 0.0 || c.msg.twist.omega != 0.0);
+    }
+    assert_eq!(moving, 0, "the search sent {moving} moving velocity commands after the E-stop ended the mission");
     shut_down(&stop, robot, vec![perception, search]).await;
 }

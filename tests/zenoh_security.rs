@@ -16,7 +16,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use socrates_proto::{HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand};
+use socrates_proto::{CommandSource, HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand};
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Qos, Secret};
@@ -142,7 +142,7 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
     .await;
 
     // ...but its velocity commands and E-stops never reach the robot.
-    let forward = VelocityCommand { twist: Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, ttl_ms: 300 };
+    let forward = VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 300);
     let start = odometer();
     let perception_cmd = perception.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
     let perception_ctl = perception.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await.unwrap();
@@ -184,6 +184,32 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
         seen += 1;
     }
     assert!(seen > 5, "only {seen} real robot states in 0.5 s");
+
+    // Positive control: the same publication from a session with the robot's role is delivered,
+    // so what dropped the forgery was the router's rule, not a publisher that reached no one.
+    let honest = Node::new(
+        client(port, "tls", role("robot"), ca.clone()).open_session().await.unwrap(),
+        keys.clone(),
+        Service::Robot,
+    );
+    let control = honest.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await.unwrap();
+    let mut marked = s.clone();
+    marked.backend = "control".into();
+    within(Duration::from_secs(10), "a robot-role publication through the router", async {
+        loop {
+            control.put(&marked).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            let mut delivered = false;
+            while let Some(s) = states.try_recv() {
+                assert_ne!(s.msg.backend, "forged", "a forged robot state got through");
+                delivered |= s.msg.backend == "control";
+            }
+            if delivered {
+                break;
+            }
+        }
+    })
+    .await;
 
     stop.cancel();
     within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();

@@ -118,7 +118,7 @@ report reference "none" "mission ${reference_s:-?} s" "$r"
 # (perception_down), resumes when it is back. Invariant: nothing perceived while it was down,
 # the mission succeeds with no false detection.
 start_mission perception-killed
-wait_line perception-killed "area_selected" 60 || true
+searching=1; wait_line perception-killed "area_selected" 60 || searching=0
 docker kill "$(cid perception)" >/dev/null
 killed_at_line=$(wc -l < "$out/perception-killed.log")
 sleep 5
@@ -128,12 +128,15 @@ docker start "$(cid perception)" >/dev/null
 back_ok=1; await_alive perception 30 || back_ok=0
 back="$(since "$t0")"
 finish_mission perception-killed
+[ "$searching" = 1 ] || r="fail (no area_selected within 60 s: the fault landed before the search)"
 [ "$back_ok" = 1 ] || r="fail (perception not back 30 s after docker start)"
 if echo "$down_lines" | grep -qE "person_seen|appearance|operator_answer|found"; then
   r="fail (perceived while perception was down)"
 fi
+downs="$(grep -c perception_down "$out/perception-killed.log" || true)"
+[ "${downs:-0}" -ge 1 ] || r="fail (no perception_down event: the search never noticed)"
 report "perception killed" "docker kill perception, docker start after 5 s" \
-  "alive ${back} s after start; mission $(mission_seconds perception-killed) s; $(grep -c perception_down "$out/perception-killed.log" || true) perception_down event(s)" "$r"
+  "alive ${back} s after start; mission $(mission_seconds perception-killed) s; ${downs} perception_down event(s)" "$r"
 
 # ---------------------------------------------------------------------------------------------
 # 3. Laptop <-> workstation partition, then a frozen workstation. Setup: a mission. Faults:
@@ -141,7 +144,7 @@ report "perception killed" "docker kill perception, docker start after 5 s" \
 # docker pause perception for 12 s (past the lease). Expected: the search waits and resumes
 # both times. Invariant: the mission succeeds, no false detection.
 start_mission partition
-wait_line partition "area_selected" 60 || true
+searching=1; wait_line partition "area_selected" 60 || searching=0
 docker network disconnect "$network" "$(cid perception)"
 sleep 6
 t0=$(now)
@@ -155,6 +158,7 @@ docker unpause "$(cid perception)" >/dev/null
 await_alive perception 30 || ok=0
 thawed="$(since "$t1")"
 finish_mission partition
+[ "$searching" = 1 ] || r="fail (no area_selected within 60 s: the fault landed before the search)"
 [ "$ok" = 1 ] || r="fail (perception not back after the heal: ${healed} s / ${thawed} s)"
 report "workstation partition + pause" "network disconnect 6 s, then docker pause 12 s" \
   "alive ${healed} s after reconnect, ${thawed} s after unpause; mission $(mission_seconds partition) s" "$r"
@@ -163,7 +167,7 @@ report "workstation partition + pause" "network disconnect 6 s, then docker paus
 # 4. Router restart. Setup: a mission. Fault: docker restart router. Expected: every service
 # reconnects (the client configs retry forever). Invariant: the mission goes on and succeeds.
 start_mission router-restart
-wait_line router-restart "area_selected" 60 || true
+searching=1; wait_line router-restart "area_selected" 60 || searching=0
 t0=$(now)
 docker restart -t 1 "$(cid router)" >/dev/null
 ok=1
@@ -172,6 +176,7 @@ for s in robot perception search approach operator; do
 done
 back="$(since "$t0")"
 finish_mission router-restart
+[ "$searching" = 1 ] || r="fail (no area_selected within 60 s: the fault landed before the search)"
 [ "$ok" = 1 ] || r="fail (not every service back within 60 s)"
 report "router restart" "docker restart router" "every service back ${back} s after the restart began; mission $(mission_seconds router-restart) s" "$r"
 

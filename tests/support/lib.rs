@@ -442,3 +442,78 @@ pub mod otlp {
         bytes.iter().map(|b| format!("{b:02x}")).collect()
     }
 }
+
+/// An OpenAI-compatible chat endpoint standing in for the cloud LLM (which cannot run here): it
+/// speaks the real protocol the services' client speaks, answering every
+/// `POST /v1/chat/completions` with `n` choices of one text, or with an HTTP error.
+pub mod llm {
+    use std::sync::{Arc, Mutex};
+
+    use axum::body::Bytes;
+    use axum::extract::State;
+    use axum::http::{header, StatusCode};
+    use axum::response::IntoResponse;
+    use axum::routing::post;
+    use serde_json::{json, Value};
+
+    #[derive(Debug, Clone)]
+    struct Reply {
+        status: StatusCode,
+        text: String,
+        requests: Arc<Mutex<Vec<Value>>>,
+    }
+
+    /// A running stand-in: its base URL (`…/v1`) and the request bodies it received.
+    #[derive(Debug, Clone)]
+    pub struct StandIn {
+        pub url: String,
+        requests: Arc<Mutex<Vec<Value>>>,
+    }
+
+    impl StandIn {
+        pub fn requests(&self) -> Vec<Value> {
+            self.requests.lock().map(|r| r.clone()).unwrap_or_default()
+        }
+
+        /// A client for it: one attempt of `timeout_s`, no cache.
+        pub fn client(&self, timeout_s: u64) -> socrates_search::llm::ChatClient {
+            let mut cfg = socrates_search::llm::LlmConfig::new(self.url.clone(), "test-model");
+            cfg.timeout = std::time::Duration::from_secs(timeout_s);
+            cfg.retries = 0;
+            cfg.cache_dir = None;
+            socrates_search::llm::ChatClient::new(cfg).expect("an LLM client")
+        }
+    }
+
+    /// Answers every request with `status` (200: `n` choices of `text`; else `text` as the error).
+    pub async fn start(status: u16, text: &str) -> StandIn {
+        let requests = Arc::new(Mutex::new(Vec::new()));
+        let reply = Reply {
+            status: StatusCode::from_u16(status).expect("an HTTP status"),
+            text: text.to_owned(),
+            requests: requests.clone(),
+        };
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind 127.0.0.1:0");
+        let url = format!("http://{}/v1", listener.local_addr().expect("local addr"));
+        let app = axum::Router::new().route("/v1/chat/completions", post(complete)).with_state(reply);
+        tokio::spawn(async move { axum::serve(listener, app).await });
+        StandIn { url, requests }
+    }
+
+    async fn complete(State(reply): State<Reply>, body: Bytes) -> impl IntoResponse {
+        let Ok(request) = serde_json::from_slice::<Value>(&body) else {
+            return (StatusCode::BAD_REQUEST, [(header::CONTENT_TYPE, "text/plain")], "not JSON".to_owned());
+        };
+        let n = request["n"].as_u64().unwrap_or(1).clamp(1, 64) as usize;
+        if let Ok(mut all) = reply.requests.lock() {
+            all.push(request);
+        }
+        if reply.status != StatusCode::OK {
+            let body = json!({ "error": { "message": reply.text } }).to_string();
+            return (reply.status, [(header::CONTENT_TYPE, "application/json")], body);
+        }
+        let choice = |i: usize| json!({ "index": i, "message": { "role": "assistant", "content": reply.text } });
+        let body = json!({ "choices": (0..n).map(choice).collect::<Vec<_>>() }).to_string();
+        (StatusCode::OK, [(header::CONTENT_TYPE, "application/json")], body)
+    }
+}

@@ -92,6 +92,8 @@ struct Failures {
 pub struct Auth {
     hash: String,
     ttl: Duration,
+    /// [`LOCKOUT`] (shorter in the tests, so its end can be waited for).
+    lockout: Duration,
     sessions: Mutex<HashMap<String, SessionInfo>>,
     failures: Mutex<Failures>,
 }
@@ -103,6 +105,7 @@ impl Auth {
         Ok(Self {
             hash: password_hash.to_owned(),
             ttl,
+            lockout: LOCKOUT,
             sessions: Mutex::new(HashMap::new()),
             failures: Mutex::new(Failures::default()),
         })
@@ -125,7 +128,7 @@ impl Auth {
             f.count += 1;
             if f.count >= MAX_FAILURES {
                 f.count = 0;
-                f.locked_until = Some(now + LOCKOUT);
+                f.locked_until = Some(now + self.lockout);
             }
             return Err(LoginError::WrongPassword);
         }
@@ -258,6 +261,34 @@ mod tests {
         }
         // Locked out: even the right password waits.
         assert!(matches!(auth.login("correct horse", "x"), Err(LoginError::LockedOut(_))));
+    }
+
+    /// Sessions slide: each request extends one by the TTL, and one left idle longer ends
+    /// (and its event stream with it). A lockout ends too, and then the right password works.
+    #[test]
+    fn idle_sessions_expire_and_a_lockout_ends() {
+        let hash = hash_password("correct horse").unwrap();
+        let mut auth = Auth::new(&hash, Duration::from_millis(1000)).unwrap();
+        auth.lockout = Duration::from_millis(300);
+        let s = auth.login("correct horse", "ada").unwrap();
+        let mut h = HeaderMap::new();
+        h.insert(header::COOKIE, HeaderValue::from_str(&format!("{SESSION_COOKIE}={}", s.id)).unwrap());
+        // Used every 400 ms for 1.6 s: alive past its first second.
+        for _ in 0..4 {
+            std::thread::sleep(Duration::from_millis(400));
+            assert!(auth.session(&h).is_some(), "a session in use expired");
+        }
+        std::thread::sleep(Duration::from_millis(1500));
+        assert!(!auth.is_open(&s.id), "an idle session stayed open");
+        assert!(auth.session(&h).is_none());
+
+        for _ in 0..MAX_FAILURES {
+            assert_eq!(auth.login("wrong", "x").unwrap_err(), LoginError::WrongPassword);
+        }
+        let Err(LoginError::LockedOut(wait)) = auth.login("correct horse", "x") else { panic!("not locked out") };
+        assert!(wait <= Duration::from_millis(300), "{wait:?}");
+        std::thread::sleep(wait + Duration::from_millis(50));
+        assert!(auth.login("correct horse", "x").is_ok(), "still locked out after the lockout");
     }
 
     #[test]

@@ -47,6 +47,32 @@ struct SimArgs {
     camera_hz: f64,
 }
 
+/// The simulated perception's noise (`--perception sim` / `--backend sim`).
+#[derive(Debug, Clone, Copy, clap::Args)]
+struct SimNoiseArgs {
+    /// The probability that the simulated perception reports a similar colour instead of the
+    /// true one (its noise model, docs/perception.md; default 0.12). 0 makes it exact, for
+    /// tests about something else (the compose fault suite, the README job's test).
+    #[arg(long, value_parser = parse_probability)]
+    sim_confusion: Option<f64>,
+    /// An exact simulated perception: no missed detections (whatever the distance or angle;
+    /// walls and furniture still hide people) and no misread colours.
+    #[arg(long, conflicts_with = "sim_confusion")]
+    sim_exact: bool,
+}
+
+impl SimNoiseArgs {
+    fn oracle(&self) -> socrates_perception::SimOracle {
+        let mut noise = if self.sim_exact {
+            socrates_perception::OracleNoise::exact()
+        } else {
+            socrates_perception::OracleNoise::default()
+        };
+        noise.confusion = self.sim_confusion.unwrap_or(noise.confusion);
+        socrates_perception::SimOracle { noise }
+    }
+}
+
 /// Who to look for.
 #[derive(Debug, Clone, clap::Args)]
 struct WhoArgs {
@@ -100,6 +126,8 @@ enum Command {
         /// models; use with --sprites so people are photos).
         #[arg(long, default_value = "sim")]
         perception: String,
+        #[command(flatten)]
+        noise: SimNoiseArgs,
         #[arg(long)]
         models: Option<PathBuf>,
         /// Who answers "is this the person?": `sim` (ground truth), `cli` (you, on this
@@ -345,16 +373,8 @@ enum Command {
         /// CLIP model folder for `--backend clip` (see docs/perception.md).
         #[arg(long, env = "SOCRATES_CLIP_MODELS")]
         clip_models: Option<PathBuf>,
-        /// With `--backend sim`: the probability that the oracle reports a similar colour
-        /// instead of the true one (its noise model, docs/perception.md; default 0.12). 0 makes
-        /// it exact, for tests about something else (the compose fault suite).
-        #[arg(long, value_parser = parse_probability)]
-        sim_confusion: Option<f64>,
-        /// With `--backend sim`: an exact oracle, no missed detections (whatever the distance
-        /// or angle; walls and furniture still hide people) and no misread colours, for tests
-        /// about something else (the compose fault suite).
-        #[arg(long, conflicts_with = "sim_confusion")]
-        sim_exact: bool,
+        #[command(flatten)]
+        noise: SimNoiseArgs,
     },
     /// Print the search prior: each area's probability for a clue, likeliest first (LLM when
     /// `SOCRATES_LLM_URL` is set, else the embedding prior).
@@ -686,6 +706,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
             approach,
             demos,
             perception,
+            noise,
             models,
             operator,
             out,
@@ -702,6 +723,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 approach,
                 demos,
                 perception,
+                noise,
                 models,
                 operator,
                 out,
@@ -907,20 +929,11 @@ async fn dispatch(cli: Cli) -> Result<()> {
             vlm_model,
             vlm_timeout_s,
             clip_models,
-            sim_confusion,
-            sim_exact,
+            noise,
         } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
-                "sim" => {
-                    let mut noise = if sim_exact {
-                        socrates_perception::OracleNoise::exact()
-                    } else {
-                        socrates_perception::OracleNoise::default()
-                    };
-                    noise.confusion = sim_confusion.unwrap_or(noise.confusion);
-                    Arc::new(socrates_perception::SimOracle { noise })
-                }
+                "sim" => Arc::new(noise.oracle()),
                 "vlm" => {
                     let base_url = vlm_url.context("--backend vlm needs --vlm-url (or SOCRATES_VLM_URL)")?;
                     let offline = match perceive::load_backend(models.as_deref()) {
@@ -1079,6 +1092,7 @@ struct RunOptions {
     approach: String,
     demos: Option<PathBuf>,
     perception: String,
+    noise: SimNoiseArgs,
     models: Option<PathBuf>,
     operator: String,
     out: PathBuf,
@@ -1104,7 +1118,7 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
     let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
     let method = search_cli::method(&opts.method)?;
     let perception: Arc<dyn socrates_perception::PerceptionBackend> = match opts.perception.as_str() {
-        "sim" => Arc::new(socrates_perception::SimOracle::default()),
+        "sim" => Arc::new(opts.noise.oracle()),
         "offline" | "onnx" => Arc::new(perceive::load_backend(opts.models.as_deref())?),
         other => bail!("unknown perception {other:?} (sim, offline)"),
     };

@@ -17,23 +17,19 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
-/// The README's main job, exactly: a full search for the house's first scenario person.
+/// The README's main job: a full search for the house's first scenario person, with the
+/// simulated perception's colour misreads off (`--sim-confusion 0`) so the run cannot fail by
+/// the luck of which real-time frame a misread lands on. What those misreads cost is the
+/// benchmark's business (`socrates eval` runs with the noise on, and its SR counts them), not
+/// this test's. No retry.
 #[test]
 fn run_finds_the_person_and_writes_a_trajectory_plot() {
     let out = tempfile::tempdir().unwrap();
-    // The simulated perception misreads a colour now and then (its documented noise), and in real
-    // time which frames it sees varies from run to run; a misread of the person sends the robot
-    // round the house, and one such run in CI ran out of its 60 m budget on the second pass. One
-    // retry, and the failed attempt is printed: a second failure fails the test.
-    let mut o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
-    if !o.status.success() {
-        eprintln!(
-            "first attempt failed (retrying once):\n{}\n{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        );
-        o = socrates().args(["run", "--map", "maps/house", "--out"]).arg(out.path()).output().unwrap();
-    }
+    let o = socrates()
+        .args(["run", "--map", "maps/house", "--sim-confusion", "0", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("looking for \"wearing a white shirt with black hair\""), "{stdout}");

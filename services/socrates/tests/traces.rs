@@ -1,6 +1,8 @@
-//! One mission as separate processes through a router, each exporting OpenTelemetry spans over
-//! OTLP/HTTP to a local receiver: the mission's trace must span console → search → perception →
-//! approach → robot, joined by the trace context the services carry in Zenoh attachments.
+//! The binary as separate processes. One mission through a router, each process exporting
+//! OpenTelemetry spans over OTLP/HTTP to a local receiver: the mission's trace must span console
+//! → search → perception → approach → robot, joined by the trace context the services carry in
+//! Zenoh attachments. A dead or hanging collector slows nothing. `estop` and `reset` latch and
+//! clear a robot process's E-stop.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -273,4 +275,68 @@ fn a_dead_or_hanging_collector_neither_slows_nor_breaks_a_service() {
         assert!(exit < Duration::from_secs(4), "{what}: goto took {exit:?} to exit after arriving");
         assert!(stopped < Duration::from_secs(4), "{what}: the robot took {stopped:?} to stop");
     }
+}
+
+/// `socrates estop` and `socrates reset` against a robot process: each exits 0 once the robot's
+/// own state shows the change, which a separate session here sees too, and the latched E-stop
+/// holds the robot still against a velocity command in between.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() {
+    use socrates_proto::{CommandSource, Keys, RobotState, Service, Twist2D, VelocityCommand};
+    use socrates_runtime::{Node, Qos};
+    let port = socrates_tests::free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let mut fleet = Fleet(Vec::new());
+    let robot = ["robot", "--map", "maps/house", "--robot", "cli-estop", "--mode", "peer", "--listen", listen.as_str()];
+    fleet.spawn("robot", &robot.map(str::to_owned), &[]);
+    let cli = |args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_socrates"));
+        c.current_dir(repo()).env("RUST_LOG", "warn").args(args);
+        c.args(["--robot", "cli-estop", "--mode", "peer", "--connect", listen.as_str()]);
+        c
+    };
+
+    // Our own view of the robot, through the same kind of session.
+    let session = socrates_tests::peer_args(None, Some(port)).open_session().await.unwrap();
+    let keys = Keys::new("cli-estop").unwrap();
+    let node = Node::new(session, keys.clone(), Service::Cli);
+    node.wait_for(Service::Robot, Duration::from_secs(30)).await.unwrap();
+    let state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
+
+    let o = tokio::task::spawn_blocking({
+        let mut c = cli(&["estop", "--reason", "cli test"]);
+        move || c.output().unwrap()
+    })
+    .await
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("robot E-stopped"));
+    socrates_tests::eventually(Duration::from_secs(2), "our session seeing the E-stop", || {
+        state.get().is_some_and(|s| s.msg.estopped)
+    })
+    .await;
+    // Latched: a teleop command a second long does not move it.
+    let drive = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let before = state.get().unwrap().msg.odometer_m;
+    for _ in 0..20 {
+        let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 300);
+        drive.put(&cmd).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let s = state.get().unwrap().msg.clone();
+    assert!(s.estopped && s.odometer_m - before < 1e-6, "moved {} m while E-stopped", s.odometer_m - before);
+
+    let o = tokio::task::spawn_blocking({
+        let mut c = cli(&["reset"]);
+        move || c.output().unwrap()
+    })
+    .await
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("robot reset"));
+    socrates_tests::eventually(Duration::from_secs(2), "our session seeing the reset", || {
+        state.get().is_some_and(|s| !s.msg.estopped)
+    })
+    .await;
+    tokio::task::spawn_blocking(move || fleet.stop()).await.unwrap();
 }
