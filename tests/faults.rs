@@ -179,9 +179,12 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     // Fault: partition.
     link.cut();
     let cut = Instant::now();
-    // Expected: the robot stops within 0.5 s of its last fresh command (its deadman), timed by
-    // the states' own stamps (a loaded test process reads them late, the robot stamps them when
-    // it publishes).
+    let cut_ns = socrates_proto::now_ns();
+    // Expected: the robot stops within 0.5 s of the cut (nothing crosses after it, so its last
+    // command arrived before; the 300 ms deadman ends it), timed by the states' own stamps (a
+    // loaded test process reads them late, the robot stamps them when it publishes; both clocks
+    // are this machine's). Not from the robot's last "fresh" state: that is the gate's own view,
+    // and a gate that kept a command too long would move it along.
     let (last_fresh_ns, stopped_ns) = within(Duration::from_secs(5), "the robot to stop", async {
         let mut last_fresh_ns = None;
         loop {
@@ -197,7 +200,8 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     let stopped = Instant::now();
     let last_fresh_ns = last_fresh_ns.expect("a fresh state after the cut: commands queued before it");
     let stop_after = Duration::from_nanos(stopped_ns.saturating_sub(last_fresh_ns));
-    assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the last fresh command");
+    let stop_after_cut = Duration::from_nanos(stopped_ns.saturating_sub(cut_ns));
+    assert!(stop_after_cut <= Duration::from_millis(500), "stopped {stop_after_cut:?} after the cut");
     // Invariant: it stays stopped while cut, past the 3 s lease (the peers drop the session
     // and must reconnect after the heal).
     tokio::time::sleep(Duration::from_secs(4)).await;
@@ -213,7 +217,8 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     })
     .await;
     eprintln!(
-        "partition: stopped {:.0} ms after the last fresh command ({:.0} ms after the cut); driving again {:.2} s after the heal",
+        "partition: stopped {:.0} ms after the cut by the stamps ({:.0} ms after the last fresh state; the test read it {:.0} ms after the cut); driving again {:.2} s after the heal",
+        stop_after_cut.as_secs_f64() * 1e3,
         stop_after.as_secs_f64() * 1e3,
         (stopped - cut).as_secs_f64() * 1e3,
         healed.elapsed().as_secs_f64()
