@@ -34,8 +34,8 @@ fn config() -> impl bincode::config::Config {
 pub trait Message: Serialize + DeserializeOwned {
     /// Stable name of the message kind, carried in [`Meta::kind`] and used in errors.
     const KIND: &'static str;
-    /// Largest accepted payload for this kind.
-    const MAX_BYTES: usize = 1024 * 1024;
+    /// Largest accepted payload for this kind (no default: each kind says how big it may be).
+    const MAX_BYTES: usize;
 
     /// Checks values that the type system cannot (finite numbers, non-empty text...).
     fn validate(&self) -> Result<(), String> {
@@ -205,7 +205,10 @@ fn decode_meta(bytes: &[u8]) -> Result<Meta, DecodeError> {
     if version != WIRE_VERSION {
         return Err(DecodeError::WireVersion { found: version, expected: WIRE_VERSION });
     }
-    let cfg = bincode::config::standard().with_limit::<MAX_ATTACHMENT_BYTES>();
+    // The input is at most MAX_ATTACHMENT_BYTES already; bincode's limit counts the claimed
+    // allocations on top of the bytes read, so at 1× an attachment just under the limit was
+    // refused. 2× still stops a forged length prefix from allocating more than 8 KiB.
+    let cfg = bincode::config::standard().with_limit::<{ 2 * MAX_ATTACHMENT_BYTES }>();
     let (meta, used): (Meta, usize) =
         bincode::serde::decode_from_slice(body, cfg).map_err(|e| DecodeError::MalformedMeta(e.to_string()))?;
     if used != body.len() {

@@ -284,3 +284,95 @@ fn hex(bytes: &[u8]) -> String {
 
 const GOLDEN_VELOCITY: &str = "000000000000e03f000000000000d0bf000000000000f03ffb2c0103";
 const GOLDEN_STATE: &str = "000000000000f03f0000000000000040000000000000e03f00000000000000000000000000000000000000000000000000010000000000000008400373696d2a01010201000000000000e03f";
+
+/// An E-stop whose payload is exactly `len` bytes (its reason padded).
+fn estop_of_payload_len(len: usize) -> RobotControl {
+    let with = |n: usize| RobotControl::EStop { reason: "x".repeat(n) };
+    // 300 characters already take the 3-byte length prefix the padded reason will have.
+    let overhead = encode(&with(300), &meta::<RobotControl>()).unwrap().payload.len() - 300;
+    with(len - overhead)
+}
+
+/// The size limits hold to the byte, both ways: a payload of exactly a kind's limit is sent
+/// and received, one byte more is refused by the sender and by the receiver.
+#[test]
+fn payload_limits_are_exact_to_the_byte_on_both_sides() {
+    let at_limit = estop_of_payload_len(RobotControl::MAX_BYTES);
+    let wire = encode(&at_limit, &meta::<RobotControl>()).unwrap();
+    assert_eq!(wire.payload.len(), RobotControl::MAX_BYTES);
+    assert_eq!(decode::<RobotControl>(&wire.payload, Some(&wire.attachment)).unwrap().0, at_limit);
+    let over = estop_of_payload_len(RobotControl::MAX_BYTES + 1);
+    assert!(matches!(
+        encode(&over, &meta::<RobotControl>()),
+        Err(EncodeError::Oversize { size, max, .. }) if size == max + 1 && max == RobotControl::MAX_BYTES
+    ));
+    let mut long = wire.payload.clone();
+    long.push(0);
+    assert!(matches!(
+        decode::<RobotControl>(&long, Some(&wire.attachment)),
+        Err(DecodeError::Oversize { size, max, .. }) if size == max + 1
+    ));
+    // Camera frames may be as large as the global limit, 64 MiB, and not one byte larger.
+    assert_eq!(MAX_PAYLOAD_BYTES, 64 << 20);
+    let frame_meta = encode_meta_of::<CameraFrame>();
+    let big = vec![0u8; MAX_PAYLOAD_BYTES];
+    let err = decode::<CameraFrame>(&big, Some(&frame_meta)).unwrap_err();
+    assert!(!matches!(err, DecodeError::Oversize { .. }), "{err}");
+    let bigger = vec![0u8; MAX_PAYLOAD_BYTES + 1];
+    assert!(matches!(
+        decode::<CameraFrame>(&bigger, Some(&frame_meta)),
+        Err(DecodeError::Oversize { max, .. }) if max == MAX_PAYLOAD_BYTES
+    ));
+}
+
+/// An attachment naming kind `M` (the sender's meta is not checked against the payload).
+fn encode_meta_of<M: Message>() -> Vec<u8> {
+    encode(&RobotControl::Reset, &meta::<M>()).unwrap().attachment
+}
+
+/// Attachments: 4 KiB is accepted, a byte more is not; trailing bytes after a message are
+/// counted exactly; every rejection has its own stable label (the health's counters use them).
+#[test]
+fn attachment_limit_trailing_byte_count_and_labels() {
+    use socrates_proto::codec::MAX_ATTACHMENT_BYTES;
+    assert_eq!(MAX_ATTACHMENT_BYTES, 4096);
+    let wire = cmd_wire();
+    // Pad the source id until the attachment is exactly the limit.
+    let with_id = |n: usize| {
+        let m = Meta::new::<VelocityCommand>("s".repeat(n), 1);
+        encode(&VelocityCommand::new(CommandSource::Other, Twist2D::ZERO, 100), &m).unwrap()
+    };
+    let overhead = with_id(300).attachment.len() - 300;
+    let exact = with_id(MAX_ATTACHMENT_BYTES - overhead);
+    assert_eq!(exact.attachment.len(), MAX_ATTACHMENT_BYTES);
+    let ok = decode::<VelocityCommand>(&exact.payload, Some(&exact.attachment));
+    assert!(ok.is_ok(), "{ok:?}");
+    let over = with_id(MAX_ATTACHMENT_BYTES - overhead + 1);
+    let err = decode::<VelocityCommand>(&over.payload, Some(&over.attachment)).unwrap_err();
+    assert!(matches!(&err, DecodeError::MalformedMeta(m) if m.contains("over the limit")), "{err}");
+
+    let mut padded = wire.payload.clone();
+    padded.extend([0, 0, 0]);
+    let err = decode::<VelocityCommand>(&padded, Some(&wire.attachment)).unwrap_err();
+    assert!(matches!(err, DecodeError::TrailingBytes { extra: 3, .. }), "{err}");
+
+    let mut future = wire.attachment.clone();
+    future[..2].copy_from_slice(&9u16.to_le_bytes());
+    let rs = vec![0u8; 300];
+    let labels = [
+        decode::<VelocityCommand>(&wire.payload, None).unwrap_err().label(),
+        err.label(),
+        decode::<VelocityCommand>(&wire.payload, Some(&future)).unwrap_err().label(),
+        decode::<RobotState>(&wire.payload, Some(&wire.attachment)).unwrap_err().label(),
+        decode::<VelocityCommand>(&rs, Some(&wire.attachment)).unwrap_err().label(),
+        decode::<VelocityCommand>(&[0xff], Some(&wire.attachment)).unwrap_err().label(),
+        decode::<VelocityCommand>(&wire.payload, Some(&[1])).unwrap_err().label(),
+    ];
+    assert_eq!(
+        labels,
+        ["missing_meta", "trailing_bytes", "wire_version", "wrong_kind", "oversize", "malformed", "malformed_meta"]
+    );
+    let nan = VelocityCommand::new(CommandSource::Other, Twist2D { vx: f64::NAN, vy: 0.0, omega: 0.0 }, 100);
+    let payload = bincode::serde::encode_to_vec(nan, bincode::config::standard()).unwrap();
+    assert_eq!(decode::<VelocityCommand>(&payload, Some(&wire.attachment)).unwrap_err().label(), "invalid");
+}
