@@ -125,6 +125,13 @@ mod tests {
         let mut g = SafetyGate::new(MS(300), SpeedLimits::default());
         g.command(Twist2D { vx: 9.0, vy: -9.0, omega: 9.0 }, MS(200), MS(0));
         assert_eq!(g.output(MS(1)).twist, Twist2D { vx: 1.0, vy: -0.5, omega: 1.5 });
+        // Both signs of every axis, and a command inside the limits passes unchanged.
+        g.command(Twist2D { vx: -9.0, vy: 9.0, omega: -9.0 }, MS(200), MS(1));
+        assert_eq!(g.output(MS(1)).twist, Twist2D { vx: -1.0, vy: 0.5, omega: -1.5 });
+        let inside = Twist2D { vx: -0.4, vy: 0.2, omega: -0.7 };
+        g.command(inside, MS(200), MS(1));
+        assert_eq!(g.output(MS(1)).twist, inside);
+        g.command(Twist2D { vx: 9.0, vy: -9.0, omega: 9.0 }, MS(200), MS(1));
         assert!(!g.command(fwd(f64::NAN), MS(200), MS(2)));
         assert_eq!(g.output(MS(3)).twist.vx, 1.0, "a NaN command does not replace the last good one");
     }
@@ -133,12 +140,15 @@ mod tests {
     fn estop_latches_until_reset_and_reset_does_not_revive_motion() {
         let mut g = SafetyGate::new(MS(300), SpeedLimits::default());
         g.command(fwd(0.5), MS(200), MS(0));
+        assert_eq!(g.estop_reason(), None);
         g.estop("operator");
+        assert_eq!(g.estop_reason(), Some("operator"));
         let out = g.output(MS(1));
         assert!(out.estopped && out.twist == Twist2D::ZERO);
         assert!(!g.command(fwd(0.5), MS(200), MS(2)), "commands refused while stopped");
         assert_eq!(g.output(MS(3)).twist, Twist2D::ZERO);
         g.reset();
+        assert_eq!(g.estop_reason(), None);
         assert_eq!(g.output(MS(4)).twist, Twist2D::ZERO, "reset alone does not move");
         assert!(g.command(fwd(0.2), MS(200), MS(5)));
         assert_eq!(g.output(MS(6)).twist.vx, 0.2);
