@@ -694,6 +694,68 @@ async fn the_robot_killed_mid_search_fails_the_mission_with_the_reason_and_the_s
     join_all(&stop, tasks).await;
 }
 
+/// Setup: a mission driving the robot → Fault: the search service dies (its operator with
+/// it) → Expected: the robot stops within 0.5 s of the death (the 300 ms deadman ends the last
+/// command), and nothing drives it after → Invariant: a search service started again takes a
+/// new mission.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_takes_missions() {
+    let (laptop, workstation) = session_pair().await;
+    let keys = Keys::new("faults-search").unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = vec![spawn_robot(&laptop, &keys, &stop), spawn_perception(&workstation, &keys, &stop)];
+    let search_stop = CancellationToken::new();
+    let search = spawn_search_and_operator(&laptop, &keys, PriorEngine::default(), &search_stop);
+    let mut obs = Observer::new(&workstation, &keys).await;
+    let mut states = obs.node.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    obs.start("search-killed").await;
+    obs.event("area_selected", Duration::from_secs(30)).await;
+    let moving = |s: &RobotState| s.command_fresh && (s.velocity.vx.abs() > 0.01 || s.velocity.omega.abs() > 0.01);
+    within(Duration::from_secs(20), "the search driving the robot", async {
+        while !moving(&states.recv().await.unwrap().msg) {}
+    })
+    .await;
+
+    // Timed from before the kill: an upper bound on the robot's reaction.
+    let killed_ns = socrates_proto::now_ns();
+    search_stop.cancel();
+    for t in search {
+        within(Duration::from_secs(10), "the search stopping", t).await.unwrap();
+    }
+    let stopped = within(Duration::from_secs(5), "the robot to stop", async {
+        loop {
+            let s = states.recv().await.unwrap().msg;
+            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9 {
+                break s;
+            }
+        }
+    })
+    .await;
+    let stop_after = Duration::from_nanos(stopped.stamp_ns - killed_ns);
+    assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the search died");
+    // Nobody drives it afterwards: every later state is still.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    while let Some(s) = states.try_recv() {
+        assert!(!moving(&s.msg) || s.msg.stamp_ns < stopped.stamp_ns, "moved after the search died: {:?}", s.msg);
+    }
+
+    tasks.extend(spawn_search_and_operator(&laptop, &keys, PriorEngine::default(), &stop));
+    obs.start("search-back").await;
+    let reply = obs
+        .node
+        .query::<MissionCommand, MissionReply>(
+            keys.svc_mission(),
+            &MissionCommand::Cancel { mission_id: "search-back".into() },
+            Duration::from_secs(10),
+        )
+        .await
+        .unwrap();
+    assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    eprintln!("search killed: the robot stopped {:.0} ms after it, by the stamps", stop_after.as_secs_f64() * 1e3);
+    join_all(&stop, tasks).await;
+}
+
 /// An LLM endpoint that accepts connections and never answers.
 async fn hanging_llm() -> (u16, tokio::task::JoinHandle<()>) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
