@@ -756,6 +756,71 @@ async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_t
     join_all(&stop, tasks).await;
 }
 
+/// Setup: a mission whose approach is driving the robot → Fault: the approach service dies →
+/// Expected: the robot stops within 0.5 s of the death, and the mission fails at once with
+/// `approach_failed` naming the approach service, not after the approach's two-minute timeout.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops() {
+    let (laptop, workstation) = session_pair().await;
+    let keys = Keys::new("faults-approach").unwrap();
+    let stop = CancellationToken::new();
+    let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
+    tasks.push(spawn_perception(&workstation, &keys, &stop));
+    let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
+    let learned = socrates_approach::kdmrl::learn(
+        &demos,
+        &socrates_approach::StateGrid::paper(),
+        &socrates_approach::KdmrlParams::default(),
+    )
+    .unwrap();
+    let approach_stop = CancellationToken::new();
+    let approach = tokio::spawn(socrates_approach::service::run(
+        laptop.clone(),
+        keys.clone(),
+        socrates_approach::service::ApproachServiceConfig::new(maps()),
+        Arc::new(learned),
+        None,
+        approach_stop.clone(),
+    ));
+    let mut obs = Observer::new(&workstation, &keys).await;
+    let mut states = obs.node.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
+    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+    obs.node.wait_for(Service::Approach, Duration::from_secs(10)).await.unwrap();
+    obs.start("approach-killed").await;
+    let driving = |s: &RobotState| s.driver == Some(CommandSource::Approach) && s.command_fresh;
+    within(Duration::from_secs(120), "the approach driving the robot", async {
+        while !driving(&states.recv().await.unwrap().msg) {}
+    })
+    .await;
+
+    let killed_ns = socrates_proto::now_ns();
+    let killed = Instant::now();
+    approach_stop.cancel();
+    within(Duration::from_secs(10), "the approach stopping", approach).await.unwrap().unwrap();
+    let stopped = within(Duration::from_secs(5), "the robot to stop", async {
+        loop {
+            let s = states.recv().await.unwrap().msg;
+            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9 {
+                break s;
+            }
+        }
+    })
+    .await;
+    let stop_after = Duration::from_nanos(stopped.stamp_ns - killed_ns);
+    assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the approach died");
+    let done = obs.end(Duration::from_secs(20)).await;
+    let ended = killed.elapsed();
+    let MissionPhase::Failed { reason } = &done.phase else { panic!("{done:?}") };
+    assert!(reason.contains("approach"), "the reason does not name the approach: {reason}");
+    assert!(obs.seen.iter().any(|(_, e)| e.kind == "approach_failed"), "no approach_failed event");
+    eprintln!(
+        "approach killed: the robot stopped {:.0} ms after it; the mission failed {:.2} s after it: {reason}",
+        stop_after.as_secs_f64() * 1e3,
+        ended.as_secs_f64()
+    );
+    join_all(&stop, tasks).await;
+}
+
 /// An LLM endpoint that accepts connections and never answers.
 async fn hanging_llm() -> (u16, tokio::task::JoinHandle<()>) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
