@@ -468,3 +468,66 @@ fn eval_on_generated_buildings_reports_each_split_and_venue() {
         assert!(shortest.is_finite() && shortest > 0.0, "{line}");
     }
 }
+
+/// The dev photos (never the held-back ones): `SOCRATES_DATA`, set by `.ci/run`.
+fn dev_photos() -> PathBuf {
+    let data = std::env::var_os("SOCRATES_DATA").expect("SOCRATES_DATA (the labelled photos; .ci/run sets it)");
+    PathBuf::from(data).join("appearance/dev")
+}
+
+/// `perceive` on a real photo with the real models: it lists the people it found (with gaze),
+/// answers the question with its evidence, and writes the annotated image; bad input is refused
+/// with the reason. `appearance-eval` on a few labelled cases: the counts add up to the cases
+/// and their labels, in the JSON and in the per-case CSV.
+#[test]
+fn perceive_and_appearance_eval_on_real_photos() {
+    let photo = dev_photos().join("ccp_0009.jpg");
+    let out = tempfile::tempdir().unwrap();
+    let annotated = out.path().join("annotated.png");
+    let o = socrates()
+        .arg("perceive")
+        .arg(&photo)
+        .args(["--appearance", "wearing a green coat with brown hair", "--out"])
+        .arg(&annotated)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("person 0: score"), "{stdout}");
+    assert!(stdout.contains("\"Is a person wearing a green coat with brown hair?\" -> "), "{stdout}");
+    assert!(stdout.contains("wanted green"), "the evidence names the coat colour: {stdout}");
+    let (w, h) = image::image_dimensions(&photo).unwrap();
+    assert_eq!(image::image_dimensions(&annotated).unwrap(), (w, h));
+    let o = socrates().arg("perceive").arg(&photo).args(["--appearance", "   "]).output().unwrap();
+    assert!(!o.status.success());
+    let o = socrates().args(["perceive", "no-such-photo.jpg", "--appearance", "wearing a red coat"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no-such-photo.jpg"));
+
+    // Six dev cases, their images named by absolute path.
+    let all = std::fs::read_to_string(dev_photos().join("cases.csv")).unwrap();
+    let mut csv = String::from("image,appearance,expected\n");
+    let mut yes = 0;
+    for line in all.lines().skip(1).take(6) {
+        let (image, rest) = line.split_once(',').unwrap();
+        yes += usize::from(rest.ends_with(",yes"));
+        csv += &format!("{},{rest}\n", dev_photos().join(image).display());
+    }
+    let cases = out.path().join("cases.csv");
+    std::fs::write(&cases, csv).unwrap();
+    let per_case = out.path().join("per_case.csv");
+    let o = socrates()
+        .args(["appearance-eval", "--json", "--cases"])
+        .arg(&cases)
+        .arg("--per-case")
+        .arg(&per_case)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(r["cases"], 6, "{r}");
+    let n = |k: &str| r[k].as_u64().unwrap() as usize;
+    assert_eq!(n("tp") + n("fn"), yes, "{r}");
+    assert_eq!(n("tn") + n("fp"), 6 - yes, "{r}");
+    assert_eq!(std::fs::read_to_string(&per_case).unwrap().lines().count(), 7);
+}
