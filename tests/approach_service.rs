@@ -234,9 +234,10 @@ async fn bad_requests_are_refused_and_a_busy_service_refuses_a_second_start_and_
     let mut misreported = request("u1", ApproachMethod::Baseline);
     misreported.person = first_report;
     let (node, keys) = (rig.node.clone(), rig.keys.clone());
-    let steered = tokio::spawn(async move {
-        ask(&node, &keys, &ApproachCommand::Start(misreported), Duration::from_secs(60)).await
-    });
+    let steered =
+        tokio::spawn(
+            async move { ask(&node, &keys, &ApproachCommand::Start(misreported), Duration::from_secs(60)).await },
+        );
     // Until the start has landed there is no approach u1 to update; the first accepted update
     // is the one that steers it.
     running(&rig, "u1", real).await;

@@ -13,8 +13,8 @@ use std::time::Duration;
 use reqwest::{header, StatusCode};
 use serde_json::{json, Value};
 use socrates_proto::{
-    CommandSource, Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer,
-    OperatorQuestion, Pose2D, RobotState, Service, Severity, Twist2D, VelocityCommand,
+    CommandSource, Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer, OperatorQuestion, Pose2D, RobotState,
+    Service, Severity, Twist2D, VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
@@ -421,7 +421,8 @@ async fn the_page_pauses_resumes_and_cancels_a_mission_of_the_search_service() {
     let (status, body) = page.post("/api/mission/pause", json!({})).await;
     assert_eq!(status, StatusCode::CONFLICT, "{body}");
 
-    let start = json!({ "appearance": "wearing a blue shirt with white hair", "clue": "mom and cooking", "map": "house" });
+    let start =
+        json!({ "appearance": "wearing a blue shirt with white hair", "clue": "mom and cooking", "map": "house" });
     let id = within(Duration::from_secs(20), "the search service taking the mission", async {
         loop {
             let (status, body) = page.post("/api/mission/start", start.clone()).await;

@@ -11,8 +11,9 @@ use reqwest::StatusCode;
 use serde_json::{json, Value};
 use socrates_perception::SimOracle;
 use socrates_proto::{
-    encode, ApproachMethod, CommandSource, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest,
-    MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D, VelocityCommand,
+    encode, ApproachMethod, CommandSource, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply,
+    MissionRequest, MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D,
+    VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
@@ -274,12 +275,9 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
         }
         // The search and perception serve these two; nobody here serves the operator's or the
         // approach's, so those get no reply at all.
-        for (key, served) in [
-            (keys.svc_mission(), 1),
-            (keys.svc_perception(), 1),
-            (keys.svc_operator(), 0),
-            (keys.svc_approach(), 0),
-        ] {
+        for (key, served) in
+            [(keys.svc_mission(), 1), (keys.svc_perception(), 1), (keys.svc_operator(), 0), (keys.svc_approach(), 0)]
+        {
             let replies = b.get(key.as_str()).payload(vec![1u8, 2, 3]).timeout(Duration::from_secs(2)).await.unwrap();
             let mut errors = 0;
             while let Ok(r) = replies.recv_async().await {
@@ -726,7 +724,8 @@ async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_t
     let stopped = within(Duration::from_secs(5), "the robot to stop", async {
         loop {
             let s = states.recv().await.unwrap().msg;
-            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9 {
+            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9
+            {
                 break s;
             }
         }
@@ -800,7 +799,8 @@ async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops(
     let stopped = within(Duration::from_secs(5), "the robot to stop", async {
         loop {
             let s = states.recv().await.unwrap().msg;
-            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9 {
+            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9
+            {
                 break s;
             }
         }

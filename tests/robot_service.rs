@@ -11,8 +11,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use socrates_proto::{
-    CameraFrame, CommandSource, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service, ServiceHealth, Twist2D,
-    VelocityCommand,
+    CameraFrame, CommandSource, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service, ServiceHealth,
+    Twist2D, VelocityCommand,
 };
 use socrates_robot::sim::{SimConfig, SimRobot, SimWorld};
 use socrates_robot::RobotConfig;
@@ -185,7 +185,11 @@ async fn malformed_commands_are_refused_counted_and_the_service_keeps_running() 
     let session = rig.node.session().clone();
     let good = socrates_proto::encode(&fwd(0.5), &socrates_proto::Meta::new::<VelocityCommand>("raw/1", 0)).unwrap();
     // A NaN command built by hand (a peer that skips validation).
-    let nan = socrates_proto::VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: f64::NAN, vy: 0.0, omega: 0.0 }, 200);
+    let nan = socrates_proto::VelocityCommand::new(
+        CommandSource::Navigation,
+        Twist2D { vx: f64::NAN, vy: 0.0, omega: 0.0 },
+        200,
+    );
     let nan_payload = bincode::serde::encode_to_vec(nan, bincode::config::standard()).unwrap();
     let x0 = rig.pose().x;
     for _ in 0..20 {
@@ -346,7 +350,10 @@ async fn driven_at_a_person_the_robot_stops_short_at_walking_and_running_speed()
         assert!(closest >= margin - 0.02, "at {speed} m/s it entered the stop zone (gap {closest:.3} m)");
         assert!(closest < 0.2, "at {speed} m/s it stopped {closest:.3} m short: further than the monitor needs");
         let ahead = rest.blocked_m.unwrap();
-        assert!((ahead - (closest + socrates_map::ROBOT_RADIUS_M)).abs() < 0.05, "reported {ahead:.3} m ahead, gap {closest:.3}");
+        assert!(
+            (ahead - (closest + socrates_map::ROBOT_RADIUS_M)).abs() < 0.05,
+            "reported {ahead:.3} m ahead, gap {closest:.3}"
+        );
         assert!(rest.driver == Some(CommandSource::Navigation), "{rest:?}");
     }
 }

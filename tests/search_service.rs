@@ -246,7 +246,10 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
     ));
     // Resumed means searching again, not only acknowledged.
     wait_phase(&mut status, "searching after the resume", Duration::from_secs(30), |p| {
-        !matches!(p, MissionPhase::Paused | MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
+        !matches!(
+            p,
+            MissionPhase::Paused | MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled
+        )
     })
     .await;
     assert!(matches!(

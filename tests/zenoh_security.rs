@@ -16,7 +16,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use socrates_proto::{CommandSource, HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand};
+use socrates_proto::{
+    CommandSource, HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand,
+};
 use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Qos, Secret};

@@ -376,3 +376,109 @@ fn attachment_limit_trailing_byte_count_and_labels() {
     let payload = bincode::serde::encode_to_vec(nan, bincode::config::standard()).unwrap();
     assert_eq!(decode::<VelocityCommand>(&payload, Some(&wire.attachment)).unwrap_err().label(), "invalid");
 }
+
+/// One sample of every other message kind, encoded. With the two above, every kind that
+/// travels has its layout pinned: a change without a wire-version bump fails here.
+fn golden_samples() -> Vec<(&'static str, String)> {
+    fn enc<M: Message>(m: &M) -> (&'static str, String) {
+        (M::KIND, hex(&encode(m, &meta::<M>()).unwrap().payload))
+    }
+    let image = Image { encoding: ImageEncoding::Rgb8, width: 1, height: 1, data: vec![1, 2, 3] };
+    let pose = Pose2D::new(1.0, -2.0, 0.25);
+    vec![
+        enc(&RobotControl::EStop { reason: "r".into() }),
+        enc(&NavGoal { goal: pose, tolerance_m: 0.5 }),
+        enc(&CameraFrame {
+            image: image.clone(),
+            depth: None,
+            intrinsics: CameraIntrinsics { fx: 1.0, fy: 2.0, cx: 0.5, cy: 0.5 },
+            pose,
+            stamp_ns: 9,
+            sim_truth: None,
+        }),
+        enc(&LaserScan {
+            pose,
+            angle_min: -1.0,
+            angle_increment: 0.5,
+            range_max: 4.0,
+            ranges: vec![1.5, 2.5],
+            stamp_ns: 3,
+        }),
+        enc(&PerceptionRequest::Caption {
+            inputs: vec![PerceptionInput { image: image.clone(), sim_truth: None }],
+            person: Some(BoundingBox { x1: 0.0, y1: 0.0, x2: 1.0, y2: 1.0 }),
+            area: Some("kitchen".into()),
+        }),
+        enc(&PerceptionReply::Caption(vec![Ok("a person".into())])),
+        enc(&MissionCommand::Cancel { mission_id: "m".into() }),
+        enc(&MissionReply::Accepted { mission_id: "m".into() }),
+        enc(&ApproachCommand::Cancel { mission_id: "m".into() }),
+        enc(&ApproachReply::Ok),
+        enc(&MissionStatus {
+            mission_id: "m".into(),
+            phase: MissionPhase::LocalSearch { area: "kitchen".into() },
+            prior_source: None,
+            prior: Vec::new(),
+            path_length_m: 2.5,
+            false_detections: 1,
+            waypoints: vec![pose],
+            plan: Vec::new(),
+            stamp_ns: 4,
+        }),
+        enc(&MissionEvent {
+            mission_id: "m".into(),
+            severity: Severity::Warning,
+            kind: "k".into(),
+            message: "text".into(),
+            pose: Some(pose),
+            stamp_ns: 5,
+        }),
+        enc(&OperatorQuestion {
+            question_id: "q".into(),
+            mission_id: "m".into(),
+            appearance: "a red coat".into(),
+            crop: image,
+            score: 0.75,
+            evidence: Vec::new(),
+            candidate_pose: None,
+        }),
+        enc(&OperatorAnswer { question_id: "q".into(), is_target: true, operator: "ada".into() }),
+        enc(&ServiceHealth {
+            service: "robot".into(),
+            instance: "i".into(),
+            state: HealthState::Degraded,
+            detail: "d".into(),
+            rejected_messages: 6,
+            stamp_ns: 7,
+        }),
+    ]
+}
+
+#[test]
+fn golden_bytes_of_every_other_message() {
+    assert_eq!(WIRE_VERSION, 2, "a wire-version bump: update the golden bytes below with it");
+    let got = golden_samples();
+    let table: Vec<String> = got.iter().map(|(k, h)| format!("    (\"{k}\", \"{h}\"),")).collect();
+    assert_eq!(got.len(), GOLDEN_OTHERS.len(), "the table, as encoded now:\n{}", table.join("\n"));
+    for ((kind, hex), (want_kind, want)) in got.iter().zip(GOLDEN_OTHERS) {
+        assert_eq!((*kind, hex.as_str()), (*want_kind, *want), "the table, as encoded now:\n{}", table.join("\n"));
+    }
+}
+
+const GOLDEN_OTHERS: &[(&str, &str)] = &[
+    ("RobotControl", "000172"),
+    ("NavGoal", "000000000000f03f00000000000000c0000000000000d03f000000000000e03f"),
+    ("CameraFrame", "0001010301020300000000000000f03f0000000000000040000000000000e03f000000000000e03f000000000000f03f00000000000000c0000000000000d03f0900"),
+    ("LaserScan", "000000000000f03f00000000000000c0000000000000d03f000000000000f0bf000000000000e03f0000000000001040020000c03f0000204003"),
+    ("PerceptionRequest", "020100010103010203000100000000000000000000803f0000803f01076b69746368656e"),
+    ("PerceptionReply", "020100086120706572736f6e"),
+    ("MissionCommand", "01016d"),
+    ("MissionReply", "00016d"),
+    ("ApproachCommand", "02016d"),
+    ("ApproachReply", "03"),
+    ("MissionStatus", "016d03076b69746368656e000000000000000004400101000000000000f03f00000000000000c0000000000000d03f0004"),
+    ("MissionEvent", "016d01016b047465787401000000000000f03f00000000000000c0000000000000d03f05"),
+    ("OperatorQuestion", "0171016d0a612072656420636f6174000101030102030000403f0000"),
+    ("OperatorAnswer", "01710103616461"),
+    ("ServiceHealth", "05726f626f7401690201640607"),
+];

@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use socrates_map::{AnnotatedMap, GridPlanner, ROBOT_RADIUS_M};
 use socrates_proto::{
-    ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, HealthState, Keys, MissionEvent,
-    CommandSource, Pose2D, RobotState, Service, Severity, VelocityCommand,
+    ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, HealthState, Keys,
+    MissionEvent, Pose2D, RobotState, Service, Severity, VelocityCommand,
 };
 use socrates_runtime::{CancellationToken, IncomingQuery, Node, Qos, RuntimeError};
 use socrates_search::llm::ChatClient;
@@ -259,7 +259,9 @@ async fn drive(
     let plan =
         |pose: Pose2D, speed: f64, person: Pose2D| plan_approach(pose, speed, person, reward.as_ref(), free, &cfg);
     let stop = || async {
-        let _ = cmd.put(&VelocityCommand::new(CommandSource::Approach, socrates_proto::Twist2D::ZERO, COMMAND_TTL_MS)).await;
+        let _ = cmd
+            .put(&VelocityCommand::new(CommandSource::Approach, socrates_proto::Twist2D::ZERO, COMMAND_TTL_MS))
+            .await;
     };
     let mut follower = match plan(first.pose, 0.0, person) {
         Ok(t) => Follower::new(t, cfg),

@@ -19,8 +19,8 @@ use socrates_approach::demo::DemoSet;
 use socrates_approach::record::Recorder;
 use socrates_map::AnnotatedMap;
 use socrates_proto::{
-    ApproachMethod, Keys, MissionCommand, MissionReply, MissionRequest, Pose2D, RobotControl,
-    CommandSource, SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
+    ApproachMethod, CommandSource, Keys, MissionCommand, MissionReply, MissionRequest, Pose2D, RobotControl,
+    SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
 };
 use socrates_runtime::{Node, Publisher, Qos, QueryError, RuntimeError};
 use tracing::Instrument;

@@ -376,13 +376,16 @@ impl Navigator {
             // the last degrees do not take forever.
             let omega = (1.5 * err).clamp(-1.2, 1.2);
             let omega = if omega.abs() < 0.15 { 0.15 * err.signum() } else { omega };
-            self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.0, vy: 0.0, omega }, CMD_TTL_MS)).await?;
+            self.cmd
+                .put(&VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.0, vy: 0.0, omega }, CMD_TTL_MS))
+                .await?;
         }
     }
 
     /// Sends one zero command (the deadman would stop the robot anyway; this is faster).
     pub async fn stop(&self) {
-        if let Err(e) = self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, Twist2D::ZERO, CMD_TTL_MS)).await {
+        if let Err(e) = self.cmd.put(&VelocityCommand::new(CommandSource::Navigation, Twist2D::ZERO, CMD_TTL_MS)).await
+        {
             tracing::warn!("stop command failed: {e}");
         }
     }

@@ -58,8 +58,12 @@ impl CommandMux {
         if let Some(l) = self.live(now) {
             let same_sender = l.source == source && l.sender == sender;
             if !same_sender && source <= l.source {
-                let refused =
-                    Refused { offered: source, sender: sender.to_owned(), holder: l.source, holder_sender: l.sender.clone() };
+                let refused = Refused {
+                    offered: source,
+                    sender: sender.to_owned(),
+                    holder: l.source,
+                    holder_sender: l.sender.clone(),
+                };
                 self.refused += 1;
                 return Err(refused);
             }

@@ -922,15 +922,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 sessions.max(1),
             )
         }
-        Command::Perception {
-            backend,
-            models,
-            vlm_url,
-            vlm_model,
-            vlm_timeout_s,
-            clip_models,
-            noise,
-        } => {
+        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models, noise } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
                 "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
                 "sim" => Arc::new(noise.oracle()),
