@@ -531,3 +531,43 @@ fn perceive_and_appearance_eval_on_real_photos() {
     assert_eq!(n("tn") + n("fp"), 6 - yes, "{r}");
     assert_eq!(std::fs::read_to_string(&per_case).unwrap().lines().count(), 7);
 }
+
+/// `approach demos` writes the scripted expert's demonstrations: as many per gaze value as
+/// asked, marked synthetic, the same for the same seed, and ones the approach can learn from
+/// (KDMRL learns a reward from them); zero per gaze is refused.
+#[test]
+fn approach_demos_writes_a_set_that_loads_and_is_the_same_for_a_seed() {
+    let out = tempfile::tempdir().unwrap();
+    let write = |name: &str, seed: &str| {
+        let path = out.path().join(name);
+        let o = socrates()
+            .args(["approach", "demos", "--per-gaze", "2", "--seed", seed, "--out"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("wrote 4 synthetic demonstrations"));
+        path
+    };
+    let a = write("a.json", "7");
+    let set = socrates_approach::DemoSet::load(&a).unwrap();
+    assert!(set.synthetic);
+    assert_eq!(set.demonstrations.len(), 4);
+    assert_eq!(set.demonstrations.iter().filter(|d| d.gaze == 1).count(), 2);
+    assert!(set.demonstrations.iter().all(|d| d.states.len() > 5), "{:?}", set.demonstrations[0].states.len());
+    assert_eq!(std::fs::read(write("b.json", "7")).unwrap(), std::fs::read(&a).unwrap(), "same seed, same set");
+    assert_ne!(std::fs::read(write("c.json", "8")).unwrap(), std::fs::read(&a).unwrap(), "another seed, another set");
+    // The approach learns from them.
+    socrates_approach::kdmrl::learn(
+        &set,
+        &socrates_approach::StateGrid::paper(),
+        &socrates_approach::KdmrlParams::default(),
+    )
+    .unwrap();
+    let o = socrates()
+        .args(["approach", "demos", "--per-gaze", "0", "--out"])
+        .arg(out.path().join("z.json"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--per-gaze must be at least 1"));
+}
