@@ -500,9 +500,36 @@ impl Observer {
         }
     }
 
+    /// Starts mission `id` (the search takes it) and cancels it at once (accepted).
+    async fn start_and_cancel(&self, id: &str) {
+        self.start(id).await;
+        let cancel = MissionCommand::Cancel { mission_id: id.into() };
+        let reply = self
+            .node
+            .query::<MissionCommand, MissionReply>(self.node.keys().svc_mission(), &cancel, Duration::from_secs(10))
+            .await
+            .unwrap();
+        assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    }
+
     fn kinds_since(&self, since: Instant) -> Vec<String> {
         self.seen.iter().filter(|(t, _)| *t >= since).map(|(_, e)| e.kind.clone()).collect()
     }
+}
+
+/// The first state stamped after `since_ns` that shows the robot still with no command applied
+/// (within 5 s).
+async fn stopped_since(states: &mut socrates_runtime::Subscriber<RobotState>, since_ns: u64) -> RobotState {
+    within(Duration::from_secs(5), "the robot to stop", async {
+        loop {
+            let s = states.recv().await.unwrap().msg;
+            let still = s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9;
+            if s.stamp_ns > since_ns && !s.command_fresh && still {
+                break s;
+            }
+        }
+    })
+    .await
 }
 
 fn house() -> socrates_map::AnnotatedMap {
@@ -677,17 +704,7 @@ async fn the_robot_killed_mid_search_fails_the_mission_with_the_reason_and_the_s
     // A robot again: the search takes a new mission (and is cancelled here; finding is tested elsewhere).
     tasks.push(spawn_robot(&laptop, &keys, &stop));
     obs.node.wait_for(Service::Robot, Duration::from_secs(10)).await.unwrap();
-    obs.start("robot-back").await;
-    let reply = obs
-        .node
-        .query::<MissionCommand, MissionReply>(
-            keys.svc_mission(),
-            &MissionCommand::Cancel { mission_id: "robot-back".into() },
-            Duration::from_secs(10),
-        )
-        .await
-        .unwrap();
-    assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    obs.start_and_cancel("robot-back").await;
     eprintln!("robot killed: the mission failed {:.2} s later: {reason}", noticed.as_secs_f64());
     join_all(&stop, tasks).await;
 }
@@ -721,36 +738,17 @@ async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_t
     for t in search {
         within(Duration::from_secs(10), "the search stopping", t).await.unwrap();
     }
-    let stopped = within(Duration::from_secs(5), "the robot to stop", async {
-        loop {
-            let s = states.recv().await.unwrap().msg;
-            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9
-            {
-                break s;
-            }
-        }
-    })
-    .await;
+    let stopped = stopped_since(&mut states, killed_ns).await;
     let stop_after = Duration::from_nanos(stopped.stamp_ns - killed_ns);
     assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the search died");
     // Nobody drives it afterwards: every later state is still.
     tokio::time::sleep(Duration::from_secs(2)).await;
     while let Some(s) = states.try_recv() {
-        assert!(!moving(&s.msg) || s.msg.stamp_ns < stopped.stamp_ns, "moved after the search died: {:?}", s.msg);
+        assert!(!moving(&s.msg), "moved after the search died: {:?}", s.msg);
     }
 
     tasks.extend(spawn_search_and_operator(&laptop, &keys, PriorEngine::default(), &stop));
-    obs.start("search-back").await;
-    let reply = obs
-        .node
-        .query::<MissionCommand, MissionReply>(
-            keys.svc_mission(),
-            &MissionCommand::Cancel { mission_id: "search-back".into() },
-            Duration::from_secs(10),
-        )
-        .await
-        .unwrap();
-    assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    obs.start_and_cancel("search-back").await;
     eprintln!("search killed: the robot stopped {:.0} ms after it, by the stamps", stop_after.as_secs_f64() * 1e3);
     join_all(&stop, tasks).await;
 }
@@ -796,16 +794,7 @@ async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops(
     let killed = Instant::now();
     approach_stop.cancel();
     within(Duration::from_secs(10), "the approach stopping", approach).await.unwrap().unwrap();
-    let stopped = within(Duration::from_secs(5), "the robot to stop", async {
-        loop {
-            let s = states.recv().await.unwrap().msg;
-            if s.stamp_ns > killed_ns && !s.command_fresh && s.velocity.vx.abs() < 1e-9 && s.velocity.omega.abs() < 1e-9
-            {
-                break s;
-            }
-        }
-    })
-    .await;
+    let stopped = stopped_since(&mut states, killed_ns).await;
     let stop_after = Duration::from_nanos(stopped.stamp_ns - killed_ns);
     assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the approach died");
     let done = obs.end(Duration::from_secs(20)).await;

@@ -295,6 +295,12 @@ async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() 
         c.args(["--robot", "cli-estop", "--mode", "peer", "--connect", listen.as_str()]);
         c
     };
+    // Runs a CLI command off the async workers; it must succeed and print `says`.
+    let run = |mut c: Command, says: &'static str| async move {
+        let o = tokio::task::spawn_blocking(move || c.output().unwrap()).await.unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains(says), "{}", String::from_utf8_lossy(&o.stdout));
+    };
 
     // Our own view of the robot, through the same kind of session.
     let session = socrates_tests::peer_args(None, Some(port)).open_session().await.unwrap();
@@ -303,14 +309,7 @@ async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() 
     node.wait_for(Service::Robot, Duration::from_secs(30)).await.unwrap();
     let state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
 
-    let o = tokio::task::spawn_blocking({
-        let mut c = cli(&["estop", "--reason", "cli test"]);
-        move || c.output().unwrap()
-    })
-    .await
-    .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("robot E-stopped"));
+    run(cli(&["estop", "--reason", "cli test"]), "robot E-stopped").await;
     socrates_tests::eventually(Duration::from_secs(2), "our session seeing the E-stop", || {
         state.get().is_some_and(|s| s.msg.estopped)
     })
@@ -326,14 +325,7 @@ async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() 
     let s = state.get().unwrap().msg.clone();
     assert!(s.estopped && s.odometer_m - before < 1e-6, "moved {} m while E-stopped", s.odometer_m - before);
 
-    let o = tokio::task::spawn_blocking({
-        let mut c = cli(&["reset"]);
-        move || c.output().unwrap()
-    })
-    .await
-    .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("robot reset"));
+    run(cli(&["reset"]), "robot reset").await;
     socrates_tests::eventually(Duration::from_secs(2), "our session seeing the reset", || {
         state.get().is_some_and(|s| !s.msg.estopped)
     })
