@@ -334,8 +334,9 @@ async fn drive(
         }
         let step = follower.step(s.pose, person);
         // The person estimate is only so good: when the robot's collision monitor has stopped
-        // it with something within reach ahead (measured by its own scan), the estimate within
-        // a hand's reach more, facing them, it has arrived. A bump is never an arrival.
+        // it with something within the stop distance ahead (its own scan), the estimated person
+        // within a hand's reach of that, and the robot facing them, it has arrived. A bump is
+        // never an arrival.
         let q = to_person_frame(person, s.pose);
         let touching = s.blocked_m.is_some_and(|d| d <= cfg.stop_distance_m)
             && q.x.hypot(q.y) <= cfg.stop_distance_m + 0.25
