@@ -173,6 +173,7 @@ pub fn training_samples(set: &DemoSet, grid: &StateGrid, gaze: u8, delta: f64) -
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -41,6 +41,57 @@ pub fn scenarios() -> Vec<Scenario> {
     out
 }
 
+/// The robot's body in the evaluation: the simulator's 0.3 m disc, metres.
+pub const BODY_RADIUS_M: f64 = 0.3;
+/// What the planner keeps clear: the body and 5 cm to spare, as the navigation grid inflates.
+pub const FOOTPRINT_RADIUS_M: f64 = 0.35;
+
+/// What stands around the person (person frame: the person at the origin facing +x).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum World {
+    /// Open floor, as in the paper's study.
+    Open,
+    /// A room's furniture: a wall 1.3 m behind the person (3.2 m long, so a start behind it must
+    /// go round an end), a table at their front left, a chair at their right, a plant ahead
+    /// right. Every start of [`scenarios`] is free; the straight line from the start at the
+    /// right side (−90°) runs through the chair.
+    Cluttered,
+}
+
+impl World {
+    pub const ALL: [World; 2] = [World::Open, World::Cluttered];
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|w| w.name() == s)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            World::Open => "open",
+            World::Cluttered => "cluttered",
+        }
+    }
+
+    /// The obstacles as discs `(x, y, radius)`, metres.
+    pub fn discs(self) -> Vec<(f64, f64, f64)> {
+        match self {
+            World::Open => Vec::new(),
+            World::Cluttered => {
+                let mut d: Vec<(f64, f64, f64)> = (0..=16).map(|k| (-1.3, -1.6 + 0.2 * f64::from(k), 0.15)).collect();
+                d.extend([(1.3, 1.4, 0.5), (0.1, -1.5, 0.3), (2.6, -1.1, 0.3)]);
+                d
+            }
+        }
+    }
+
+    /// Distance from a disc of `radius` centred at `(x, y)` to the nearest obstacle's edge
+    /// (negative inside one); infinite on open floor.
+    pub fn clearance(discs: &[(f64, f64, f64)], x: f64, y: f64, radius: f64) -> f64 {
+        discs.iter().map(|(cx, cy, r)| (x - cx).hypot(y - cy) - r - radius).fold(f64::INFINITY, f64::min)
+    }
+}
+
 /// Where the robot ended relative to where the person faces: front within 45° of their facing
 /// direction, back beyond 120°, side between.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -91,6 +142,10 @@ pub struct RunMetrics {
     pub plan_ms: f64,
     pub replans: u32,
     pub facing_error_deg: f64,
+    /// Least distance between the robot's body and an obstacle over the run (negative: it
+    /// drove into one; the planner keeps [`FOOTPRINT_RADIUS_M`] − [`BODY_RADIUS_M`] = 5 cm);
+    /// `None` on open floor.
+    pub obstacle_clearance_m: Option<f64>,
     /// Why planning failed, when it did.
     pub error: Option<String>,
 }
@@ -151,12 +206,19 @@ pub fn integrate(p: Pose2D, t: Twist2D, dt: f64) -> Pose2D {
     Pose2D::new(p.x + (c * t.vx - s * t.vy) * dt, p.y + (s * t.vx + c * t.vy) * dt, wrap(p.theta + t.omega * dt))
 }
 
-/// Simulates one approach on open floor with the person at the origin facing +x.
-pub fn simulate(method: Method, reward: Option<&ApproachReward>, scenario: &Scenario, config: &ApproachConfig) -> Run {
+/// Simulates one approach in `world` with the person at the origin facing +x.
+pub fn simulate(
+    method: Method,
+    reward: Option<&ApproachReward>,
+    scenario: &Scenario,
+    config: &ApproachConfig,
+    world: World,
+) -> Run {
     let person = Pose2D::new(0.0, 0.0, 0.0);
     let b = scenario.bearing_deg.to_radians();
     let mut robot = Pose2D::new(scenario.distance_m * b.cos(), scenario.distance_m * b.sin(), wrap(b + PI));
-    let free = |_: f64, _: f64| true;
+    let discs = world.discs();
+    let free = |x: f64, y: f64| World::clearance(&discs, x, y, FOOTPRINT_RADIUS_M) >= 0.0;
     let mut samples = vec![(0.0, robot, 0.0)];
     let started = Instant::now();
     let planned = plan_approach(robot, 0.0, person, reward, free, config);
@@ -171,7 +233,7 @@ pub fn simulate(method: Method, reward: Option<&ApproachReward>, scenario: &Scen
         Ok(trajectory) => {
             let mut follower = Follower::new(trajectory, *config);
             while t < MAX_TIME_S {
-                let step = follower.step(robot, person);
+                let step = follower.step(robot, person, free);
                 if step.arrived {
                     arrived = true;
                     break;
@@ -205,7 +267,12 @@ pub fn simulate(method: Method, reward: Option<&ApproachReward>, scenario: &Scen
             }
         }
     }
-    let metrics = measure(method, scenario, &samples, person, arrived, plan_ms, replans, error);
+    let mut metrics = measure(method, scenario, &samples, person, arrived, plan_ms, replans, error);
+    if !discs.is_empty() {
+        let least =
+            samples.iter().map(|s| World::clearance(&discs, s.1.x, s.1.y, BODY_RADIUS_M)).fold(f64::INFINITY, f64::min);
+        metrics.obstacle_clearance_m = Some(least);
+    }
     Run { metrics, samples }
 }
 
@@ -263,6 +330,7 @@ fn measure(
         plan_ms,
         replans,
         facing_error_deg: facing_error(&q).to_degrees(),
+        obstacle_clearance_m: None,
         error,
     }
 }
@@ -275,6 +343,7 @@ pub struct Evaluation {
     pub rewards: [Rewards; 2],
     /// Where the advice came from ("synthetic advisor", "LLM model at URL", "none").
     pub advice: String,
+    pub world: World,
 }
 
 /// Runs `methods` over [`scenarios`]. `answers[g]` are the advice answers for gaze `g`
@@ -285,6 +354,7 @@ pub fn evaluate(
     advice: &str,
     methods: &[Method],
     config: &ApproachConfig,
+    world: World,
     mut progress: impl FnMut(&RunMetrics),
 ) -> Evaluation {
     // The advice's `straight` and `45` read the robot's position; the evaluation distils once
@@ -296,12 +366,12 @@ pub fn evaluate(
     for scenario in scenarios() {
         for &method in methods {
             let Some(reward) = rewards[usize::from(scenario.gaze)].for_method(method) else { continue };
-            let run = simulate(method, reward, &scenario, config);
+            let run = simulate(method, reward, &scenario, config, world);
             progress(&run.metrics);
             runs.push(run);
         }
     }
-    Evaluation { runs, rewards, advice: advice.to_owned() }
+    Evaluation { runs, rewards, advice: advice.to_owned(), world }
 }
 
 /// Per-method summary row.
@@ -322,6 +392,8 @@ pub struct Summary {
     pub mean_path_m: f64,
     pub mean_time_s: f64,
     pub mean_plan_ms: f64,
+    /// Least body-to-obstacle distance over the runs; `None` on open floor.
+    pub min_obstacle_clearance_m: Option<f64>,
 }
 
 pub fn summarise(runs: &[Run]) -> Vec<Summary> {
@@ -349,6 +421,7 @@ pub fn summarise(runs: &[Run]) -> Vec<Summary> {
             mean_path_m: mean(&|m| m.path_length_m),
             mean_time_s: mean(&|m| m.time_s),
             mean_plan_ms: mean(&|m| m.plan_ms),
+            min_obstacle_clearance_m: rs.iter().filter_map(|m| m.obstacle_clearance_m).reduce(f64::min),
         });
     }
     out
@@ -357,16 +430,17 @@ pub fn summarise(runs: &[Run]) -> Vec<Summary> {
 /// The summary and the per-run table as Markdown.
 pub fn markdown(eval: &Evaluation) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# Approach evaluation\n\nAdvice: {}\n", eval.advice);
+    let _ = writeln!(s, "# Approach evaluation\n\nAdvice: {}\n\nWorld: {}\n", eval.advice, eval.world.name());
     let _ = writeln!(
         s,
-        "| method | arrived | max final (m) | min pass (m) | front w/ gaze | side w/o gaze | last-metre speed mean / max (m/s) | reversals | path (m) | time (s) | plan (ms) |"
+        "| method | arrived | max final (m) | min pass (m) | front w/ gaze | side w/o gaze | last-metre speed mean / max (m/s) | reversals | path (m) | time (s) | plan (ms) | obstacle clearance (m) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for m in summarise(&eval.runs) {
+        let clearance = m.min_obstacle_clearance_m.map_or_else(|| "-".to_owned(), |c| format!("{c:.2}"));
         let _ = writeln!(
             s,
-            "| {} | {}/{} | {:.2} | {:.2} | {}/{} | {}/{} | {:.2} / {:.2} | {:.1} | {:.1} | {:.1} | {:.0} |",
+            "| {} | {}/{} | {:.2} | {:.2} | {}/{} | {}/{} | {:.2} / {:.2} | {:.1} | {:.1} | {:.1} | {:.0} | {clearance} |",
             m.method,
             m.arrived,
             m.runs,
@@ -430,6 +504,9 @@ pub fn trajectory_plot(eval: &Evaluation, gaze: bool) -> String {
         let panel =
             Panel { x: (-5.5, 5.5), y: (-5.5, 5.5), origin: (30.0 + k as f64 * pw, 30.0), size: (pw - 30.0, ph) };
         svg.axes(&panel, 1.0, &format!("{method}, person {}looking", if gaze { "" } else { "not " }));
+        for (x, y, r) in eval.world.discs() {
+            svg.disc(&panel, x, y, r, "#bbbbbb");
+        }
         person_marker(&mut svg, &panel);
         for run in eval.runs.iter().filter(|r| r.metrics.method == *method && r.metrics.gaze == gaze) {
             let pts: Vec<(f64, f64)> = run.samples.iter().map(|s| (s.1.x, s.1.y)).collect();
@@ -469,7 +546,13 @@ pub fn write_outputs(eval: &Evaluation, out: &Path, plots: bool) -> std::io::Res
     std::fs::create_dir_all(out)?;
     std::fs::write(out.join("results.md"), markdown(eval))?;
     let metrics: Vec<&RunMetrics> = eval.runs.iter().map(|r| &r.metrics).collect();
-    let json = serde_json::json!({ "advice": eval.advice, "summary": summarise(&eval.runs), "runs": metrics });
+    let json = serde_json::json!({
+        "advice": eval.advice,
+        "world": eval.world,
+        "obstacles": eval.world.discs(),
+        "summary": summarise(&eval.runs),
+        "runs": metrics,
+    });
     std::fs::write(out.join("results.json"), serde_json::to_string_pretty(&json).map_err(std::io::Error::other)?)?;
     let mut csv = String::from(
         "scenario,method,gaze,arrived,final_distance_m,closest_pass_m,side,speed_last_metre,max_speed_last_metre,heading_reversals,path_length_m,time_s,plan_ms\n",
@@ -532,7 +615,7 @@ mod tests {
     #[test]
     fn the_baseline_arrives_straight_and_fast() {
         let s = &scenarios()[0];
-        let run = simulate(Method::Baseline, None, s, &ApproachConfig::default());
+        let run = simulate(Method::Baseline, None, s, &ApproachConfig::default(), World::Open);
         let m = &run.metrics;
         assert!(m.arrived, "{m:?}");
         assert!(m.final_distance_m <= 0.6 && m.closest_pass_m >= 0.5, "{m:?}");

@@ -236,6 +236,29 @@ fn limit_acceleration(poses: &[Pose2D], speeds: &mut [f64], v0: f64, accel: f64)
     }
 }
 
+/// FMT* in the box around the start and the person (`margin_m` beyond both), widened twice
+/// (2x, then 4x the margin, with samples for the same density up to 4x) when no path fits: a
+/// wall between the robot and the person needs a detour wider than the margin.
+fn plan_widening<P: fmt::Problem>(problem: &P, start: Se2, config: &ApproachConfig) -> Result<fmt::Plan, FmtError> {
+    let bounds = |margin: f64| Bounds {
+        x: (start.x.min(0.0) - margin, start.x.max(0.0) + margin),
+        y: (start.y.min(0.0) - margin, start.y.max(0.0) + margin),
+    };
+    let area = |b: &Bounds| (b.x.1 - b.x.0) * (b.y.1 - b.y.0);
+    let first = bounds(config.margin_m);
+    let mut result = fmt::plan(problem, start, first, &config.fmt);
+    for widen in [2.0, 4.0] {
+        if !matches!(result, Err(FmtError::NoPath { .. })) {
+            break;
+        }
+        let wider = bounds(config.margin_m * widen);
+        let density = (area(&wider) / area(&first)).min(4.0);
+        let fmt = FmtConfig { samples: (config.fmt.samples as f64 * density).round() as usize, ..config.fmt };
+        result = fmt::plan(problem, start, wider, &fmt);
+    }
+    result
+}
+
 /// Plans an approach from `robot` to `person` (both map frame). `reward` is `None` for the
 /// baseline (straight position control). `speed` is the robot's current speed.
 pub fn plan_approach(
@@ -254,9 +277,6 @@ pub fn plan_approach(
     if start.x.hypot(start.y) <= config.stop_distance_m && problem.is_goal(&start) {
         return Err(ApproachError::AlreadyThere);
     }
-    let (lo_x, hi_x) = (start.x.min(0.0) - config.margin_m, start.x.max(0.0) + config.margin_m);
-    let (lo_y, hi_y) = (start.y.min(0.0) - config.margin_m, start.y.max(0.0) + config.margin_m);
-    let bounds = Bounds { x: (lo_x, hi_x), y: (lo_y, hi_y) };
     let Some(reward) = reward else {
         // Baseline: straight at the person, stopping short, facing them; when something stands
         // on that line, the shortest collision-free path to the same pose (FMT* on length).
@@ -268,7 +288,7 @@ pub fn plan_approach(
             (vec![robot, to_map_frame(person, first), to_map_frame(person, end)], start.x.hypot(start.y) - r)
         } else {
             problem.goal = Some(end);
-            let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
+            let plan = plan_widening(&problem, start, config)?;
             (plan.path.iter().map(|q| to_map_frame(person, *q)).collect(), plan.cost)
         };
         let poses = densify(&path, 0.1);
@@ -277,7 +297,7 @@ pub fn plan_approach(
         return Ok(Trajectory { poses, speeds, cost });
     };
     problem.goal = Some(choose_goal(reward, &start, |q| problem.valid(q), config).ok_or(FmtError::NoGoal)?);
-    let plan = fmt::plan(&problem, start, bounds, &config.fmt)?;
+    let plan = plan_widening(&problem, start, config)?;
     let path: Vec<Pose2D> = plan.path.iter().map(|q| to_map_frame(person, *q)).collect();
     let poses = densify(&path, 0.1);
     let mut speeds: Vec<f64> = poses
@@ -320,7 +340,10 @@ impl Follower {
         &self.trajectory
     }
 
-    pub fn step(&mut self, robot: Pose2D, person: Pose2D) -> Step {
+    /// The next command toward the person. `free` is the planner's own "the footprint fits
+    /// here": the look-ahead point moves along the path only while the straight line to it
+    /// stays free, so cutting a corner of the path never cuts into what the path goes round.
+    pub fn step(&mut self, robot: Pose2D, person: Pose2D, free: impl Fn(f64, f64) -> bool) -> Step {
         let stop = Step { twist: Twist2D::ZERO, arrived: false, replan: false };
         let q = to_person_frame(person, robot);
         let d = q.x.hypot(q.y);
@@ -353,8 +376,16 @@ impl Follower {
             return Step { replan: true, ..stop };
         }
         let mut target = self.index;
-        while target < last && dist(&poses[target]) < self.config.lookahead_m {
-            target += 1;
+        let here = Se2::new(robot.x, robot.y, robot.theta);
+        if free(robot.x, robot.y) {
+            let reachable = |p: &Pose2D| fmt::segment_free(&here, &Se2::new(p.x, p.y, p.theta), 0.05, &free);
+            while target < last && dist(&poses[target]) < self.config.lookahead_m && reachable(&poses[target + 1]) {
+                target += 1;
+            }
+        } else {
+            // Closer to something than the planner allows (a start beside a wall, or a corner
+            // cut): steer for the next pose of the path, which is free, without looking ahead.
+            target = (target + 1).min(last);
         }
         let goal = poses[target];
         // The profile ends at 0; creep over the last centimetres instead of stalling short.
@@ -384,6 +415,7 @@ impl Follower {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

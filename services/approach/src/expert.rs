@@ -126,6 +126,7 @@ pub fn demonstration_set(per_gaze: usize, seed: u64) -> DemoSet {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -314,6 +314,7 @@ impl Problem for DiscWorld {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

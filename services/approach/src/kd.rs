@@ -247,6 +247,7 @@ pub fn synthetic_answers(caption: &str, gaze: bool, n: usize, seed: u64) -> Vec<
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use crate::grid::State;

@@ -372,6 +372,7 @@ pub fn learn(set: &DemoSet, grid: &StateGrid, p: &KdmrlParams) -> Result<Learned
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

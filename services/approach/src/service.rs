@@ -332,7 +332,7 @@ async fn drive(
                 person = fresh;
             }
         }
-        let step = follower.step(s.pose, person);
+        let step = follower.step(s.pose, person, free);
         // The person estimate is only so good: when the robot's collision monitor has stopped
         // it with something within the stop distance ahead (its own scan), the estimated person
         // within a hand's reach of that, and the robot facing them, it has arrived. A bump is

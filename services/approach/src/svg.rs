@@ -97,7 +97,14 @@ impl Svg {
             writeln!(self.body, r#"<circle cx="{u:.1}" cy="{v:.1}" r="{r_px:.1}" fill="{fill}" stroke="{stroke}"/>"#);
     }
 
+    /// A filled disc of radius `r` metres (an obstacle), drawn to the panel's x scale.
+    pub fn disc(&mut self, p: &Panel, x: f64, y: f64, r: f64, fill: &str) {
+        let r_px = r / (p.x.1 - p.x.0) * p.size.0;
+        self.circle(p, x, y, r_px, fill, "none");
+    }
+
     /// An arrow from (x, y) of `length` metres along `theta`.
+    #[allow(clippy::too_many_arguments)]
     pub fn arrow(&mut self, p: &Panel, x: f64, y: f64, theta: f64, length: f64, colour: &str, width: f64) {
         let (x1, y1) = (x + length * theta.cos(), y + length * theta.sin());
         let (u0, v0) = p.px(x, y);

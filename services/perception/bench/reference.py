@@ -232,6 +232,8 @@ def main():
                     people += len(found)
                     faces += sum(m["face"] for m in ms)
     frames = len(photos) * a.iterations
+    # The pipelined pass's runs add to ORT_SECONDS too: keep the one-at-a-time figure now.
+    sequential_ort = ORT_SECONDS
 
     # Pipelined, as the Rust side's batch path: --in-flight frames at once (ONNX Runtime releases
     # the GIL while it runs).
@@ -251,7 +253,7 @@ def main():
         "implementation": "python",
         "frames": frames,
         "ms_per_frame": total * 1000 / frames,
-        "ort_ms_per_frame": ORT_SECONDS * 1000 / frames,
+        "ort_ms_per_frame": sequential_ort * 1000 / frames,
         "pipelined_ms_per_frame": piped * 1000 / frames,
         "pipelined_ort_ms_per_frame": piped_ort * 1000 / frames,
         "per_photo_ms": {k: sum(v) / len(v) for k, v in per_photo.items()},

@@ -73,28 +73,36 @@ pub struct TerminalOperator;
 
 impl Answerer for TerminalOperator {
     fn answer(&self, q: &OperatorQuestion) -> Option<OperatorAnswer> {
-        use std::io::{BufRead, Write};
-        let evidence: Vec<String> =
-            q.evidence.iter().map(|e| format!("{} {} ({:.2})", e.attribute, e.measured, e.score)).collect();
-        let at = q.candidate_pose.map(|p| format!(" at ({:.1}, {:.1})", p.x, p.y)).unwrap_or_default();
-        let mut out = std::io::stdout().lock();
-        let _ = writeln!(
-            out,
-            "\nIs this the person \"{}\"?{at} score {:.2}; {}",
-            q.appearance,
-            q.score,
-            evidence.join(", ")
-        );
+        let is_target = ask(q, &mut std::io::stdin().lock(), &mut std::io::stdout().lock())?;
+        Some(OperatorAnswer { question_id: q.question_id.clone(), is_target, operator: "cli".into() })
+    }
+}
+
+/// Writes `q` to `out` and reads lines from `input` until one says yes or no; anything else
+/// asks again (a typo is not an answer). `None` when the input ends first (nobody is there:
+/// the search gets an error reply and asks again later).
+pub fn ask(q: &OperatorQuestion, input: &mut impl std::io::BufRead, out: &mut impl std::io::Write) -> Option<bool> {
+    let evidence: Vec<String> =
+        q.evidence.iter().map(|e| format!("{} {} ({:.2})", e.attribute, e.measured, e.score)).collect();
+    let at = q.candidate_pose.map(|p| format!(" at ({:.1}, {:.1})", p.x, p.y)).unwrap_or_default();
+    // The terminal going away is not this function's failure: the read below ends the question.
+    let _ =
+        writeln!(out, "\nIs this the person \"{}\"?{at} score {:.2}; {}", q.appearance, q.score, evidence.join(", "));
+    loop {
         let _ = write!(out, "[y/n] ");
         let _ = out.flush();
         let mut line = String::new();
-        std::io::stdin().lock().read_line(&mut line).ok()?;
-        let is_target = match line.trim().to_lowercase().as_str() {
-            "y" | "yes" => true,
-            "n" | "no" => false,
-            _ => return None,
-        };
-        Some(OperatorAnswer { question_id: q.question_id.clone(), is_target, operator: "cli".into() })
+        match input.read_line(&mut line) {
+            Ok(0) | Err(_) => return None,
+            Ok(_) => {}
+        }
+        match line.trim().to_lowercase().as_str() {
+            "y" | "yes" => return Some(true),
+            "n" | "no" => return Some(false),
+            other => {
+                let _ = writeln!(out, "{other:?} is not an answer: type y (it is the person) or n (it is not)");
+            }
+        }
     }
 }
 
@@ -129,5 +137,53 @@ pub async fn serve(
         if let Err(e) = r {
             tracing::warn!("answering the operator question: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use socrates_proto::{Image, ImageEncoding, Pose2D};
+
+    fn question() -> OperatorQuestion {
+        OperatorQuestion {
+            question_id: "q-1".into(),
+            mission_id: "m-1".into(),
+            appearance: "wearing a blue shirt with white hair".into(),
+            crop: Image { encoding: ImageEncoding::Rgb8, width: 1, height: 1, data: vec![0; 3] },
+            score: 0.74,
+            evidence: vec![],
+            candidate_pose: Some(Pose2D::new(5.0, 4.8, 0.0)),
+        }
+    }
+
+    fn ask_with(typed: &str) -> (Option<bool>, String) {
+        let mut out = Vec::new();
+        let answer = ask(&question(), &mut typed.as_bytes(), &mut out);
+        (answer, String::from_utf8(out).unwrap())
+    }
+
+    #[test]
+    fn the_terminal_shows_the_candidate_and_takes_yes_or_no() {
+        let (answer, shown) = ask_with("y\n");
+        assert_eq!(answer, Some(true));
+        assert!(
+            shown.contains("Is this the person \"wearing a blue shirt with white hair\"? at (5.0, 4.8) score 0.74"),
+            "{shown}"
+        );
+        assert_eq!(ask_with(" No \n").0, Some(false));
+        assert_eq!(ask_with("YES\n").0, Some(true));
+    }
+
+    #[test]
+    fn a_typo_asks_again_and_the_end_of_input_is_no_answer() {
+        let (answer, shown) = ask_with("maybe\n\nn\n");
+        assert_eq!(answer, Some(false));
+        assert_eq!(shown.matches("[y/n] ").count(), 3, "{shown}");
+        assert!(shown.contains("\"maybe\" is not an answer"), "{shown}");
+        // Nobody typed anything before the terminal closed.
+        assert_eq!(ask_with("").0, None);
+        assert_eq!(ask_with("perhaps\n").0, None);
     }
 }

@@ -158,7 +158,16 @@ pub async fn advice(source: &str, caption: &str) -> Result<([Option<Vec<String>>
     }
 }
 
-pub async fn eval_cmd(demos: &Path, methods: &str, advice_source: &str, out: &Path, plots: bool) -> Result<()> {
+pub async fn eval_cmd(
+    demos: &Path,
+    methods: &str,
+    advice_source: &str,
+    world: &str,
+    out: &Path,
+    plots: bool,
+) -> Result<()> {
+    let world = socrates_approach::eval::World::parse(world)
+        .with_context(|| format!("unknown world {world:?}; expected open or cluttered"))?;
     let methods: Vec<Method> = methods
         .split(',')
         .map(|m| {
@@ -166,11 +175,15 @@ pub async fn eval_cmd(demos: &Path, methods: &str, advice_source: &str, out: &Pa
         })
         .collect::<Result<_>>()?;
     let learned = learn_from(demos)?;
-    let (answers, what) = advice(advice_source, "a person standing in an open room").await?;
+    let caption = match world {
+        socrates_approach::eval::World::Open => "a person standing in an open room",
+        socrates_approach::eval::World::Cluttered => "a person standing in a room with a table and a chair",
+    };
+    let (answers, what) = advice(advice_source, caption).await?;
     let config = ApproachConfig::default();
     let total = socrates_approach::eval::scenarios().len() * methods.len();
     let bar = indicatif::ProgressBar::new(total as u64);
-    let eval = evaluate(&learned, answers, &what, &methods, &config, |m| {
+    let eval = evaluate(&learned, answers, &what, &methods, &config, world, |m| {
         bar.set_message(format!("{} {}", m.scenario, m.method));
         bar.inc(1);
     });
@@ -186,8 +199,14 @@ pub async fn eval_cmd(demos: &Path, methods: &str, advice_source: &str, out: &Pa
 }
 
 /// `socrates approach bench`.
-pub fn bench(demos: &Path, out: &Path, seeds: u64) -> Result<()> {
+pub fn bench(demos: &Path, out: &Path, seeds: u64, counts: &[usize]) -> Result<()> {
     use socrates_approach::bench;
+    if seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    if counts.is_empty() || counts.contains(&0) {
+        bail!("--samples must list FMT* sample counts of at least 1, not {counts:?}");
+    }
     if cfg!(debug_assertions) {
         eprintln!("warning: a debug build; benchmark with `cargo run --release`");
     }
@@ -201,13 +220,12 @@ pub fn bench(demos: &Path, out: &Path, seeds: u64) -> Result<()> {
         "KDMRL Kronecker solve: {} inducing points, {} states: {:.3} ms (median of {}), {:.3} ms with cached eigendecompositions",
         kdmrl.inducing_points, kdmrl.samples, kdmrl.solve_ms, kdmrl.repeats, kdmrl.solve_cached_ms
     );
-    let counts = [1000, 5000, 20000];
-    bench::write_fmt_problem(out, &counts, seeds)?;
+    bench::write_fmt_problem(out, counts, seeds)?;
     let bar = indicatif::ProgressBar::new(2);
-    let fmt = bench::fmt_path_length(&counts, seeds);
+    let fmt = bench::fmt_path_length(counts, seeds);
     bar.inc(1);
     let reward = bench::learned_reward(&set)?;
-    let paper = bench::fmt_paper_cost(&reward, &counts, seeds);
+    let paper = bench::fmt_paper_cost(&reward, counts, seeds);
     bar.finish_and_clear();
     for r in &fmt {
         println!(

@@ -336,9 +336,14 @@ enum Command {
         photos: PathBuf,
         #[arg(long, default_value_t = 5)]
         iterations: usize,
-        /// The Python reference script.
+        /// The Python reference script (its packages: `requirements.txt` beside it).
         #[arg(long, default_value = "services/perception/bench/reference.py")]
         python: PathBuf,
+        /// The Python interpreter for the reference; by default the benchmarks' own virtual
+        /// environment (`$SOCRATES_BENCH_VENV`, else `~/.cache/socrates/bench-venv`), made and
+        /// given the pinned packages on first use.
+        #[arg(long)]
+        python_bin: Option<PathBuf>,
         #[arg(long)]
         models: Option<PathBuf>,
         /// ONNX Runtime intra-op threads (both sides).
@@ -453,6 +458,9 @@ enum ApproachCli {
         /// Seeds per FMT* sample count.
         #[arg(long, default_value_t = 5)]
         seeds: u64,
+        /// FMT* sample counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1000,5000,20000")]
+        samples: Vec<usize>,
     },
     /// Record a demonstration from a running robot while someone drives it to a person (this
     /// terminal's teleop with --teleop, or any other driver), and append it to a file.
@@ -490,6 +498,10 @@ enum ApproachCli {
         /// synthetic advisor), `llm`, `synthetic` or `none`.
         #[arg(long, default_value = "auto")]
         advice: String,
+        /// Around the person: `open` floor (the paper's study) or a `cluttered` room (a wall
+        /// behind them, a table, a chair, a plant).
+        #[arg(long, default_value = "open")]
+        world: String,
         #[arg(long, default_value = "out/approach")]
         out: PathBuf,
         #[arg(long)]
@@ -753,7 +765,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::Approach { command } => match command {
             ApproachCli::Demos { out, per_gaze, seed } => approach_cli::write_demos(&out, per_gaze, seed),
             ApproachCli::Learn { demos, out } => approach_cli::learn_cmd(&demos, &out),
-            ApproachCli::Bench { demos, out, seeds } => approach_cli::bench(&demos, &out, seeds),
+            ApproachCli::Bench { demos, out, seeds, samples } => approach_cli::bench(&demos, &out, seeds, &samples),
             ApproachCli::Record { person, gaze, out, demonstrator, teleop } => {
                 let session = cli.common.open_session().await?;
                 let opts = approach_cli::RecordOptions { person, gaze, out, demonstrator, teleop };
@@ -763,8 +775,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 let session = cli.common.open_session().await?;
                 approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
             }
-            ApproachCli::Eval { demos, methods, advice, out, no_plots } => {
-                approach_cli::eval_cmd(&demos, &methods, &advice, &out, !no_plots).await
+            ApproachCli::Eval { demos, methods, advice, world, out, no_plots } => {
+                approach_cli::eval_cmd(&demos, &methods, &advice, &world, &out, !no_plots).await
             }
         },
         Command::Tour { sim, goto, out, leg_timeout_s } => {
@@ -911,16 +923,17 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::AppearanceEval { cases, json, per_case, models } => {
             perceive::appearance_eval(&cases, json, per_case.as_ref(), models.as_deref())
         }
-        Command::BenchPerception { photos, iterations, python, models, threads, in_flight, sessions } => {
-            perceive::bench(
-                &photos,
-                iterations.max(1),
-                &python,
-                models.as_deref(),
+        Command::BenchPerception { photos, iterations, python, python_bin, models, threads, in_flight, sessions } => {
+            perceive::bench(&perceive::BenchOptions {
+                photos,
+                iterations: iterations.max(1),
+                script: python,
+                python: python_bin,
+                models,
                 threads,
-                in_flight.max(1),
-                sessions.max(1),
-            )
+                in_flight: in_flight.max(1),
+                sessions: sessions.max(1),
+            })
         }
         Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models, noise } => {
             let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {

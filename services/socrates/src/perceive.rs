@@ -153,17 +153,93 @@ pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, mod
     Ok(())
 }
 
+/// `socrates bench-perception`'s options.
+#[derive(Debug)]
+pub struct BenchOptions {
+    pub photos: PathBuf,
+    pub iterations: usize,
+    /// The Python reference script.
+    pub script: PathBuf,
+    /// The Python that runs it; `None`: the benchmark's own environment (made on first use).
+    pub python: Option<PathBuf>,
+    pub models: Option<PathBuf>,
+    pub threads: usize,
+    pub in_flight: usize,
+    pub sessions: usize,
+}
+
+/// The packages the reference imports, as a Python statement.
+const REFERENCE_IMPORTS: &str = "import onnxruntime, numpy, PIL";
+
+/// The virtual environment the benchmarks' Python references run in (`bench/approach/run.sh`
+/// uses the same one): `$SOCRATES_BENCH_VENV`, else `~/.cache/socrates/bench-venv`.
+fn bench_venv() -> PathBuf {
+    if let Some(v) = std::env::var_os("SOCRATES_BENCH_VENV") {
+        return PathBuf::from(v);
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir);
+    cache.join("socrates").join("bench-venv")
+}
+
+fn imports_work(python: &Path) -> bool {
+    std::process::Command::new(python)
+        .args(["-c", REFERENCE_IMPORTS])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// The Python for the reference: the one given (which must have the packages), else the bench
+/// environment, which is created and given `requirements` (pinned onnxruntime, numpy, Pillow)
+/// the first time, so a fresh machine needs no manual install.
+pub fn reference_python(given: Option<&Path>, requirements: &Path) -> Result<PathBuf> {
+    if let Some(python) = given {
+        anyhow::ensure!(
+            imports_work(python),
+            "{} cannot `{REFERENCE_IMPORTS}`: install {} into it, or leave out --python-bin",
+            python.display(),
+            requirements.display()
+        );
+        return Ok(python.to_owned());
+    }
+    let venv = bench_venv();
+    let python = venv.join("bin").join("python");
+    if imports_work(&python) {
+        return Ok(python);
+    }
+    eprintln!("setting up the Python reference's environment in {} (once)", venv.display());
+    let run = |cmd: &mut std::process::Command, what: &str| -> Result<()> {
+        let out = cmd.output().with_context(|| format!("{what}: could not run {cmd:?}"))?;
+        anyhow::ensure!(
+            out.status.success(),
+            "{what} failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+        Ok(())
+    };
+    if !python.exists() {
+        run(std::process::Command::new("python3").args(["-m", "venv"]).arg(&venv), "creating the virtual environment")?;
+    }
+    run(
+        std::process::Command::new(&python).args(["-m", "pip", "install", "--quiet", "-r"]).arg(requirements),
+        "installing the reference's packages",
+    )?;
+    anyhow::ensure!(imports_work(&python), "{} still cannot `{REFERENCE_IMPORTS}` after installing", python.display());
+    Ok(python)
+}
+
 /// `socrates bench-perception`: per-frame time of detect + appearance + gaze on a folder of
 /// photos, Rust and the Python reference side by side in one run.
-pub fn bench(
-    photos: &Path,
-    iterations: usize,
-    python: &Path,
-    models: Option<&Path>,
-    threads: usize,
-    in_flight: usize,
-    sessions: usize,
-) -> Result<()> {
+pub fn bench(opts: &BenchOptions) -> Result<()> {
+    let BenchOptions { photos, iterations, script, python, models, threads, in_flight, sessions } = opts;
+    let (iterations, threads, in_flight, sessions) = (*iterations, *threads, *in_flight, *sessions);
+    // Before the Rust pass, so a missing package costs no waiting.
+    let interpreter = reference_python(python.as_deref(), &script.with_file_name("requirements.txt"))?;
     let dir = match models {
         Some(d) => d.to_owned(),
         None => onnx::model_dir_from_env()?,
@@ -224,8 +300,8 @@ pub fn bench(
     let (rust_ms, rust_ort) = (per_frame(sequential.0), per_frame(sequential.1));
     let (piped_ms, piped_ort) = (per_frame(pipelined.0), per_frame(pipelined.1));
 
-    let out = std::process::Command::new("python3")
-        .arg(python)
+    let out = std::process::Command::new(&interpreter)
+        .arg(script)
         .arg("--models")
         .arg(&dir)
         .arg("--photos")
@@ -237,7 +313,7 @@ pub fn bench(
         .arg("--in-flight")
         .arg(in_flight.to_string())
         .output()
-        .with_context(|| format!("running {}", python.display()))?;
+        .with_context(|| format!("running {}", script.display()))?;
     anyhow::ensure!(out.status.success(), "python reference failed: {}", String::from_utf8_lossy(&out.stderr));
     let py: serde_json::Value = serde_json::from_slice(&out.stdout).context("python reference output")?;
     let py_ms = py["ms_per_frame"].as_f64().unwrap_or(f64::NAN);

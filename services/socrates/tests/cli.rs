@@ -571,3 +571,107 @@ fn approach_demos_writes_a_set_that_loads_and_is_the_same_for_a_seed() {
         .unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--per-gaze must be at least 1"));
 }
+
+/// `bench-perception` on two real photos, one iteration: the Rust and Python rows, each with a
+/// positive time and the people and faces it found, side by side with their ratio. Its Python
+/// environment is made on first use (a fresh machine needs no install); an interpreter without
+/// the packages is refused before any benchmarking, naming what to install.
+#[test]
+fn bench_perception_prints_rust_and_the_python_reference_side_by_side() {
+    let photos = tempfile::tempdir().unwrap();
+    for name in ["ccp_0009.jpg", "ccp_0015.jpg"] {
+        std::fs::copy(dev_photos().join(name), photos.path().join(name)).unwrap();
+    }
+    let o = socrates()
+        .args(["bench-perception", "--iterations", "1", "--python-bin", "/bin/false", "--photos"])
+        .arg(photos.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains("/bin/false cannot `import onnxruntime, numpy, PIL`") && stderr.contains("requirements.txt"),
+        "{stderr}"
+    );
+
+    let o = socrates().args(["bench-perception", "--iterations", "1", "--photos"]).arg(photos.path()).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.starts_with("2 photos x 1 iterations"), "{stdout}");
+    // name, ms/frame, ORT ms, outside ORT %, people, faces
+    let row = |name: &str| -> (f64, f64, u64, u64) {
+        let line = stdout
+            .lines()
+            .find(|l| {
+                l.strip_prefix(name).is_some_and(|rest| rest.trim_start().starts_with(|c: char| c.is_ascii_digit()))
+            })
+            .unwrap_or_else(|| panic!("no {name} row: {stdout}"));
+        let f: Vec<&str> = line[name.len()..].split_whitespace().collect();
+        assert_eq!(f.len(), 5, "{line}");
+        (f[0].parse().unwrap(), f[1].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap())
+    };
+    let (rust_ms, rust_ort, rust_people, rust_faces) = row("rust");
+    let (py_ms, py_ort, py_people, py_faces) = row("python");
+    for (ms, ort) in [(rust_ms, rust_ort), (py_ms, py_ort)] {
+        assert!(ms > 0.0 && ort > 0.0 && ort <= ms * 1.01, "{stdout}");
+    }
+    // Both sides ran the same detector on the same photos.
+    assert!(rust_people > 0 && py_people > 0 && rust_people.abs_diff(py_people) <= 1, "{stdout}");
+    assert!(rust_faces <= rust_people && py_faces <= py_people, "{stdout}");
+    assert!(row("rust x2").0 > 0.0 && row("python x2").0 > 0.0, "{stdout}");
+    let ratio: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("rust / python time: "))
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((ratio - rust_ms / py_ms).abs() < 0.01, "{ratio} vs {rust_ms} / {py_ms}");
+}
+
+/// `approach bench` on small sample counts: the KDMRL timing on the shipped demonstrations, α
+/// written for the reference (one f64 per inducing point), FMT* on the disc world (every path
+/// at least the 10 m straight line, which a disc blocks) and on the paper cost, the rows the
+/// same sample counts it was given, and the problems the Python references read.
+#[test]
+fn approach_bench_writes_the_timings_and_the_reference_problems() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["approach", "bench", "--samples", "300,600", "--seeds", "2", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(out.path().join("rust.json")).unwrap()).unwrap();
+    let k = &r["kdmrl"];
+    let inducing = k["inducing_points"].as_u64().unwrap();
+    assert_eq!(inducing, 7488, "{k}");
+    assert!(k["samples"].as_u64().unwrap() > 100 && k["solve_ms"].as_f64().unwrap() > 0.0, "{k}");
+    assert_eq!(std::fs::metadata(out.path().join("kdmrl_alpha.f64")).unwrap().len(), 8 * inducing);
+    for (key, rows) in [("fmt_path_length", &r["fmt_path_length"]), ("fmt_paper_cost", &r["fmt_paper_cost"])] {
+        let rows = rows.as_array().unwrap();
+        let counts: Vec<u64> = rows.iter().map(|row| row["samples"].as_u64().unwrap()).collect();
+        assert_eq!(counts, [300, 600], "{key}");
+        for row in rows {
+            let solved = row["solved"].as_u64().unwrap();
+            assert!(solved <= 2 && row["time_ms"].as_f64().unwrap() > 0.0, "{key} {row}");
+            if solved > 0 && key == "fmt_path_length" {
+                assert!(row["mean_length"].as_f64().unwrap() > 10.0, "shorter than the straight line: {row}");
+            }
+        }
+        assert!(rows.iter().any(|row| row["solved"].as_u64().unwrap() > 0), "{key}: nothing solved {rows:?}");
+    }
+    let problem: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("fmt_problem.json")).unwrap()).unwrap();
+    assert_eq!(problem["samples"], serde_json::json!([300, 600]));
+    assert_eq!(problem["seeds"], 2);
+    assert!(out.path().join("kdmrl_problem.json").is_file());
+    assert!(stdout.contains("FMT* path length, 600 samples"), "{stdout}");
+
+    for bad in [["--seeds", "0"], ["--samples", "0,100"]] {
+        let o = socrates().args(["approach", "bench"]).args(bad).arg("--out").arg(out.path()).output().unwrap();
+        assert!(!o.status.success(), "{bad:?} accepted");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("must"), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}

@@ -2,7 +2,8 @@
 //! OpenTelemetry spans over OTLP/HTTP to a local receiver: the mission's trace must span console
 //! → search → perception → approach → robot, joined by the trace context the services carry in
 //! Zenoh attachments. A dead or hanging collector slows nothing. `estop` and `reset` latch and
-//! clear a robot process's E-stop.
+//! clear a robot process's E-stop. `mission` follows a mission to its end while a person at
+//! `operator --cli`'s terminal answers the questions.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -35,6 +36,26 @@ impl Fleet {
             c.env(k, v);
         }
         self.0.push((name, c.spawn().unwrap()));
+    }
+
+    /// As [`Fleet::spawn`], with the process's stdin and stdout piped to this test.
+    fn spawn_piped(
+        &mut self,
+        name: &'static str,
+        args: &[String],
+    ) -> (std::process::ChildStdin, std::process::ChildStdout) {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_socrates"))
+            .current_dir(repo())
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap();
+        let pipes = (child.stdin.take().unwrap(), child.stdout.take().unwrap());
+        self.0.push((name, child));
+        pipes
     }
 
     /// SIGTERM every process (a graceful stop flushes its span exporter) and waits for it.
@@ -330,5 +351,195 @@ async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() 
         state.get().is_some_and(|s| !s.msg.estopped)
     })
     .await;
+    tokio::task::spawn_blocking(move || fleet.stop()).await.unwrap();
+}
+
+/// Where `operator --cli` says the candidate stands: `… at (5.0, 4.8) score …`.
+fn candidate_at(line: &str) -> Option<(f64, f64)> {
+    let rest = &line[line.find(" at (")? + 5..];
+    let (x, rest) = rest.split_once(", ")?;
+    let (y, _) = rest.split_once(')')?;
+    Some((x.parse().ok()?, y.parse().ok()?))
+}
+
+/// `socrates mission` on a system of separate processes, with `operator --cli` as the operator:
+/// the test is the person at that terminal and answers from what it shows (the candidate's
+/// estimated position against where the mom stands), typing a non-answer first. The mission
+/// ends found, `mission` exits 0 and draws its plot, and the operator asked again after the typo.
+#[test]
+fn the_mission_command_follows_a_mission_answered_at_the_operator_terminal() {
+    use std::io::{BufRead, Write};
+    let port = socrates_tests::free_port();
+    let router = format!("tcp/127.0.0.1:{port}");
+    let client = ["--mode", "client", "--connect", router.as_str()];
+    let with = |args: &[&str]| -> Vec<String> { client.iter().chain(args).map(|s| (*s).to_owned()).collect() };
+    let mut fleet = Fleet(Vec::new());
+    fleet.spawn("router", &["router".to_owned(), "--listen".to_owned(), router.clone()], &[]);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(Instant::now() < deadline, "the router is not listening after 20 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    fleet.spawn("robot", &with(&["robot", "--map", "maps/house", "--start", "3.5,2.5,-1.5"]), &[]);
+    fleet.spawn("perception", &with(&["perception", "--backend", "sim"]), &[]);
+    fleet.spawn("search", &with(&["search", "--maps", "maps"]), &[]);
+    fleet.spawn("approach", &with(&["approach", "serve", "--maps", "maps"]), &[]);
+    let (mut typed, shown) = fleet.spawn_piped("operator", &with(&["operator", "--cli"]));
+
+    // The person at the operator's terminal.
+    let (said, heard) = std::sync::mpsc::channel::<(String, Option<bool>)>();
+    std::thread::spawn(move || {
+        let mut first = true;
+        for line in std::io::BufReader::new(shown).lines() {
+            let Ok(line) = line else { return };
+            let answer = if line.contains("Is this the person") {
+                let yes = candidate_at(&line).is_some_and(|(x, y)| (x - 5.0).hypot(y - 4.8) < 1.0);
+                if first {
+                    let _ = typed.write_all(b"dunno\n");
+                    first = false;
+                }
+                let _ = typed.write_all(if yes { b"y\n" } else { b"n\n" });
+                let _ = typed.flush();
+                Some(yes)
+            } else {
+                None
+            };
+            if said.send((line, answer)).is_err() {
+                return;
+            }
+        }
+    });
+
+    let out = tempfile::tempdir().unwrap();
+    let mission = Command::new(env!("CARGO_BIN_EXE_socrates"))
+        .current_dir(repo())
+        .env("RUST_LOG", "warn")
+        .args(["mission", "--map", "maps/house", "--person", "mom", "--timeout-s", "150", "--out"])
+        .arg(out.path())
+        .args(client)
+        .output()
+        .unwrap();
+    let printed = String::from_utf8_lossy(&mission.stdout).into_owned();
+    let lines: Vec<(String, Option<bool>)> = heard.try_iter().collect();
+    let terminal: Vec<&str> = lines.iter().map(|(l, _)| l.as_str()).collect();
+    assert!(
+        mission.status.success(),
+        "mission: {}\n{printed}\n{}\noperator terminal: {terminal:#?}",
+        mission.status,
+        String::from_utf8_lossy(&mission.stderr)
+    );
+    assert!(printed.contains("found the person:"), "{printed}");
+    assert!(out.path().join("mission.png").is_file(), "no mission plot: {printed}");
+    let answers: Vec<bool> = lines.iter().filter_map(|(_, a)| *a).collect();
+    assert!(answers.contains(&true), "the operator never said yes: {terminal:#?}");
+    assert!(terminal.iter().any(|l| l.contains("\"dunno\" is not an answer")), "no re-ask: {terminal:#?}");
+    // Every "no" the terminal gave shows in the mission's own count of false detections.
+    let noes = answers.iter().filter(|a| !**a).count();
+    assert!(printed.contains(&format!("{noes} false detection(s)")), "{noes} noes typed: {printed}");
+    fleet.stop();
+}
+
+/// `approach record --teleop` against a robot process: this test types the keys at the
+/// recorder's terminal (forward, then stop once the robot is close), watching the robot through
+/// its own session. The recording ends by itself once the robot is stopped within 0.6 m of the
+/// person, and the file holds one demonstration in the person's frame, from in front of them to
+/// within reach. A bad gaze and a file that is not a demonstration set are refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn approach_record_saves_a_teleoperated_drive_as_a_demonstration() {
+    use socrates_proto::{Keys, RobotState, Service};
+    use socrates_runtime::Node;
+    use std::io::Write;
+    let port = socrates_tests::free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let mut fleet = Fleet(Vec::new());
+    let robot = [
+        "robot",
+        "--map",
+        "maps/house",
+        "--robot",
+        "cli-record",
+        "--start",
+        "8,6.75,0",
+        "--mode",
+        "peer",
+        "--listen",
+        listen.as_str(),
+    ];
+    fleet.spawn("robot", &robot.map(str::to_owned), &[]);
+    let session = socrates_tests::peer_args(None, Some(port)).open_session().await.unwrap();
+    let keys = Keys::new("cli-record").unwrap();
+    let node = Node::new(session, keys.clone(), Service::Cli);
+    node.wait_for(Service::Robot, Duration::from_secs(30)).await.unwrap();
+    let state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
+
+    let out = tempfile::tempdir().unwrap();
+    let demos = out.path().join("recorded.json");
+    let record = |extra: &[&str]| -> Vec<String> {
+        let person = ["approach", "record", "--person", "10.5,6.75,3.14159", "--demonstrator", "tester", "--out"];
+        let mut args: Vec<String> = person.iter().map(|s| (*s).to_owned()).collect();
+        args.push(demos.display().to_string());
+        args.extend(extra.iter().map(|s| (*s).to_owned()));
+        args.extend(["--robot", "cli-record", "--mode", "peer", "--connect", listen.as_str()].map(str::to_owned));
+        args
+    };
+    let (mut keys_typed, printed) = fleet.spawn_piped("record", &record(&["--gaze", "1", "--teleop"]));
+    let printed = std::thread::spawn(move || std::io::read_to_string(printed).unwrap());
+    keys_typed.write_all(b"www\n").unwrap();
+    keys_typed.flush().unwrap();
+    socrates_tests::within(Duration::from_secs(60), "the robot driven close to the person", async {
+        while !state.get().is_some_and(|s| (s.msg.pose.x - 10.5).hypot(s.msg.pose.y - 6.75) < 0.6) {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    keys_typed.write_all(b"x\n").unwrap();
+    keys_typed.flush().unwrap();
+    let (_, mut recorder) = fleet.0.pop().unwrap();
+    let status = socrates_tests::within(Duration::from_secs(20), "the recording ending by itself", async {
+        loop {
+            if let Some(status) = recorder.try_wait().unwrap() {
+                break status;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let printed = printed.join().unwrap();
+    assert!(status.success(), "{status}: {printed}");
+    assert!(printed.contains("saved rec-00 (") && !printed.contains("ended early"), "{printed}");
+
+    let set = socrates_approach::DemoSet::load(&demos).unwrap();
+    assert!(!set.synthetic);
+    assert_eq!(set.demonstrations.len(), 1);
+    let d = &set.demonstrations[0];
+    assert_eq!((d.id.as_str(), d.demonstrator.as_str(), d.gaze), ("rec-00", "tester", 1));
+    let (first, last) = (d.states.first().unwrap(), d.states.last().unwrap());
+    // In the person's frame (x ahead of them): from about 2.5 m in front to within reach.
+    assert!(first.x > 2.0 && first.y.abs() < 0.2, "{first:?}");
+    assert!(last.x.hypot(last.y) < 0.7 && last.x > 0.0, "{last:?}");
+    assert!(d.states.iter().any(|s| s.v > 0.3), "never faster than 0.3 m/s: {:?}", d.states);
+
+    // Refused without touching the file.
+    let before = std::fs::read(&demos).unwrap();
+    let run = |args: Vec<String>| {
+        let o = Command::new(env!("CARGO_BIN_EXE_socrates")).current_dir(repo()).args(args).output().unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let bad_gaze = record(&["--gaze", "2"]);
+    let said = tokio::task::spawn_blocking(move || run(bad_gaze)).await.unwrap();
+    assert!(said.contains("--gaze is 0 (not looking) or 1 (looking), not 2"), "{said}");
+    assert_eq!(std::fs::read(&demos).unwrap(), before);
+    let not_demos = out.path().join("notes.json");
+    std::fs::write(&not_demos, "{\"hello\": 1}").unwrap();
+    let mut args = ["approach", "record", "--person", "10.5,6.75,0", "--gaze", "0", "--out"]
+        .iter()
+        .map(|s| (*s).to_owned())
+        .collect::<Vec<_>>();
+    args.push(not_demos.display().to_string());
+    args.extend(["--robot", "cli-record", "--mode", "peer", "--connect", listen.as_str()].map(str::to_owned));
+    let said = tokio::task::spawn_blocking(move || run(args)).await.unwrap();
+    assert!(said.contains("appending to"), "{said}");
+    assert_eq!(std::fs::read_to_string(&not_demos).unwrap(), "{\"hello\": 1}");
     tokio::task::spawn_blocking(move || fleet.stop()).await.unwrap();
 }
