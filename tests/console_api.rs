@@ -476,3 +476,82 @@ async fn the_page_pauses_resumes_and_cancels_a_mission_of_the_search_service() {
     within(Duration::from_secs(5), "search shutdown", search).await.unwrap().unwrap();
     within(Duration::from_secs(5), "robot shutdown", robot).await.unwrap().unwrap();
 }
+
+fn rss_mib() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap();
+    let kb: f64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .unwrap()
+        .trim()
+        .trim_end_matches(" kB")
+        .trim()
+        .parse()
+        .unwrap();
+    kb / 1024.0
+}
+
+/// 60 wrong passwords at once from one address (the attack that got 60 × 401 and took a console
+/// to 1.2 GB): each attempt counts before its verification, so at most 5 are verified and the
+/// rest are refused at once (429 locked out, or 503 busy, both with Retry-After), and memory
+/// stays bounded. The lockout is that address's: the operator at another address logs in.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parallel_wrong_logins_are_counted_first_and_lock_out_only_their_address() {
+    let (a, _b) = session_pair().await;
+    let keys = Keys::new("console-logins").unwrap();
+    let stop = CancellationToken::new();
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let (url, console) = spawn_console(&a, &keys, &hash, &stop).await;
+    let attacker = http();
+    let before = rss_mib();
+    let guesses = (0..60).map(|k| {
+        let (http, url) = (attacker.clone(), url.clone());
+        tokio::spawn(async move {
+            let res = http
+                .post(format!("{url}/api/login"))
+                .json(&json!({ "password": format!("guess {k}") }))
+                .send()
+                .await
+                .unwrap();
+            (res.status(), res.headers().get(header::RETRY_AFTER).is_some())
+        })
+    });
+    let mut answers = Vec::new();
+    for g in guesses.collect::<Vec<_>>() {
+        answers.push(g.await.unwrap());
+    }
+    let grown = rss_mib() - before;
+    let count = |s: StatusCode| answers.iter().filter(|(status, _)| *status == s).count();
+    let (wrong, locked, busy) =
+        (count(StatusCode::UNAUTHORIZED), count(StatusCode::TOO_MANY_REQUESTS), count(StatusCode::SERVICE_UNAVAILABLE));
+    eprintln!("60 parallel guesses: {wrong} × 401, {locked} × 429, {busy} × 503; memory grew {grown:.0} MiB");
+    assert!((1..=5).contains(&wrong), "{answers:?}");
+    assert_eq!(wrong + locked + busy, 60, "{answers:?}");
+    assert!(
+        answers.iter().filter(|(s, _)| *s != StatusCode::UNAUTHORIZED).all(|(_, retry)| *retry),
+        "a refusal without Retry-After"
+    );
+    assert!(grown < 150.0, "memory grew {grown:.0} MiB");
+    // Make sure the lockout has landed (the last verifications may still have been running).
+    for _ in 0..5 {
+        let _ = attacker.post(format!("{url}/api/login")).json(&json!({ "password": "again" })).send().await.unwrap();
+    }
+    let res = attacker.post(format!("{url}/api/login")).json(&json!({ "password": PASSWORD })).send().await.unwrap();
+    assert_eq!(
+        res.status(),
+        StatusCode::TOO_MANY_REQUESTS,
+        "the guessing address is locked out, right password or not"
+    );
+    // The operator's machine is another address (127.0.0.2 reaches the same loopback socket).
+    socrates_runtime::install_crypto_provider();
+    let operator = reqwest::Client::builder().local_address(std::net::IpAddr::from([127, 0, 0, 2])).build().unwrap();
+    let res = operator
+        .post(format!("{url}/api/login"))
+        .json(&json!({ "password": PASSWORD, "user": "ada" }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), StatusCode::OK, "the operator was locked out by someone else's guesses");
+    stop.cancel();
+    console.await.unwrap().unwrap();
+}

@@ -3,10 +3,11 @@
 
 use std::collections::HashMap;
 use std::convert::Infallible;
+use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use axum::extract::{FromRequestParts, Path, State};
+use axum::extract::{ConnectInfo, FromRequestParts, Path, State};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
@@ -127,6 +128,12 @@ pub(crate) enum ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
+        // When to try again, for the refusals that have one.
+        let retry_after = match &self {
+            Self::TooManyAttempts(d) => Some(d.as_secs() + 1),
+            Self::Unavailable(_) => Some(1),
+            _ => None,
+        };
         let (status, message) = match self {
             Self::Unauthorized => (StatusCode::UNAUTHORIZED, "log in first".to_owned()),
             Self::CrossSite(e) => (StatusCode::FORBIDDEN, format!("refused as a cross-site request: {e}")),
@@ -139,7 +146,11 @@ impl IntoResponse for ApiError {
             }
             Self::Internal(m) => (StatusCode::INTERNAL_SERVER_ERROR, m),
         };
-        (status, Json(json!({ "error": message }))).into_response()
+        let mut res = (status, Json(json!({ "error": message }))).into_response();
+        if let Some(secs) = retry_after {
+            res.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(secs));
+        }
+        res
     }
 }
 
@@ -228,6 +239,7 @@ struct LoginBody {
 
 async fn login(
     State(app): State<Arc<App>>,
+    ConnectInfo(peer): ConnectInfo<SocketAddr>,
     headers: HeaderMap,
     Json(body): Json<LoginBody>,
 ) -> Result<Response, ApiError> {
@@ -238,7 +250,7 @@ async fn login(
     }
     let app2 = app.clone();
     // Argon2 takes tens of milliseconds on purpose: keep it off the async workers.
-    let result = tokio::task::spawn_blocking(move || app2.auth.login(&body.password, &body.user))
+    let result = tokio::task::spawn_blocking(move || app2.auth.login(peer.ip(), &body.password, &body.user))
         .await
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     match result {
@@ -248,10 +260,13 @@ async fn login(
             Ok(([(header::SET_COOKIE, cookie)], Json(json!({ "user": s.user, "csrf": s.csrf }))).into_response())
         }
         Err(LoginError::WrongPassword) => {
-            tracing::warn!("console login refused: wrong password");
+            tracing::warn!(client = %peer.ip(), "console login refused: wrong password");
             Err(ApiError::Unauthorized)
         }
         Err(LoginError::LockedOut(d)) => Err(ApiError::TooManyAttempts(d)),
+        Err(LoginError::Busy) => {
+            Err(ApiError::Unavailable("other logins are being checked: try again in a second".into()))
+        }
     }
 }
 

@@ -1,9 +1,11 @@
 //! Access control: one operator password (stored only as an Argon2id hash), server-side
 //! sessions in an `HttpOnly; SameSite=Strict` cookie, a per-session CSRF token that every
 //! state-changing request must echo in a header, an `Origin` check, and a back-off on failed
-//! logins.
+//! logins per client address (with a ceiling over all addresses and a bound on verifications
+//! running at once).
 
 use std::collections::HashMap;
+use std::net::IpAddr;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -17,10 +19,21 @@ pub const SESSION_COOKIE: &str = "socrates_session";
 /// Header that carries the CSRF token on every state-changing request.
 pub const CSRF_HEADER: &str = "x-csrf-token";
 
-/// Consecutive failed logins after which logins are refused for [`LOCKOUT`].
+/// Consecutive failed logins from one client address after which that address is refused for
+/// [`LOCKOUT`]. Others still log in: one noisy client does not lock the operator out.
 pub const MAX_FAILURES: u32 = 5;
 /// How long logins are refused after [`MAX_FAILURES`] failures.
 pub const LOCKOUT: Duration = Duration::from_secs(30);
+/// Failed logins from all addresses together, within one [`GLOBAL_WINDOW`], after which every
+/// address is refused for [`LOCKOUT`] (many addresses guessing at once).
+pub const GLOBAL_MAX_FAILURES: u32 = 50;
+pub const GLOBAL_WINDOW: Duration = Duration::from_secs(60);
+/// Password verifications running at once. Each holds Argon2's 19 MiB; a request beyond this is
+/// answered at once ("busy") instead of queueing memory and CPU.
+pub const MAX_VERIFYING: usize = 2;
+/// Client addresses whose failures are remembered; beyond this the global ceiling applies to
+/// newcomers (the table cannot be grown without bound by forged sources).
+const MAX_TRACKED: usize = 4096;
 
 /// Why a password or hash was not accepted.
 #[derive(Debug, thiserror::Error)]
@@ -77,14 +90,89 @@ pub struct SessionInfo {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LoginError {
     WrongPassword,
-    /// Too many failures: try again after this long.
+    /// Too many failures (from this address, or from all together): try again after this long.
     LockedOut(Duration),
+    /// [`MAX_VERIFYING`] verifications are running: try again in a moment.
+    Busy,
 }
 
+/// One address's record.
 #[derive(Debug, Default)]
 struct Failures {
+    /// Failed and in-flight attempts since the last success or lockout.
     count: u32,
     locked_until: Option<Instant>,
+    last: Option<Instant>,
+}
+
+/// What the login limiter knows, under one lock.
+#[derive(Debug, Default)]
+struct Limiter {
+    by_client: HashMap<IpAddr, Failures>,
+    /// Failures from every address in the current global window, and when it started.
+    global: (u32, Option<Instant>),
+    global_locked_until: Option<Instant>,
+    verifying: usize,
+}
+
+impl Limiter {
+    /// Counts an attempt from `client` before its password is verified (so parallel guesses
+    /// are counted while they run), or says why it is refused.
+    fn admit(&mut self, client: IpAddr, now: Instant, lockout: Duration) -> Result<(), LoginError> {
+        if let Some(until) = self.global_locked_until.filter(|u| *u > now) {
+            return Err(LoginError::LockedOut(until - now));
+        }
+        if let Some(until) = self.by_client.get(&client).and_then(|f| f.locked_until).filter(|u| *u > now) {
+            return Err(LoginError::LockedOut(until - now));
+        }
+        if self.verifying >= MAX_VERIFYING {
+            return Err(LoginError::Busy);
+        }
+        if !self.by_client.contains_key(&client) && self.by_client.len() >= MAX_TRACKED {
+            self.by_client
+                .retain(|_, f| f.locked_until.is_some_and(|u| u > now) || f.last.is_some_and(|t| now - t < lockout));
+            if self.by_client.len() >= MAX_TRACKED {
+                return Err(LoginError::LockedOut(lockout));
+            }
+        }
+        let f = self.by_client.entry(client).or_default();
+        if f.locked_until.is_some_and(|u| u <= now) {
+            f.locked_until = None;
+        }
+        if f.count >= MAX_FAILURES {
+            // The earlier attempts are still being verified: this one would be one too many.
+            return Err(LoginError::LockedOut(lockout));
+        }
+        f.count += 1;
+        f.last = Some(now);
+        self.verifying += 1;
+        Ok(())
+    }
+
+    /// The verification of an admitted attempt ended.
+    fn finish(&mut self, client: IpAddr, ok: bool, now: Instant, lockout: Duration, window: Duration) {
+        self.verifying = self.verifying.saturating_sub(1);
+        let f = self.by_client.entry(client).or_default();
+        if ok {
+            f.count = 0;
+            return;
+        }
+        if f.count >= MAX_FAILURES {
+            f.count = 0;
+            f.locked_until = Some(now + lockout);
+        }
+        let (failures, since) = &mut self.global;
+        if since.is_none_or(|t| now - t >= window) {
+            *failures = 0;
+            *since = Some(now);
+        }
+        *failures += 1;
+        if *failures >= GLOBAL_MAX_FAILURES {
+            *failures = 0;
+            *since = None;
+            self.global_locked_until = Some(now + lockout);
+        }
+    }
 }
 
 /// Password check and session store.
@@ -94,8 +182,10 @@ pub struct Auth {
     ttl: Duration,
     /// [`LOCKOUT`] (shorter in the tests, so its end can be waited for).
     lockout: Duration,
+    /// [`GLOBAL_WINDOW`].
+    global_window: Duration,
     sessions: Mutex<HashMap<String, SessionInfo>>,
-    failures: Mutex<Failures>,
+    limiter: Mutex<Limiter>,
 }
 
 impl Auth {
@@ -106,34 +196,25 @@ impl Auth {
             hash: password_hash.to_owned(),
             ttl,
             lockout: LOCKOUT,
+            global_window: GLOBAL_WINDOW,
             sessions: Mutex::new(HashMap::new()),
-            failures: Mutex::new(Failures::default()),
+            limiter: Mutex::new(Limiter::default()),
         })
     }
 
-    /// Checks the password (slow on purpose: call off the async workers) and opens a session.
-    pub fn login(&self, password: &str, user: &str) -> Result<SessionInfo, LoginError> {
-        let now = Instant::now();
-        {
-            let f = self.failures.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some(until) = f.locked_until.filter(|u| *u > now) {
-                return Err(LoginError::LockedOut(until - now));
-            }
-        }
+    /// Checks the password of a login from `client` (slow on purpose: call off the async
+    /// workers) and opens a session. The attempt counts against `client` before the check runs.
+    pub fn login(&self, client: IpAddr, password: &str, user: &str) -> Result<SessionInfo, LoginError> {
+        let limiter = || self.limiter.lock().unwrap_or_else(|p| p.into_inner());
+        limiter().admit(client, Instant::now(), self.lockout)?;
         let ok = PasswordHash::new(&self.hash)
             .map(|h| Argon2::default().verify_password(password.as_bytes(), &h).is_ok())
             .unwrap_or(false);
-        let mut f = self.failures.lock().unwrap_or_else(|p| p.into_inner());
+        let now = Instant::now();
+        limiter().finish(client, ok, now, self.lockout, self.global_window);
         if !ok {
-            f.count += 1;
-            if f.count >= MAX_FAILURES {
-                f.count = 0;
-                f.locked_until = Some(now + self.lockout);
-            }
             return Err(LoginError::WrongPassword);
         }
-        f.count = 0;
-        drop(f);
         let user = user.trim();
         let user: String = if user.is_empty() { "operator".into() } else { user.chars().take(40).collect() };
         let info = SessionInfo { id: random_token(), csrf: random_token(), user, expires: now + self.ttl };
@@ -242,6 +323,9 @@ mod tests {
     use super::*;
     use axum::http::HeaderValue;
 
+    const HERE: IpAddr = IpAddr::V4(std::net::Ipv4Addr::LOCALHOST);
+    const THERE: IpAddr = IpAddr::V4(std::net::Ipv4Addr::new(10, 0, 0, 7));
+
     #[test]
     fn the_hash_verifies_only_its_password_and_failures_lock_out() {
         let hash = hash_password("correct horse").unwrap();
@@ -249,7 +333,7 @@ mod tests {
         assert!(!hash.contains("correct horse"));
         assert!(Auth::new("plain text", Duration::from_secs(60)).is_err());
         let auth = Auth::new(&hash, Duration::from_secs(60)).unwrap();
-        let s = auth.login("correct horse", " ada ").unwrap();
+        let s = auth.login(HERE, "correct horse", " ada ").unwrap();
         assert_eq!(s.user, "ada");
         let mut h = HeaderMap::new();
         h.insert(header::COOKIE, HeaderValue::from_str(&format!("a=b; {SESSION_COOKIE}={}", s.id)).unwrap());
@@ -257,10 +341,54 @@ mod tests {
         auth.logout(&s.id);
         assert!(auth.session(&h).is_none());
         for _ in 0..MAX_FAILURES {
-            assert_eq!(auth.login("wrong", "x").unwrap_err(), LoginError::WrongPassword);
+            assert_eq!(auth.login(HERE, "wrong", "x").unwrap_err(), LoginError::WrongPassword);
         }
-        // Locked out: even the right password waits.
-        assert!(matches!(auth.login("correct horse", "x"), Err(LoginError::LockedOut(_))));
+        // Locked out: even the right password waits, from that address.
+        assert!(matches!(auth.login(HERE, "correct horse", "x"), Err(LoginError::LockedOut(_))));
+        // Another address is not locked out by it.
+        assert!(auth.login(THERE, "correct horse", "x").is_ok());
+    }
+
+    /// Parallel guesses from one address are counted while they are verified: of 60 at once, at
+    /// most MAX_FAILURES are verified at all, never more than MAX_VERIFYING at a time; the rest
+    /// are refused at once (locked out, or busy).
+    #[test]
+    fn parallel_guesses_are_counted_before_they_are_verified() {
+        let hash = hash_password("correct horse").unwrap();
+        let auth = std::sync::Arc::new(Auth::new(&hash, Duration::from_secs(60)).unwrap());
+        let results: Vec<Result<SessionInfo, LoginError>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..60).map(|_| s.spawn(|| auth.login(HERE, "wrong", "x"))).collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let verified = results.iter().filter(|r| matches!(r, Err(LoginError::WrongPassword))).count();
+        let refused = results.iter().filter(|r| matches!(r, Err(LoginError::LockedOut(_) | LoginError::Busy))).count();
+        assert!(verified >= 1 && verified <= MAX_FAILURES as usize, "{verified} verified");
+        assert_eq!(verified + refused, 60);
+        assert_eq!(auth.limiter.lock().unwrap().verifying, 0, "a verification slot leaked");
+        // The address is locked (its 5th failure has landed or is refused as one too many).
+        for _ in 0..MAX_FAILURES {
+            let _ = auth.login(HERE, "wrong", "x");
+        }
+        assert!(matches!(auth.login(HERE, "correct horse", "x"), Err(LoginError::LockedOut(_))));
+        assert!(auth.login(THERE, "correct horse", "x").is_ok(), "another address was locked out");
+    }
+
+    /// Many addresses guessing once each reach the global ceiling: then every address waits,
+    /// the right password too, until the window ends.
+    #[test]
+    fn many_addresses_reach_the_global_ceiling() {
+        let hash = hash_password("correct horse").unwrap();
+        let mut auth = Auth::new(&hash, Duration::from_secs(60)).unwrap();
+        auth.lockout = Duration::from_millis(400);
+        for k in 0..GLOBAL_MAX_FAILURES {
+            let client = IpAddr::V4(std::net::Ipv4Addr::new(192, 168, (k / 250) as u8, (k % 250) as u8 + 1));
+            assert_eq!(auth.login(client, "wrong", "x").unwrap_err(), LoginError::WrongPassword, "guess {k}");
+        }
+        let Err(LoginError::LockedOut(wait)) = auth.login(THERE, "correct horse", "x") else {
+            panic!("no global lock")
+        };
+        std::thread::sleep(wait + Duration::from_millis(50));
+        assert!(auth.login(THERE, "correct horse", "x").is_ok());
     }
 
     /// Sessions slide: each request extends one by the TTL, and one left idle longer ends
@@ -270,7 +398,7 @@ mod tests {
         let hash = hash_password("correct horse").unwrap();
         let mut auth = Auth::new(&hash, Duration::from_millis(1000)).unwrap();
         auth.lockout = Duration::from_millis(300);
-        let s = auth.login("correct horse", "ada").unwrap();
+        let s = auth.login(HERE, "correct horse", "ada").unwrap();
         let mut h = HeaderMap::new();
         h.insert(header::COOKIE, HeaderValue::from_str(&format!("{SESSION_COOKIE}={}", s.id)).unwrap());
         // Used every 400 ms for 1.6 s: alive past its first second.
@@ -283,12 +411,12 @@ mod tests {
         assert!(auth.session(&h).is_none());
 
         for _ in 0..MAX_FAILURES {
-            assert_eq!(auth.login("wrong", "x").unwrap_err(), LoginError::WrongPassword);
+            assert_eq!(auth.login(HERE, "wrong", "x").unwrap_err(), LoginError::WrongPassword);
         }
-        let Err(LoginError::LockedOut(wait)) = auth.login("correct horse", "x") else { panic!("not locked out") };
+        let Err(LoginError::LockedOut(wait)) = auth.login(HERE, "correct horse", "x") else { panic!("not locked out") };
         assert!(wait <= Duration::from_millis(300), "{wait:?}");
         std::thread::sleep(wait + Duration::from_millis(50));
-        assert!(auth.login("correct horse", "x").is_ok(), "still locked out after the lockout");
+        assert!(auth.login(HERE, "correct horse", "x").is_ok(), "still locked out after the lockout");
     }
 
     #[test]

@@ -102,8 +102,9 @@ pub async fn run(
     health.set(HealthState::Ready, format!("http://{}", listener.local_addr()?));
     tracing::info!(addr = %listener.local_addr()?, "console serving");
     let stop = shutdown.clone();
-    let served =
-        axum::serve(listener, api::router(app)).with_graceful_shutdown(async move { stop.cancelled().await }).await;
+    let served = axum::serve(listener, api::router(app).into_make_service_with_connect_info::<std::net::SocketAddr>())
+        .with_graceful_shutdown(async move { stop.cancelled().await })
+        .await;
     shutdown.cancel();
     for t in bridge {
         let _ = t.await;
