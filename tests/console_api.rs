@@ -555,3 +555,70 @@ async fn parallel_wrong_logins_are_counted_first_and_lock_out_only_their_address
     stop.cancel();
     console.await.unwrap().unwrap();
 }
+
+/// Any peer can send questions (13.7 MB crops kept 10 min took a console to 813 MB). A flood of
+/// 24 questions with 1500 × 1500 crops: the console keeps 16, drops the 8 oldest with an error
+/// reply their askers get at once, reports the count, and keeps each crop as a small PNG (the
+/// waiting question itself keeps neither its pixels nor its wire bytes).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flood_of_questions_is_bounded_in_number_and_memory() {
+    let (a, b) = session_pair().await;
+    let keys = Keys::new("console-flood").unwrap();
+    let stop = CancellationToken::new();
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let (url, console) = spawn_console(&a, &keys, &hash, &stop).await;
+    let page = login(&url, "ada").await;
+    let asker = Node::new(b.clone(), keys.clone(), Service::Search);
+    let before = rss_mib();
+    let mut asked = Vec::new();
+    for k in 0..24 {
+        let mut q = question(&format!("flood-{k:02}"));
+        q.crop = Image {
+            encoding: ImageEncoding::Rgb8,
+            width: 1500,
+            height: 1500,
+            data: vec![(k * 10) as u8; 1500 * 1500 * 3],
+        };
+        let (node, key) = (asker.clone(), keys.svc_operator());
+        asked.push(tokio::spawn(async move {
+            node.query::<OperatorQuestion, OperatorAnswer>(key, &q, Duration::from_secs(60)).await
+        }));
+        // In order, so "oldest" is well defined.
+        within(Duration::from_secs(10), "the question reaching the console", async {
+            while !pending(&page).await.contains(&format!("flood-{k:02}")) {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await;
+    }
+    let grown = rss_mib() - before;
+    let now_pending = pending(&page).await;
+    assert_eq!(now_pending.len(), 16, "{now_pending:?}");
+    assert_eq!(now_pending[0], "flood-08");
+    let state: Value = page.get("/api/state").await.json().await.unwrap();
+    assert_eq!(state["questions_dropped"], 8);
+    for (k, task) in asked.drain(..8).enumerate() {
+        let reply = within(Duration::from_secs(5), "the dropped question's reply", task).await.unwrap();
+        assert!(
+            matches!(&reply, Err(socrates_runtime::QueryError::Remote(why)) if why.contains("withdrawn")),
+            "flood-{k:02}: {reply:?}"
+        );
+    }
+    let crop = page
+        .http
+        .get(format!("{url}/api/questions/flood-20/crop.png"))
+        .header(header::COOKIE, &page.cookie)
+        .send()
+        .await
+        .unwrap();
+    let png = crop.bytes().await.unwrap();
+    // The PNG header's IHDR: width and height, big-endian, at bytes 16..24.
+    assert!(png.starts_with(b"\x89PNG"));
+    let side = |at: usize| u32::from_be_bytes([png[at], png[at + 1], png[at + 2], png[at + 3]]);
+    assert_eq!((side(16), side(20)), (480, 480));
+    // Reported, not asserted: this process is the asker too, and it holds its 16 waiting
+    // questions' pixels (108 MB) itself.
+    eprintln!("24 questions of 6.75 MB: 16 pending, 8 dropped; this process (asker and console) grew {grown:.0} MiB");
+    stop.cancel();
+    console.await.unwrap().unwrap();
+}

@@ -75,7 +75,16 @@ struct Live {
     questions: HashMap<String, Pending>,
     /// Why recent questions closed (for a clear "already answered" reply).
     closed: VecDeque<(String, String)>,
+    /// Questions dropped unanswered because [`MAX_PENDING_QUESTIONS`] were pending.
+    questions_dropped: u64,
 }
+
+/// Questions pending at once; a newer one drops the oldest (its asker is told at once). The
+/// search asks one at a time per mission: more than this is a flood, not an operator's queue.
+pub const MAX_PENDING_QUESTIONS: usize = 16;
+/// Candidate markers kept for the map view.
+const MAX_CANDIDATES: usize = 256;
+const DROPPED: &str = "dropped: too many questions pending";
 
 /// Why an answer did not count.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -244,6 +253,7 @@ impl Hub {
             asked_ns: socrates_proto::now_ns(),
         };
         let msg = update("question", json!(view));
+        let mut dropped = Vec::new();
         {
             let mut live = self.live();
             if let Some(p) = q.candidate_pose {
@@ -254,10 +264,30 @@ impl Hub {
                     answer: "pending".into(),
                 });
             }
-            let crop_png = crate::images::to_png(&q.crop);
+            if live.candidates.len() > MAX_CANDIDATES {
+                let extra = live.candidates.len() - MAX_CANDIDATES;
+                live.candidates.drain(..extra);
+            }
+            let crop_png = crate::images::crop_png(&q.crop);
             live.questions.insert(q.question_id.clone(), Pending { view, crop_png, reply: Some(tx) });
+            while live.questions.len() > MAX_PENDING_QUESTIONS {
+                let Some(oldest) =
+                    live.questions.values().min_by_key(|p| p.view.asked_ns).map(|p| p.view.question_id.clone())
+                else {
+                    break;
+                };
+                // Its reply channel goes with it: the asker hears "withdrawn" at once.
+                live.questions.remove(&oldest);
+                live.questions_dropped += 1;
+                close(&mut live, &oldest, DROPPED, "withdrawn");
+                dropped.push(oldest);
+            }
         }
         self.send(msg);
+        for id in dropped {
+            tracing::warn!(question = %id, "operator question dropped: more than {MAX_PENDING_QUESTIONS} pending");
+            self.send(update("question_closed", json!({ "question_id": id, "why": DROPPED })));
+        }
         rx
     }
 
@@ -338,6 +368,7 @@ impl Hub {
             "detections": { "seq": live.camera_seq, "boxes": live.detections },
             "candidates": live.candidates,
             "questions": questions,
+            "questions_dropped": live.questions_dropped,
         })
     }
 
@@ -476,5 +507,37 @@ mod tests {
         status.phase = MissionPhase::Idle;
         hub.on_status(status);
         assert_eq!(hub.snapshot()["candidates"].as_array().unwrap().len(), 2);
+    }
+
+    /// A flood of questions: the oldest beyond the bound are dropped, their askers told at once
+    /// and the count reported; a big crop is kept as a small PNG.
+    #[test]
+    fn pending_questions_are_bounded_and_big_crops_kept_small() {
+        let hub = Hub::new();
+        let mut receivers = Vec::new();
+        for k in 0..MAX_PENDING_QUESTIONS + 4 {
+            let mut q = question(&format!("q{k:02}"));
+            if k == 10 {
+                q.crop =
+                    Image { encoding: ImageEncoding::Rgb8, width: 2000, height: 1000, data: vec![90; 2000 * 1000 * 3] };
+            }
+            receivers.push(hub.ask(&q));
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        let pending = hub.pending_questions();
+        assert_eq!(pending.len(), MAX_PENDING_QUESTIONS);
+        assert_eq!(pending.first().map(String::as_str), Some("q04"), "the oldest four go");
+        for rx in &mut receivers[..4] {
+            assert!(matches!(rx.try_recv(), Err(oneshot::error::TryRecvError::Closed)));
+        }
+        assert!(matches!(receivers[4].try_recv(), Err(oneshot::error::TryRecvError::Empty)));
+        assert_eq!(hub.snapshot()["questions_dropped"], 4);
+        match hub.answer("q00", true, "ada") {
+            Err(AnswerError::Closed(_, why)) => assert!(why.contains("too many questions pending"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        let png = hub.crop("q10").unwrap();
+        let small = image::load_from_memory(&png).unwrap();
+        assert_eq!((small.width(), small.height()), (480, 240));
     }
 }

@@ -24,6 +24,22 @@ pub fn to_png(img: &Image) -> Option<Vec<u8>> {
     Some(out.into_inner())
 }
 
+/// The longest side of a question's crop as the console keeps it, pixels: enough to judge a
+/// person by, and a bound on what each pending question holds.
+pub const MAX_CROP_SIDE: u32 = 480;
+
+/// A question's crop as a PNG no larger than [`MAX_CROP_SIDE`] on either side; `None` when it
+/// does not decode.
+pub fn crop_png(img: &Image) -> Option<Vec<u8>> {
+    if img.width <= MAX_CROP_SIDE && img.height <= MAX_CROP_SIDE {
+        return to_png(img);
+    }
+    let small = image::DynamicImage::ImageRgb8(rgb(img)?).thumbnail(MAX_CROP_SIDE, MAX_CROP_SIDE);
+    let mut out = Cursor::new(Vec::new());
+    small.write_to(&mut out, ImageFormat::Png).ok()?;
+    Some(out.into_inner())
+}
+
 /// `img` as a JPEG file (passed through when it is one); `None` when it does not decode.
 pub fn to_jpeg(img: &Image) -> Option<Vec<u8>> {
     if img.encoding == ImageEncoding::Jpeg {

@@ -236,7 +236,7 @@ async fn operator_loop(
     stop: CancellationToken,
 ) {
     loop {
-        let incoming = tokio::select! {
+        let mut incoming = tokio::select! {
             _ = stop.cancelled() => return,
             q = queries.recv() => match q { Some(q) => q, None => return },
         };
@@ -246,6 +246,8 @@ async fn operator_loop(
         incoming.follow(&span);
         span.in_scope(|| tracing::info!(question = %question_id, "operator question"));
         let answer = hub.ask(&incoming.msg);
+        // The hub keeps a small PNG of the crop; the question waits without its pixels.
+        incoming.msg.crop.data = Vec::new();
         let (hub, stop) = (hub.clone(), stop.clone());
         let task = async move {
             let result = tokio::select! {

@@ -167,9 +167,14 @@ impl Node {
         let inner = self
             .session
             .declare_queryable(key)
-            .callback(move |query| {
+            .callback(move |mut query| {
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
+                // The decoded request is what the service keeps; a request held until it is
+                // answered (an operator question, minutes) must not also hold its wire bytes.
+                if let Some(p) = query.payload_mut() {
+                    *p = zenoh::bytes::ZBytes::default();
+                }
                 match decode::<Req>(&payload, attachment.as_deref()) {
                     Ok((msg, meta)) => {
                         let incoming =
