@@ -62,6 +62,18 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
         let res = http.post(format!("{url}{path}")).json(&json!({})).send().await.unwrap();
         assert_eq!(res.status(), StatusCode::UNAUTHORIZED, "POST {path}");
     }
+    // A page on a domain rebound to this address (DNS rebinding) names its own host: refused,
+    // the page and the login alike; an IP address or localhost is this console.
+    let port = url.rsplit(':').next().unwrap();
+    for path in ["/", "/api/login"] {
+        let res =
+            http.get(format!("{url}{path}")).header(header::HOST, format!("evil.example:{port}")).send().await.unwrap();
+        assert_eq!(res.status(), StatusCode::MISDIRECTED_REQUEST, "GET {path} for evil.example");
+        assert!(res.text().await.unwrap().contains("is not this console's"));
+    }
+    let res =
+        http.get(format!("{url}/healthz")).header(header::HOST, format!("localhost:{port}")).send().await.unwrap();
+    assert_eq!(res.status(), StatusCode::OK);
     // A forged cookie is no session.
     let res =
         http.get(format!("{url}/api/state")).header(header::COOKIE, "socrates_session=0000").send().await.unwrap();

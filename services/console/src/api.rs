@@ -205,7 +205,23 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/api/record/start", post(record_start))
         .route("/api/record/stop", post(record_stop))
         .layer(axum::middleware::map_response(security_headers))
+        .layer(axum::middleware::from_fn_with_state(app.clone(), check_host))
         .with_state(app)
+}
+
+/// Every request, the page included, must name this console in `Host` (DNS rebinding).
+async fn check_host(
+    State(app): State<Arc<App>>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    if auth::host_allowed(req.headers(), &app.cfg.public_hosts) {
+        return next.run(req).await;
+    }
+    let host = req.headers().get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("(none)").to_owned();
+    tracing::warn!(%host, "request refused: Host is not this console's");
+    let message = format!("the Host {host:?} is not this console's (an IP address, localhost, or a --public-url)");
+    security_headers((StatusCode::MISDIRECTED_REQUEST, Json(json!({ "error": message }))).into_response()).await
 }
 
 fn page(body: &'static str, content_type: &'static str) -> Response {

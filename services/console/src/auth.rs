@@ -280,6 +280,33 @@ pub fn cookie(headers: &HeaderMap, name: &str) -> Option<String> {
         .map(|(_, v)| v.to_owned())
 }
 
+/// Whether a request's `Host` names this console: an IP address (with its port or not), which a
+/// rebinding attack cannot use, `localhost`, or one of `public_hosts` (compared without case,
+/// with or without the port). A missing Host (HTTP/1.0) is refused too.
+pub fn host_allowed(headers: &HeaderMap, public_hosts: &[String]) -> bool {
+    let Some(host) = headers.get(header::HOST).and_then(|h| h.to_str().ok()) else { return false };
+    let host = host.trim().to_ascii_lowercase();
+    // `[v6]:port`, `[v6]`, `name:port`, `v4:port`, `name`.
+    let name = if let Some(rest) = host.strip_prefix('[') {
+        match rest.split_once(']') {
+            Some((v6, port)) if port.is_empty() || port.strip_prefix(':').is_some_and(|p| p.parse::<u16>().is_ok()) => {
+                return v6.parse::<std::net::Ipv6Addr>().is_ok();
+            }
+            _ => return false,
+        }
+    } else {
+        match host.rsplit_once(':') {
+            Some((name, port)) if port.parse::<u16>().is_ok() => name.to_owned(),
+            Some(_) => return false,
+            None => host.clone(),
+        }
+    };
+    if name.parse::<std::net::Ipv4Addr>().is_ok() || name == "localhost" {
+        return true;
+    }
+    public_hosts.iter().map(|h| h.trim().to_ascii_lowercase()).any(|h| h == host || h == name)
+}
+
 /// Why a request was taken for a cross-site one.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CrossSite {
@@ -417,6 +444,41 @@ mod tests {
         assert!(wait <= Duration::from_millis(300), "{wait:?}");
         std::thread::sleep(wait + Duration::from_millis(50));
         assert!(auth.login(HERE, "correct horse", "x").is_ok(), "still locked out after the lockout");
+    }
+
+    #[test]
+    fn only_ip_addresses_localhost_and_the_public_names_are_hosts() {
+        let with = |host: &str| {
+            let mut h = HeaderMap::new();
+            h.insert(header::HOST, HeaderValue::from_str(host).unwrap());
+            h
+        };
+        let public = vec!["Console.Lab.Example".to_owned()];
+        for ok in [
+            "127.0.0.1:8080",
+            "192.168.1.20:8080",
+            "10.0.0.7",
+            "[::1]:8080",
+            "[fe80::1]",
+            "localhost:8080",
+            "console.lab.example",
+            "CONSOLE.lab.example:443",
+        ] {
+            assert!(host_allowed(&with(ok), &public), "{ok} refused");
+        }
+        // A rebound domain, a look-alike, garbage ports and brackets, and no Host at all.
+        for bad in [
+            "evil.example:8080",
+            "console.lab.example.evil.example",
+            "127.0.0.1:80800",
+            "[::1:8080",
+            "[nothost]:80",
+            "localhost:x",
+        ] {
+            assert!(!host_allowed(&with(bad), &public), "{bad} allowed");
+        }
+        assert!(!host_allowed(&HeaderMap::new(), &public));
+        assert!(!host_allowed(&with("console.lab.example"), &[]));
     }
 
     #[test]

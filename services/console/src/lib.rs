@@ -54,6 +54,10 @@ pub struct ConsoleConfig {
     /// Teleop speed limits: m/s, rad/s.
     pub max_speed: f64,
     pub max_turn: f64,
+    /// Host names (with or without a port) the console answers to besides IP addresses and
+    /// `localhost`: the names of a `--public-url` behind a proxy. Any other `Host` header is
+    /// refused, so a page on a domain rebound to this address (DNS rebinding) gets nothing.
+    pub public_hosts: Vec<String>,
 }
 
 impl ConsoleConfig {
@@ -69,6 +73,7 @@ impl ConsoleConfig {
             demos_out: PathBuf::from("out/recorded-demonstrations.json"),
             max_speed: 0.8,
             max_turn: 1.2,
+            public_hosts: Vec::new(),
         }
     }
 }

@@ -88,6 +88,16 @@ struct WhoArgs {
     clue: Option<String>,
 }
 
+/// The host (and port, when given) of a `--public-url`.
+fn public_host(url: &str) -> Result<String> {
+    let rest = url.split_once("://").map_or(url, |(_, rest)| rest);
+    let host = rest.split(['/', '?', '#']).next().unwrap_or_default();
+    if host.is_empty() || host.contains('@') || host.contains(char::is_whitespace) {
+        bail!("--public-url {url:?}: expected a URL such as https://console.lab.example");
+    }
+    Ok(host.to_owned())
+}
+
 /// The operator password, as an Argon2id hash (never the password itself). Without one, a
 /// random password is made and printed once.
 #[derive(Debug, Clone, clap::Args)]
@@ -166,6 +176,11 @@ enum Command {
         /// Mark the session cookie `Secure` (the console is served over HTTPS by a proxy).
         #[arg(long)]
         secure_cookie: bool,
+        /// The URL browsers reach the console at when that is a host name (a proxy's
+        /// `https://console.lab.example`); repeatable. IP addresses and localhost always work;
+        /// any other Host is refused (DNS rebinding).
+        #[arg(long = "public-url")]
+        public_urls: Vec<String>,
         /// Read a password on stdin, print its Argon2id hash (for --password-hash) and exit.
         #[arg(long)]
         hash_password: bool,
@@ -750,12 +765,13 @@ async fn dispatch(cli: Cli) -> Result<()> {
             println!("{}", socrates_console::hash_password(line.trim_end_matches(['\r', '\n']))?);
             Ok(())
         }
-        Command::Console { bind, maps, map, demos_out, secure_cookie, hash_password: false, auth } => {
+        Command::Console { bind, maps, map, demos_out, secure_cookie, public_urls, hash_password: false, auth } => {
             let (hash, generated) = console_password(&auth)?;
             let mut cfg = socrates_console::ConsoleConfig::new(hash, maps);
             cfg.default_map = map;
             cfg.demos_out = demos_out;
             cfg.secure_cookie = secure_cookie;
+            cfg.public_hosts = public_urls.iter().map(|u| public_host(u)).collect::<Result<_>>()?;
             let listener = tokio::net::TcpListener::bind(bind).await.with_context(|| format!("listening on {bind}"))?;
             print_console_url(&listener, generated.as_deref())?;
             let session = cli.common.open_session().await?;
