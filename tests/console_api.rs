@@ -634,3 +634,89 @@ async fn a_flood_of_questions_is_bounded_in_number_and_memory() {
     stop.cancel();
     console.await.unwrap().unwrap();
 }
+
+/// Reads until the server closes the connection; how long that took.
+async fn closed_within(stream: &mut tokio::net::TcpStream, limit: Duration) -> Option<Duration> {
+    use tokio::io::AsyncReadExt;
+    let started = std::time::Instant::now();
+    let mut buf = [0u8; 4096];
+    loop {
+        match tokio::time::timeout_at((started + limit).into(), stream.read(&mut buf)).await {
+            Err(_) => return None,
+            Ok(Ok(0) | Err(_)) => return Some(started.elapsed()),
+            Ok(Ok(_)) => {}
+        }
+    }
+}
+
+/// Slow clients cannot hold the console (one byte every 5 s kept 40 connections open past
+/// 70 s): headers not done within the header timeout close the connection, a body that does
+/// not arrive within the request timeout is answered 408, and beyond the connection limit new
+/// connections are closed at once, until the slow ones are cut off. Limits shortened here (1 s
+/// headers, 2 s requests, 8 connections; the defaults are 10 s, 30 s, 512).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_clients_are_cut_off_and_connections_are_limited() {
+    use tokio::io::AsyncWriteExt;
+    let (a, _b) = session_pair().await;
+    let keys = Keys::new("console-slow").unwrap();
+    let stop = CancellationToken::new();
+    let hash = socrates_console::hash_password(PASSWORD).unwrap();
+    let (url, console) = socrates_tests::console::spawn_console_with(&a, &keys, &hash, &stop, |cfg| {
+        cfg.http = socrates_console::serve::HttpLimits {
+            header_timeout: Duration::from_secs(1),
+            request_timeout: Duration::from_secs(2),
+            max_connections: 8,
+        };
+    })
+    .await;
+    let addr = url.trim_start_matches("http://").to_owned();
+
+    // Eight slow-loris clients: a request line, then a header byte every 300 ms.
+    let mut slow = Vec::new();
+    for _ in 0..8 {
+        let mut s = tokio::net::TcpStream::connect(&addr).await.unwrap();
+        s.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ").await.unwrap();
+        slow.push(s);
+    }
+    // All eight slots are taken: a ninth connection is closed at once, unanswered.
+    let mut ninth = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    let _ = ninth.write_all(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n").await;
+    let shut = closed_within(&mut ninth, Duration::from_millis(800)).await;
+    assert!(shut.is_some(), "a connection beyond the limit was kept open");
+    // Dripping bytes does not keep them: each is closed about a second after it opened.
+    let started = std::time::Instant::now();
+    for s in &mut slow {
+        let mut cut = None;
+        for _ in 0..20 {
+            if s.write_all(b"x").await.is_err() {
+                cut = Some(started.elapsed());
+                break;
+            }
+            if let Some(t) = closed_within(s, Duration::from_millis(300)).await {
+                cut = Some(t);
+                break;
+            }
+        }
+        assert!(cut.is_some(), "a slow client was still connected 6 s later");
+    }
+    assert!(started.elapsed() < Duration::from_secs(4), "slow clients cut off after {:?}", started.elapsed());
+    // Slots are free again: the console answers.
+    let res = http().get(format!("{url}/healthz")).send().await.unwrap();
+    assert_eq!(res.status(), StatusCode::OK);
+    // A body announced and never sent: 408 once the request timeout runs out.
+    let mut s = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    s.write_all(b"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: 100\r\n\r\n{\"pass").await.unwrap();
+    let sent = std::time::Instant::now();
+    let mut reply = Vec::new();
+    use tokio::io::AsyncReadExt;
+    let _ = tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut reply)).await;
+    let reply = String::from_utf8_lossy(&reply);
+    assert!(reply.starts_with("HTTP/1.1 408"), "{reply}");
+    assert!(
+        sent.elapsed() >= Duration::from_millis(1900) && sent.elapsed() < Duration::from_secs(4),
+        "{:?}",
+        sent.elapsed()
+    );
+    stop.cancel();
+    console.await.unwrap().unwrap();
+}

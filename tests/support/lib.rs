@@ -97,11 +97,23 @@ pub mod console {
         hash: &str,
         stop: &CancellationToken,
     ) -> (String, tokio::task::JoinHandle<Result<(), socrates_console::ConsoleError>>) {
+        spawn_console_with(session, keys, hash, stop, |_| {}).await
+    }
+
+    /// As [`spawn_console`], with `change` applied to its configuration.
+    pub async fn spawn_console_with(
+        session: &zenoh::Session,
+        keys: &Keys,
+        hash: &str,
+        stop: &CancellationToken,
+        change: impl FnOnce(&mut ConsoleConfig),
+    ) -> (String, tokio::task::JoinHandle<Result<(), socrates_console::ConsoleError>>) {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let url = format!("http://{}", listener.local_addr().unwrap());
         let mut cfg = ConsoleConfig::new(hash.to_owned(), crate::maps());
         cfg.default_map = Some("house".into());
         cfg.demos_out = std::env::temp_dir().join(format!("socrates-console-demos-{}.json", std::process::id()));
+        change(&mut cfg);
         let task = tokio::spawn(socrates_console::run(listener, session.clone(), keys.clone(), cfg, stop.clone()));
         let client = http();
         within(Duration::from_secs(10), "the console listening", async {

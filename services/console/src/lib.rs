@@ -26,6 +26,7 @@ mod api;
 pub mod auth;
 pub mod hub;
 pub mod images;
+pub mod serve;
 
 pub use auth::{hash_password, random_password, Auth};
 pub use hub::Hub;
@@ -58,6 +59,8 @@ pub struct ConsoleConfig {
     /// `localhost`: the names of a `--public-url` behind a proxy. Any other `Host` header is
     /// refused, so a page on a domain rebound to this address (DNS rebinding) gets nothing.
     pub public_hosts: Vec<String>,
+    /// Header and request timeouts, and the connection limit.
+    pub http: serve::HttpLimits,
 }
 
 impl ConsoleConfig {
@@ -74,6 +77,7 @@ impl ConsoleConfig {
             max_speed: 0.8,
             max_turn: 1.2,
             public_hosts: Vec::new(),
+            http: serve::HttpLimits::default(),
         }
     }
 }
@@ -98,6 +102,7 @@ pub async fn run(
     shutdown: CancellationToken,
 ) -> Result<(), ConsoleError> {
     let auth = Auth::new(&cfg.password_hash, cfg.session_ttl)?;
+    let limits = cfg.http;
     let node = Node::new(session, keys.clone(), Service::Console);
     let hub = Arc::new(Hub::new());
     let _alive = node.declare_alive().await?;
@@ -107,9 +112,7 @@ pub async fn run(
     health.set(HealthState::Ready, format!("http://{}", listener.local_addr()?));
     tracing::info!(addr = %listener.local_addr()?, "console serving");
     let stop = shutdown.clone();
-    let served = axum::serve(listener, api::router(app).into_make_service_with_connect_info::<std::net::SocketAddr>())
-        .with_graceful_shutdown(async move { stop.cancelled().await })
-        .await;
+    let served = serve::serve(listener, api::router(app), limits, stop).await;
     shutdown.cancel();
     for t in bridge {
         let _ = t.await;
