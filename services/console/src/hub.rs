@@ -253,6 +253,8 @@ impl Hub {
             asked_ns: socrates_proto::now_ns(),
         };
         let msg = update("question", json!(view));
+        // Decoding and shrinking a large crop takes a while: not under the lock every page reads.
+        let crop_png = crate::images::crop_png(&q.crop);
         let mut dropped = Vec::new();
         {
             let mut live = self.live();
@@ -268,7 +270,6 @@ impl Hub {
                 let extra = live.candidates.len() - MAX_CANDIDATES;
                 live.candidates.drain(..extra);
             }
-            let crop_png = crate::images::crop_png(&q.crop);
             live.questions.insert(q.question_id.clone(), Pending { view, crop_png, reply: Some(tx) });
             while live.questions.len() > MAX_PENDING_QUESTIONS {
                 let Some(oldest) =

@@ -2,10 +2,9 @@
 //! needs, which `axum::serve` does not set. A client that sends its headers slowly is cut off
 //! after [`HttpLimits::header_timeout`]; a request whose body or handling takes longer than
 //! [`HttpLimits::request_timeout`] is answered 408; at most
-//! [`HttpLimits::max_connections`] connections are open at once (more are closed on accept and
-//! counted). Each request carries its peer's address ([`axum::extract::ConnectInfo`]).
+//! [`HttpLimits::max_connections`] connections are open at once (more are closed on accept,
+//! and logged with a running count). Each request carries its peer's address ([`axum::extract::ConnectInfo`]).
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -33,9 +32,6 @@ impl Default for HttpLimits {
     }
 }
 
-/// Connections refused because `max_connections` were open (for the logs and tests).
-pub static REFUSED_CONNECTIONS: AtomicU64 = AtomicU64::new(0);
-
 /// Serves `router` on `listener` until `shutdown`; open connections then get 2 s to finish.
 pub async fn serve(
     listener: TcpListener,
@@ -54,6 +50,7 @@ pub async fn serve(
     }));
     let slots = Arc::new(Semaphore::new(limits.max_connections));
     let mut connections = tokio::task::JoinSet::new();
+    let mut refused: u64 = 0;
     loop {
         let (stream, peer) = tokio::select! {
             _ = shutdown.cancelled() => break,
@@ -68,8 +65,8 @@ pub async fn serve(
             },
         };
         let Ok(slot) = slots.clone().try_acquire_owned() else {
-            let n = REFUSED_CONNECTIONS.fetch_add(1, Ordering::Relaxed) + 1;
-            tracing::warn!(%peer, refused = n, "console connection refused: {} open", limits.max_connections);
+            refused += 1;
+            tracing::warn!(%peer, refused, "console connection refused: {} open", limits.max_connections);
             drop(stream);
             continue;
         };

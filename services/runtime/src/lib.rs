@@ -52,6 +52,16 @@ pub fn install_crypto_provider() {
     let _ = rustls::crypto::ring::default_provider().install_default();
 }
 
+/// This user's cache folder for socrates (`$XDG_CACHE_HOME/socrates`, else
+/// `~/.cache/socrates`, where `deploy/fetch-models.sh` puts the models): the LLM answer cache
+/// and the benchmarks' Python environment live under it. `None` without a home.
+pub fn cache_dir() -> Option<std::path::PathBuf> {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(std::path::PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cache")))?;
+    Some(base.join("socrates"))
+}
+
 /// A token that is cancelled on Ctrl-C or SIGTERM. Every service's `run` returns soon after
 /// its token is cancelled.
 pub fn shutdown_signal() -> CancellationToken {

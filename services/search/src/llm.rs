@@ -69,10 +69,7 @@ impl LlmConfig {
 }
 
 fn default_cache_dir() -> Option<PathBuf> {
-    let base = std::env::var_os("XDG_CACHE_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
-    Some(base.join("socrates").join("llm"))
+    Some(socrates_runtime::cache_dir()?.join("llm"))
 }
 
 /// Why the LLM gave no answers.

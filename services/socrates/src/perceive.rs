@@ -177,11 +177,7 @@ fn bench_venv() -> PathBuf {
     if let Some(v) = std::env::var_os("SOCRATES_BENCH_VENV") {
         return PathBuf::from(v);
     }
-    let cache = std::env::var_os("XDG_CACHE_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
-        .unwrap_or_else(std::env::temp_dir);
-    cache.join("socrates").join("bench-venv")
+    socrates_runtime::cache_dir().unwrap_or_else(|| std::env::temp_dir().join("socrates")).join("bench-venv")
 }
 
 fn imports_work(python: &Path) -> bool {
