@@ -502,6 +502,7 @@ async fn start_mission(
     match mission_query(&app, MissionCommand::Start(request)).instrument(span).await? {
         MissionReply::Accepted { mission_id } => {
             tracing::info!(mission = %mission_id, user = %s.user, "mission started from the console");
+            app.hub.on_started(&mission_id);
             Ok(Json(json!({ "mission_id": mission_id })))
         }
         MissionReply::Rejected { reason } => Err(ApiError::Conflict(format!("mission {id} refused: {reason}"))),
@@ -513,7 +514,7 @@ async fn mission_action(
     Writer(s): Writer,
     Path(action): Path<String>,
 ) -> Result<Json<serde_json::Value>, ApiError> {
-    let mission_id = app.hub.mission().map(|m| m.mission_id).ok_or_else(|| ApiError::Conflict("no mission".into()))?;
+    let mission_id = app.hub.mission_id().ok_or_else(|| ApiError::Conflict("no mission".into()))?;
     let command = match action.as_str() {
         "cancel" => MissionCommand::Cancel { mission_id },
         "pause" => MissionCommand::Pause { mission_id },

@@ -65,6 +65,8 @@ struct Live {
     robot_at: Option<Instant>,
     robot_sent: Option<Instant>,
     mission: Option<MissionStatus>,
+    /// A mission this console started whose first status has not arrived yet.
+    started: Option<(String, Instant)>,
     events: VecDeque<MissionEvent>,
     health: BTreeMap<String, ServiceHealth>,
     alive: Vec<String>,
@@ -82,6 +84,8 @@ struct Live {
 /// Questions pending at once; a newer one drops the oldest (its asker is told at once). The
 /// search asks one at a time per mission: more than this is a flood, not an operator's queue.
 pub const MAX_PENDING_QUESTIONS: usize = 16;
+/// How long a mission started here stands in for its missing first status.
+const STARTED_GRACE: Duration = Duration::from_secs(5);
 /// Candidate markers kept for the map view.
 const MAX_CANDIDATES: usize = 256;
 const DROPPED: &str = "dropped: too many questions pending";
@@ -164,7 +168,13 @@ impl Hub {
             matches!(status.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled);
         let msg = update("mission", json!(status));
         let mission_id = status.mission_id.clone();
-        self.live().mission = Some(status);
+        {
+            let mut live = self.live();
+            if live.started.as_ref().is_some_and(|(id, _)| *id == mission_id) {
+                live.started = None;
+            }
+            live.mission = Some(status);
+        }
         self.send(msg);
         if terminal {
             self.withdraw(|q| q.mission_id == mission_id, "the mission ended");
@@ -174,6 +184,22 @@ impl Hub {
     /// The current (or last) mission.
     pub fn mission(&self) -> Option<MissionStatus> {
         self.live().mission.clone()
+    }
+
+    /// The search accepted a mission started here. Its status is published, not replied, so
+    /// it can reach the hub after the operator's next click: until then (or for
+    /// [`STARTED_GRACE`]) that click is about this mission.
+    pub fn on_started(&self, mission_id: &str) {
+        self.live().started = Some((mission_id.to_owned(), Instant::now()));
+    }
+
+    /// The mission the buttons act on: one just started here, else the current (or last) one.
+    pub fn mission_id(&self) -> Option<String> {
+        let live = self.live();
+        match &live.started {
+            Some((id, at)) if at.elapsed() < STARTED_GRACE => Some(id.clone()),
+            _ => live.mission.as_ref().map(|m| m.mission_id.clone()),
+        }
     }
 
     pub fn on_event(&self, event: MissionEvent) {
@@ -508,6 +534,36 @@ mod tests {
         status.phase = MissionPhase::Idle;
         hub.on_status(status);
         assert_eq!(hub.snapshot()["candidates"].as_array().unwrap().len(), 2);
+    }
+
+    /// A mission's first status is published, so it can arrive after the operator's next click:
+    /// the buttons act on the mission just started, then on whatever the status says.
+    #[test]
+    fn the_buttons_act_on_a_mission_just_started_before_its_status_arrives() {
+        let hub = Hub::new();
+        assert_eq!(hub.mission_id(), None);
+        let status = |id: &str| MissionStatus {
+            mission_id: id.into(),
+            phase: MissionPhase::Idle,
+            prior_source: None,
+            prior: vec![],
+            path_length_m: 0.0,
+            false_detections: 0,
+            waypoints: vec![],
+            plan: vec![],
+            stamp_ns: 0,
+        };
+        hub.on_status(status("old"));
+        hub.on_started("new");
+        assert_eq!(hub.mission_id().as_deref(), Some("new"));
+        // A late status of the old mission does not take the buttons back.
+        hub.on_status(status("old"));
+        assert_eq!(hub.mission_id().as_deref(), Some("new"));
+        hub.on_status(status("new"));
+        assert_eq!(hub.mission_id().as_deref(), Some("new"));
+        // Another console's newer mission: once ours has reported, the status decides.
+        hub.on_status(status("other"));
+        assert_eq!(hub.mission_id().as_deref(), Some("other"));
     }
 
     /// A flood of questions: the oldest beyond the bound are dropped, their askers told at once
