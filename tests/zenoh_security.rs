@@ -9,11 +9,15 @@
 //! Expected → the bad sessions are refused at open; perception's velocity commands and E-stop
 //!   never reach the robot (it stays put), while its own health still flows; search's commands
 //!   move the robot; forged robot states never reach a subscriber.
+//!
+//! A second test has every role try every operation (put, delete, query, answer a query,
+//! liveliness token) on every key, against the access table in docs/deploy.md.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use socrates_proto::{
@@ -23,6 +27,9 @@ use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Qos, Secret};
 use socrates_tests::{free_port, within};
+use zenoh::query::{ConsolidationMode, QueryTarget};
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -215,5 +222,261 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
 
     stop.cancel();
     within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+    router.close().await.unwrap();
+}
+
+/// One row of the access table in docs/deploy.md: who may do what on one key.
+#[derive(Debug)]
+struct AclRow {
+    key: String,
+    put: BTreeSet<String>,
+    query: BTreeSet<String>,
+    answer: BTreeSet<String>,
+    token: BTreeSet<String>,
+}
+
+/// The table between the `acl-table` markers of docs/deploy.md: the test checks the documented
+/// table itself, so the two cannot drift apart.
+fn acl_table() -> Vec<AclRow> {
+    let doc = std::fs::read_to_string(repo().join("docs/deploy.md")).unwrap();
+    let start = doc.find("<!-- acl-table").expect("docs/deploy.md has no acl-table");
+    let end = doc.find("<!-- /acl-table -->").expect("the acl-table is not closed");
+    let roles = |cell: &str| -> BTreeSet<String> {
+        if cell == "—" {
+            return BTreeSet::new();
+        }
+        cell.split(',').map(|r| r.trim().to_owned()).collect()
+    };
+    doc[start..end]
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 5, "a table row needs 5 cells: {l}");
+            AclRow {
+                key: cells[0].trim_matches('`').to_owned(),
+                put: roles(cells[1]),
+                query: roles(cells[2]),
+                answer: roles(cells[3]),
+                token: roles(cells[4]),
+            }
+        })
+        .collect()
+}
+
+const ROLES: [&str; 6] = ["robot", "perception", "search", "approach", "console", "cli"];
+
+/// Every role, on every key of the system, tries every operation (put, query, answer a query,
+/// declare a liveliness token) through the secured router; what gets through must be exactly
+/// the table in docs/deploy.md: every allowed cell delivered, every other cell refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_table_allows() {
+    socrates_tests::init_tracing();
+    let table = acl_table();
+    let keys = Keys::new("acl").unwrap();
+    let full = |suffix: &str| format!("socrates/acl/{suffix}");
+
+    // The table names every key the system uses, once.
+    let mut used = vec![
+        keys.robot_state(),
+        keys.camera(),
+        keys.scan(),
+        keys.cmd_velocity(),
+        keys.cmd_control(),
+        keys.cmd_nav_goal(),
+        keys.mission_status(),
+        keys.mission_events(),
+        keys.svc_perception(),
+        keys.svc_mission(),
+        keys.svc_approach(),
+        keys.svc_operator(),
+    ];
+    for s in Service::ALL {
+        used.push(keys.alive(s));
+        used.push(keys.health(s));
+    }
+    let documented: BTreeSet<String> = table.iter().map(|r| full(&r.key)).collect();
+    assert_eq!(documented.len(), table.len(), "a key is in the table twice");
+    assert_eq!(documented, used.into_iter().collect::<BTreeSet<_>>(), "the table and the system's keys differ");
+    for r in &table {
+        for who in [&r.put, &r.query, &r.answer, &r.token].into_iter().flatten() {
+            assert!(ROLES.contains(&who.as_str()), "unknown role {who:?} in the row of {}", r.key);
+        }
+    }
+
+    let (secrets, passwords) = make_secrets();
+    let ca = Some(secrets.path().join("ca.pem"));
+    let port = free_port();
+    let router = open_router(secrets.path(), port).await;
+    let open = |role: &'static str| {
+        let args = client(port, "tls", Some((role, passwords[role].as_str())), ca.clone());
+        async move { args.open_session().await.unwrap() }
+    };
+    // Each role speaks from one session and answers from another: a session's own queryables
+    // and subscribers are reached locally, without the router.
+    let mut speakers = Vec::new();
+    let mut servers = Vec::new();
+    for role in ROLES {
+        speakers.push((role, open(role).await));
+        servers.push((role, open(role).await));
+    }
+    let observer = open("console").await;
+    let mut wrong = Vec::new();
+
+    // ---- put: every role publishes its name on every key; one subscriber sees what got through.
+    let seen = Arc::new(Mutex::new(BTreeSet::<(String, String)>::new()));
+    let sink = seen.clone();
+    let _sub = observer
+        .declare_subscriber("socrates/acl/**")
+        .callback(move |s| {
+            // A put carries its sender's role in the payload, a delete in its attachment.
+            let who = match s.kind() {
+                SampleKind::Put => s.payload().try_to_string().map(|c| c.into_owned()).unwrap_or_default(),
+                SampleKind::Delete => format!(
+                    "delete by {}",
+                    s.attachment().and_then(|a| a.try_to_string().ok()).map(|c| c.into_owned()).unwrap_or_default()
+                ),
+            };
+            sink.lock().unwrap().insert((s.key_expr().as_str().to_owned(), who));
+        })
+        .await
+        .unwrap();
+    let robot_speaker = &speakers[0].1;
+    within(Duration::from_secs(10), "the robot's state reaching the observer", async {
+        while !seen.lock().unwrap().contains(&(keys.robot_state(), "robot".to_owned())) {
+            robot_speaker.put(keys.robot_state(), "robot").await.unwrap();
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    for _ in 0..10 {
+        for (role, session) in &speakers {
+            for r in &table {
+                session.put(full(&r.key), *role).await.unwrap();
+                session.delete(full(&r.key)).attachment(*role).await.unwrap();
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let seen = seen.lock().unwrap().clone();
+    for r in &table {
+        let from = |what: &str| -> BTreeSet<String> {
+            seen.iter()
+                .filter(|(k, _)| *k == full(&r.key))
+                .filter_map(|(_, w)| match w.strip_prefix("delete by ") {
+                    Some(who) => (what == "delete").then(|| who.to_owned()),
+                    None => (what == "put").then(|| w.clone()),
+                })
+                .collect()
+        };
+        for what in ["put", "delete"] {
+            let got = from(what);
+            if got != r.put {
+                wrong.push(format!("{what} on {}: delivered from {got:?}, the table says {:?}", r.key, r.put));
+            }
+        }
+    }
+
+    // ---- query and answer: every role answers on every key with its name, and every role
+    // asks every key; a query that gets through reaches exactly the allowed answerers.
+    let mut queryables = Vec::new();
+    for (role, session) in &servers {
+        for r in &table {
+            let role = *role;
+            queryables.push(
+                session
+                    .declare_queryable(full(&r.key))
+                    .callback(move |q| {
+                        let _ = q.reply(q.key_expr().clone(), role).wait();
+                    })
+                    .await
+                    .unwrap(),
+            );
+        }
+    }
+    let ask = |session: zenoh::Session, key: String| async move {
+        let replies = session
+            .get(key.as_str())
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(Duration::from_millis(1500))
+            .await
+            .unwrap();
+        let mut who = BTreeSet::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(sample) = reply.result() {
+                who.insert(sample.payload().try_to_string().unwrap().into_owned());
+            }
+        }
+        who
+    };
+    // Positive control: the search's query reaches perception's queryable through the router.
+    let search = speakers[2].1.clone();
+    within(Duration::from_secs(10), "perception answering the search", async {
+        while !ask(search.clone(), keys.svc_perception()).await.contains("perception") {}
+    })
+    .await;
+    let mut asked = tokio::task::JoinSet::new();
+    for (role, session) in &speakers {
+        for r in &table {
+            let (role, key, ask) = (*role, r.key.clone(), ask.clone());
+            let session = session.clone();
+            let full_key = full(&r.key);
+            asked.spawn(async move { (role, key, ask(session, full_key).await) });
+        }
+    }
+    while let Some(done) = asked.join_next().await {
+        let (role, key, got) = done.unwrap();
+        let r = table.iter().find(|r| r.key == key).unwrap();
+        let expected = if r.query.contains(role) { r.answer.clone() } else { BTreeSet::new() };
+        if got != expected {
+            wrong.push(format!("{role} asking {key}: answered by {got:?}, the table says {expected:?}"));
+        }
+    }
+    drop(queryables);
+
+    // ---- liveliness: one role at a time (tokens carry no sender), on every key.
+    for role in ROLES {
+        let claimer = open(role).await;
+        let mut tokens = Vec::new();
+        for r in &table {
+            tokens.push(claimer.liveliness().declare_token(full(&r.key)).await.unwrap());
+        }
+        let expected: BTreeSet<String> = table.iter().filter(|r| r.token.contains(role)).map(|r| full(&r.key)).collect();
+        let alive = || async {
+            let replies = observer.liveliness().get("socrates/acl/**").timeout(Duration::from_secs(1)).await.unwrap();
+            let mut keys = BTreeSet::new();
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(sample) = reply.result() {
+                    keys.insert(sample.key_expr().as_str().to_owned());
+                }
+            }
+            keys
+        };
+        // Each role has a token of its own: wait for it, then let the rest arrive.
+        let own = expected.iter().next().cloned().expect("a role with no liveliness token of its own");
+        within(Duration::from_secs(10), "the role's own liveliness token", async {
+            while !alive().await.contains(&own) {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        })
+        .await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let got = alive().await;
+        if got != expected {
+            wrong.push(format!("{role}'s liveliness tokens: {got:?} seen, the table says {expected:?}"));
+        }
+        drop(tokens);
+        claimer.close().await.unwrap();
+        within(Duration::from_secs(10), "the tokens going with their session", async {
+            while !alive().await.is_empty() {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        })
+        .await;
+    }
+
+    assert!(wrong.is_empty(), "the router and docs/deploy.md disagree:\n{}", wrong.join("\n"));
     router.close().await.unwrap();
 }
