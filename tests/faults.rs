@@ -823,7 +823,7 @@ async fn hanging_llm() -> (u16, tokio::task::JoinHandle<()>) {
     (port, task)
 }
 
-/// A search whose LLM is at `port` (1 s per request, one retry), with the MiniLM embeddings.
+/// A search whose LLM is at `port` (1 s per request, one retry), with the sentence embeddings.
 fn priors_with_llm(port: u16) -> PriorEngine {
     let embedder = socrates_search::embed::SentenceEmbedder::from_env()
         .expect("the LLM fallback needs the embedding prior: set SOCRATES_EMBEDDINGS and ORT_DYLIB_PATH (deploy/fetch-models.sh)");

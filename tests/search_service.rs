@@ -268,7 +268,7 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
 
 /// Issue 3's end-to-end check: the real ONNX models in the loop. People are drawn as photo
 /// sprites, the offline backend (YOLOX-Nano, face models, measured colours) answers, the prior
-/// comes from MiniLM, and the mission finds the student in the robot workspace. Needs
+/// comes from the sentence embeddings, and the mission finds the student in the robot workspace. Needs
 /// `SOCRATES_MODELS`, `SOCRATES_DATA`, `SOCRATES_EMBEDDINGS` and `ORT_DYLIB_PATH` (`.ci/run`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
@@ -286,7 +286,7 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
     let robot = spawn_robot(&a, &keys, robot_backend, &stop);
     let perception = spawn_perception(&b, &keys, Arc::new(offline), &stop);
     let priors = PriorEngine::from_env();
-    assert!(priors.embedder.is_some(), "SOCRATES_EMBEDDINGS must point at MiniLM");
+    assert!(priors.embedder.is_some(), "SOCRATES_EMBEDDINGS must point at the sentence-embedding model");
     let search = spawn_search(&a, &keys, SearchServiceConfig::new(maps()), priors, &stop);
     let operator = spawn_sim_operator(&b, &keys, "lab", "s1", &stop);
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);

@@ -420,7 +420,7 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
     let mut asked = tokio::task::JoinSet::new();
     for (role, session) in &speakers {
         for r in &table {
-            let (role, key, ask) = (*role, r.key.clone(), ask.clone());
+            let (role, key) = (*role, r.key.clone());
             let session = session.clone();
             let full_key = full(&r.key);
             asked.spawn(async move { (role, key, ask(session, full_key).await) });
@@ -443,7 +443,8 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
         for r in &table {
             tokens.push(claimer.liveliness().declare_token(full(&r.key)).await.unwrap());
         }
-        let expected: BTreeSet<String> = table.iter().filter(|r| r.token.contains(role)).map(|r| full(&r.key)).collect();
+        let expected: BTreeSet<String> =
+            table.iter().filter(|r| r.token.contains(role)).map(|r| full(&r.key)).collect();
         let alive = || async {
             let replies = observer.liveliness().get("socrates/acl/**").timeout(Duration::from_secs(1)).await.unwrap();
             let mut keys = BTreeSet::new();

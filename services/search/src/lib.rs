@@ -3,7 +3,7 @@
 //! viewpoint, the appearance check, the operator's answer), frontier exploration, and the
 //! paper's simulation benchmark.
 //!
-//! - [`embed`]: MiniLM sentence embeddings through ONNX Runtime;
+//! - [`embed`]: sentence embeddings (MPNet or MiniLM) through ONNX Runtime;
 //! - [`llm`]: an OpenAI-compatible chat client with retries and an on-disk answer cache;
 //! - [`prior`]: the paper's prompt and p(a_i | t2), and the embedding prior used without an LLM;
 //! - [`prior_eval`]: how good a prior is on clue cases (top-1, top-3, p of the truth);

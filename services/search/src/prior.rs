@@ -2,17 +2,16 @@
 //!
 //! - **LLM prior** (paper eq. 1-2): the prompt below goes to a chat model M = 20 times; for each
 //!   answer s_k, score(a_i, s_k) = max over the answer's word n-grams of cos(w(a_i), w(n-gram)),
-//!   and p(a_i | t2) is the mean over answers. Embeddings are MiniLM sentence vectors (the paper
+//!   and p(a_i | t2) is the mean over answers. Embeddings are sentence vectors (MPNet; the paper
 //!   used word2vec); n-grams up to three words, stop words dropped, so a multi-word label like
 //!   "living room with TV" can match "living room".
-//! - **Embedding prior** (the embedded default, no LLM): the clue itself is the one "answer",
-//!   scored contrastively: s_i = sum over the clue's n-grams g (and the whole clue) of
-//!   cos(label_i, g) − mean_j cos(label_j, g), at least 0, then divided by the best area's s (the
-//!   likeliest area has p = 1). Raw cosines of a short clue sit in a narrow band that w_e = 30
-//!   would barely separate; the contrast keeps only what tells the areas apart. Summing (every
-//!   gram votes, as every answer does in the LLM prior) rather than taking the best gram keeps
-//!   one role word from deciding: "employee" resembles "office desks" more than "rest"
-//!   resembles "break room", but "taking a rest" speaks through several grams.
+//! - **Embedding prior** (the embedded default, no LLM): the clue and each area are put in
+//!   the same kind of sentence, "a person who is {clue}" and "a person in the {label}", and
+//!   s_i = exp(κ (cos_i − max_j cos_j)) with κ = [`SCORE_SCALE`]. The sentences compare a
+//!   person with a person at a place, so the model weighs what the clue says about where
+//!   someone is, not whether its words look like the label's: on the tuning venues' clues this
+//!   ranks the true area first for 0.72 of them with MPNet against 0.61 for the per-n-gram
+//!   contrast it replaced (docs/search.md).
 //! - **Uniform**: every area alike (CoW and CoW + indirect ignore language).
 //!
 //! Every prior is a distribution: the scores above are turned into probabilities that sum to 1
@@ -74,7 +73,7 @@ impl Default for Calibration {
 /// Chosen on the tuning venues (docs/search.md, "Calibration").
 pub const DEFAULT_SHARPNESS: f64 = 2.0;
 /// Chosen on the tuning venues (docs/search.md, "Calibration").
-pub const DEFAULT_UNIFORM_MIX: f64 = 0.3;
+pub const DEFAULT_UNIFORM_MIX: f64 = 0.02;
 
 impl Calibration {
     /// Probabilities from scores; all-zero (or non-finite) scores give the uniform prior.
@@ -278,26 +277,32 @@ pub fn from_clue(
     Ok(Prior { source: PriorSource::Embedding, p: calibration.apply(&clue_scores(emb, labels, clue)?) })
 }
 
-/// The embedding prior's raw scores (≥ 0; the likeliest area highest), before calibration.
+/// The sentence a clue is embedded in for the embedding prior.
+pub fn clue_sentence(clue: &str) -> String {
+    format!("a person who is {}", clue.trim())
+}
+
+/// The sentence an area label is embedded in for the embedding prior.
+pub fn area_sentence(label: &str) -> String {
+    format!("a person in the {}", label.trim())
+}
+
+/// κ of the embedding prior's exp(κ cos): cosines of two sentences of one template differ by
+/// tenths, so κ spreads them; the calibration's exponent (chosen on the tuning venues) sets
+/// the final sharpness.
+pub const SCORE_SCALE: f64 = 10.0;
+
+/// The embedding prior's raw scores (> 0, the likeliest area 1), before calibration.
 pub fn clue_scores(emb: &SentenceEmbedder, labels: &[&str], clue: &str) -> Result<Vec<f64>, EmbedError> {
-    let mut candidates = grams(clue);
-    candidates.push(clue.trim().to_lowercase());
-    let lv = emb.embed(labels)?;
-    let refs: Vec<&str> = candidates.iter().map(String::as_str).collect();
-    let cv = emb.embed(&refs)?;
-    // How much more each gram resembles this label than the average label, summed over the
-    // grams: "employee" leans to the desks, "rest", "taking rest" and the whole clue to the
-    // break room.
-    let s: Vec<f64> = lv
-        .iter()
-        .map(|l| {
-            cv.iter()
-                .map(|c| cosine(l, c) - lv.iter().map(|o| cosine(o, c)).sum::<f64>() / lv.len() as f64)
-                .sum::<f64>()
-                .max(0.0)
-        })
-        .collect();
-    Ok(s)
+    let areas: Vec<String> = labels.iter().map(|l| area_sentence(l)).collect();
+    let refs: Vec<&str> = areas.iter().map(String::as_str).collect();
+    let lv = emb.embed(&refs)?;
+    let c = clue_sentence(clue);
+    let cv = emb.embed(&[c.as_str()])?;
+    let Some(cv) = cv.first() else { return Ok(vec![1.0; labels.len()]) };
+    let cos: Vec<f64> = lv.iter().map(|l| cosine(l, cv)).collect();
+    let best = cos.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Ok(cos.iter().map(|c| (SCORE_SCALE * (c - best)).exp()).collect())
 }
 
 #[cfg(test)]

@@ -33,8 +33,12 @@ fn run_finds_the_person_and_writes_a_trajectory_plot() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "stdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("looking for \"wearing a white shirt with black hair\""), "{stdout}");
-    // The embedding prior (MiniLM from the set-up) sends the robot to the kitchen first.
-    assert!(stdout.contains("Embedding prior: kitchen 0.80"), "{stdout}");
+    // The embedding prior (the set-up's sentence model) puts the kitchen first, well ahead.
+    let prior = stdout.lines().find_map(|l| l.split_once("Embedding prior: ")).map(|(_, p)| p).expect("no prior line");
+    let areas: Vec<(&str, f64)> =
+        prior.split(", ").filter_map(|a| a.rsplit_once(' ')).map(|(l, p)| (l, p.trim().parse().unwrap())).collect();
+    let (first, p) = areas.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    assert!(first == "kitchen" && p > 0.5, "{prior}");
     assert!(stdout.contains("area_selected      kitchen"), "{stdout}");
     assert!(stdout.contains("operator_answer    sim: yes"), "{stdout}");
     assert!(stdout.contains("found the person:"), "{stdout}");
