@@ -486,6 +486,20 @@ mod tests {
         }
     }
 
+    fn status(mission_id: &str, phase: MissionPhase) -> MissionStatus {
+        MissionStatus {
+            mission_id: mission_id.into(),
+            phase,
+            prior_source: None,
+            prior: vec![],
+            path_length_m: 0.0,
+            false_detections: 0,
+            waypoints: vec![],
+            plan: vec![],
+            stamp_ns: 0,
+        }
+    }
+
     #[test]
     fn exactly_one_answer_counts() {
         let hub = Hub::new();
@@ -517,17 +531,7 @@ mod tests {
         assert!(hub.pending_questions().is_empty());
         let _rx2 = hub.ask(&question("q2"));
         assert_eq!(hub.pending_questions(), vec!["q2".to_owned()]);
-        let mut status = MissionStatus {
-            mission_id: "m".into(),
-            phase: MissionPhase::Cancelled,
-            prior_source: None,
-            prior: vec![],
-            path_length_m: 0.0,
-            false_detections: 0,
-            waypoints: vec![],
-            plan: vec![],
-            stamp_ns: 0,
-        };
+        let mut status = status("m", MissionPhase::Cancelled);
         hub.on_status(status.clone());
         assert!(hub.pending_questions().is_empty());
         assert!(matches!(hub.answer("q2", true, "x"), Err(AnswerError::Closed(_, _))));
@@ -542,17 +546,7 @@ mod tests {
     fn the_buttons_act_on_a_mission_just_started_before_its_status_arrives() {
         let hub = Hub::new();
         assert_eq!(hub.mission_id(), None);
-        let status = |id: &str| MissionStatus {
-            mission_id: id.into(),
-            phase: MissionPhase::Idle,
-            prior_source: None,
-            prior: vec![],
-            path_length_m: 0.0,
-            false_detections: 0,
-            waypoints: vec![],
-            plan: vec![],
-            stamp_ns: 0,
-        };
+        let status = |id: &str| status(id, MissionPhase::Idle);
         hub.on_status(status("old"));
         hub.on_started("new");
         assert_eq!(hub.mission_id().as_deref(), Some("new"));
