@@ -9,9 +9,9 @@
 //!   the same kind of sentence, "a person who is {clue}" and "a person in the {label}", and
 //!   s_i = exp(κ (cos_i − max_j cos_j)) with κ = [`SCORE_SCALE`]. The sentences compare a
 //!   person with a person at a place, so the model weighs what the clue says about where
-//!   someone is, not whether its words look like the label's: on the tuning venues' clues this
-//!   ranks the true area first for 0.72 of them with MPNet against 0.61 for the per-n-gram
-//!   contrast it replaced (docs/search.md).
+//!   someone is, not whether its words look like the label's: with MPNet it ranks the true
+//!   area first for 0.72 of the tuning venues' clues against 0.61 for the per-n-gram contrast
+//!   it replaced (0.69 of the held-back venues' clues; docs/search.md).
 //! - **Uniform**: every area alike (CoW and CoW + indirect ignore language).
 //!
 //! Every prior is a distribution: the scores above are turned into probabilities that sum to 1
