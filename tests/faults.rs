@@ -758,43 +758,14 @@ async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_t
 /// `approach_failed` naming the approach service, not after the approach's two-minute timeout.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops() {
-    let (laptop, workstation) = session_pair().await;
-    let keys = Keys::new("faults-approach").unwrap();
-    let stop = CancellationToken::new();
-    let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
-    tasks.push(spawn_perception(&workstation, &keys, &stop));
-    let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
-    let learned = socrates_approach::kdmrl::learn(
-        &demos,
-        &socrates_approach::StateGrid::paper(),
-        &socrates_approach::KdmrlParams::default(),
-    )
-    .unwrap();
-    let approach_stop = CancellationToken::new();
-    let approach = tokio::spawn(socrates_approach::service::run(
-        laptop.clone(),
-        keys.clone(),
-        socrates_approach::service::ApproachServiceConfig::new(maps()),
-        Arc::new(learned),
-        None,
-        approach_stop.clone(),
-    ));
-    let mut obs = Observer::new(&workstation, &keys).await;
-    let mut states = obs.node.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
-    obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
-    obs.node.wait_for(Service::Approach, Duration::from_secs(10)).await.unwrap();
-    obs.start("approach-killed").await;
-    let driving = |s: &RobotState| s.driver == Some(CommandSource::Approach) && s.command_fresh;
-    within(Duration::from_secs(120), "the approach driving the robot", async {
-        while !driving(&states.recv().await.unwrap().msg) {}
-    })
-    .await;
+    let (mut rig, approach, approach_stop) = ApproachRig::driving("faults-approach", "approach-killed").await;
+    let (obs, states) = (&mut rig.obs, &mut rig.states);
 
     let killed_ns = socrates_proto::now_ns();
     let killed = Instant::now();
     approach_stop.cancel();
     within(Duration::from_secs(10), "the approach stopping", approach).await.unwrap().unwrap();
-    let stopped = stopped_since(&mut states, killed_ns).await;
+    let stopped = stopped_since(states, killed_ns).await;
     let stop_after = Duration::from_nanos(stopped.stamp_ns - killed_ns);
     assert!(stop_after <= Duration::from_millis(500), "stopped {stop_after:?} after the approach died");
     let done = obs.end(Duration::from_secs(20)).await;
@@ -807,7 +778,119 @@ async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops(
         stop_after.as_secs_f64() * 1e3,
         ended.as_secs_f64()
     );
-    join_all(&stop, tasks).await;
+    join_all(&rig.stop, rig.tasks).await;
+}
+
+/// The laptop (robot, search, simulated operator, approach service) and perception, with the
+/// mom's mission started and the approach driving the robot towards her.
+struct ApproachRig {
+    obs: Observer,
+    states: socrates_runtime::Subscriber<RobotState>,
+    keys: Keys,
+    stop: CancellationToken,
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+}
+
+impl ApproachRig {
+    /// Returns the rig, the approach service's task and the token that kills it alone.
+    async fn driving(
+        prefix: &str,
+        mission_id: &str,
+    ) -> (Self, tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>>, CancellationToken) {
+        let (laptop, workstation) = session_pair().await;
+        let keys = Keys::new(prefix).unwrap();
+        let stop = CancellationToken::new();
+        let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
+        tasks.push(spawn_perception(&workstation, &keys, &stop));
+        let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
+        let learned = socrates_approach::kdmrl::learn(
+            &demos,
+            &socrates_approach::StateGrid::paper(),
+            &socrates_approach::KdmrlParams::default(),
+        )
+        .unwrap();
+        let approach_stop = CancellationToken::new();
+        let approach = tokio::spawn(socrates_approach::service::run(
+            laptop.clone(),
+            keys.clone(),
+            socrates_approach::service::ApproachServiceConfig::new(maps()),
+            Arc::new(learned),
+            None,
+            approach_stop.clone(),
+        ));
+        let obs = Observer::new(&workstation, &keys).await;
+        let mut states = obs.node.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
+        obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
+        obs.node.wait_for(Service::Approach, Duration::from_secs(10)).await.unwrap();
+        obs.start(mission_id).await;
+        let driving = |s: &RobotState| s.driver == Some(CommandSource::Approach) && s.command_fresh;
+        within(Duration::from_secs(120), "the approach driving the robot", async {
+            while !driving(&states.recv().await.unwrap().msg) {}
+        })
+        .await;
+        (Self { obs, states, keys, stop, tasks }, approach, approach_stop)
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_cancelled_during_the_approach_cancels_the_approach_and_the_robot_stops() {
+    // Setup: the approach is driving the robot to the mom.
+    let (mut rig, approach, approach_stop) = ApproachRig::driving("faults-approach-cancel", "approach-cancelled").await;
+    // Fault: the operator cancels the mission.
+    let cancelled_ns = socrates_proto::now_ns();
+    let cancelled = Instant::now();
+    let cancel = MissionCommand::Cancel { mission_id: "approach-cancelled".into() };
+    let reply = rig
+        .obs
+        .node
+        .query::<MissionCommand, MissionReply>(rig.keys.svc_mission(), &cancel, Duration::from_secs(10))
+        .await
+        .unwrap();
+    assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
+    // Expected: the mission ends cancelled (not failed, not succeeded), saying it was during
+    // the approach, and the robot stops.
+    let done = rig.obs.end(Duration::from_secs(10)).await;
+    let ended = cancelled.elapsed();
+    assert_eq!(done.phase, MissionPhase::Cancelled, "{done:?}");
+    let said = rig.obs.seen.iter().find(|(_, e)| e.kind == "cancelled").map(|(_, e)| e.message.clone());
+    assert!(said.as_deref().is_some_and(|m| m.contains("during the approach")), "cancel event: {said:?}");
+    assert!(!rig.obs.seen.iter().any(|(_, e)| e.kind == "approach_done"), "the approach still arrived");
+    let stopped = stopped_since(&mut rig.states, cancelled_ns).await;
+    let stop_after = Duration::from_nanos(stopped.stamp_ns - cancelled_ns);
+    assert!(stop_after <= Duration::from_millis(1000), "stopped {stop_after:?} after the cancel");
+    // Invariant: the approach service let go of the mission (a cancel of it now finds nothing
+    // running) and nothing drives the robot on.
+    let again = rig
+        .obs
+        .node
+        .query::<socrates_proto::ApproachCommand, socrates_proto::ApproachReply>(
+            rig.keys.svc_approach(),
+            &socrates_proto::ApproachCommand::Cancel { mission_id: "approach-cancelled".into() },
+            Duration::from_secs(5),
+        )
+        .await
+        .unwrap();
+    assert!(
+        matches!(&again.msg, socrates_proto::ApproachReply::Rejected { reason } if reason.contains("no approach running")),
+        "the approach is still running: {:?}",
+        again.msg
+    );
+    let quiet_from = socrates_proto::now_ns();
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    while let Some(s) = rig.states.try_recv() {
+        let s = s.msg;
+        if s.stamp_ns > quiet_from {
+            assert!(!s.command_fresh && s.velocity == Twist2D::ZERO, "driven after the cancel: {s:?}");
+        }
+    }
+    eprintln!(
+        "cancelled during the approach: the robot stopped {:.0} ms after the cancel, the mission ended {:.2} s after it",
+        stop_after.as_secs_f64() * 1e3,
+        ended.as_secs_f64()
+    );
+    approach_stop.cancel();
+    within(Duration::from_secs(10), "the approach stopping", approach).await.unwrap().unwrap();
+    join_all(&rig.stop, rig.tasks).await;
 }
 
 /// An LLM endpoint that accepts connections and never answers.
