@@ -15,9 +15,9 @@ use socrates_map::AnnotatedMap;
 use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, Keys, Pose2D, RobotState, Service,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, QueryError};
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{session_pair, within};
 
 fn root() -> PathBuf {
@@ -59,7 +59,7 @@ async fn rig() -> Rig {
     rig_with(None).await
 }
 
-async fn rig_with(llm: Option<socrates_search::llm::ChatClient>) -> Rig {
+async fn rig_with(llm: Option<socrates_llm::ChatClient>) -> Rig {
     let (a, b) = session_pair().await;
     let keys = Keys::new("spot1").unwrap();
     let stop = CancellationToken::new();

@@ -16,9 +16,9 @@ use socrates_proto::{
     CommandSource, Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer, OperatorQuestion, Pose2D, RobotState,
     Service, Severity, Twist2D, VelocityCommand,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::console::{http, login, spawn_console, Page, PASSWORD};
 use socrates_tests::{session_pair, within};
 use zenoh::query::QueryTarget;

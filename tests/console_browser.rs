@@ -18,12 +18,12 @@ use fantoccini::{Client, ClientBuilder, Locator};
 use serde_json::json;
 use socrates_console::ConsoleConfig;
 use socrates_map::AnnotatedMap;
-use socrates_perception::SimOracle;
 use socrates_proto::{Keys, Pose2D};
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::CancellationToken;
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_sim::SimOracle;
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{free_port, session_pair, within};
 
 const PASSWORD: &str = "console-e2e-password";
@@ -130,8 +130,7 @@ async fn an_operator_runs_a_mission_from_the_browser() {
         RobotConfig::default(),
         stop.clone(),
     ));
-    let oracle =
-        Arc::new(SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } });
+    let oracle = Arc::new(SimOracle { noise: socrates_sim::OracleNoise { confusion: 0.0, ..Default::default() } });
     let perception = tokio::spawn(socrates_perception::service::run(a.clone(), keys.clone(), oracle, stop.clone()));
     let search = tokio::spawn(socrates_search::service::run(
         a.clone(),

@@ -9,16 +9,16 @@ use std::time::{Duration, Instant};
 
 use reqwest::StatusCode;
 use serde_json::{json, Value};
-use socrates_perception::SimOracle;
 use socrates_proto::{
     encode, ApproachMethod, CommandSource, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply,
     MissionRequest, MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D,
     VelocityCommand,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, Qos};
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_sim::SimOracle;
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::console::{login, spawn_console};
 use socrates_tests::{fast_failure_detection, free_port, maps, peer_args, session_pair, within, ChaosLink};
 
@@ -908,16 +908,16 @@ async fn hanging_llm() -> (u16, tokio::task::JoinHandle<()>) {
 
 /// A search whose LLM is at `port` (1 s per request, one retry), with the sentence embeddings.
 fn priors_with_llm(port: u16) -> PriorEngine {
-    let embedder = socrates_search::embed::SentenceEmbedder::from_env()
+    let embedder = socrates_vision::embed::SentenceEmbedder::from_env()
         .expect("the LLM fallback needs the embedding prior: set SOCRATES_EMBEDDINGS and ORT_DYLIB_PATH (deploy/fetch-models.sh)");
-    let mut cfg = socrates_search::llm::LlmConfig::new(format!("http://127.0.0.1:{port}/v1"), "test-model");
+    let mut cfg = socrates_llm::LlmConfig::new(format!("http://127.0.0.1:{port}/v1"), "test-model");
     cfg.timeout = Duration::from_secs(1);
     cfg.retries = 1;
     cfg.backoff = Duration::from_millis(50);
     cfg.cache_dir = None;
     PriorEngine {
         embedder: Some(Arc::new(embedder)),
-        llm: Some(socrates_search::llm::ChatClient::new(cfg).unwrap()),
+        llm: Some(socrates_llm::ChatClient::new(cfg).unwrap()),
         ..Default::default()
     }
 }

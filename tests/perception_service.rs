@@ -9,13 +9,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use socrates_perception::{OfflineBackend, OracleNoise, PerceptionBackend, SimOracle};
+use socrates_perception::{OfflineBackend, PerceptionBackend};
 use socrates_proto::{
     Image, ImageEncoding, Keys, PerceptionInput, PerceptionReply, PerceptionRequest, Pose2D, Service,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotBackend;
 use socrates_runtime::{CancellationToken, Node, QueryError};
+use socrates_sim::{OracleNoise, SimOracle};
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{session_pair, within};
 
 const T: Duration = Duration::from_secs(10);

@@ -14,9 +14,9 @@ use socrates_proto::{
     CameraFrame, CommandSource, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service, ServiceHealth,
     Twist2D, VelocityCommand,
 };
-use socrates_robot::sim::{SimConfig, SimRobot, SimWorld};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Latest, Node, Qos, Received, Subscriber};
+use socrates_sim::{SimConfig, SimRobot, SimWorld};
 use socrates_tests::{eventually, session_pair, within};
 
 const T: Duration = Duration::from_secs(5);
@@ -316,7 +316,7 @@ async fn drive_at_a_person(speed: f64) -> (f64, RobotState) {
         world.people.push(person);
     })
     .await;
-    let radius = socrates_map::ROBOT_RADIUS_M + socrates_robot::sim::PERSON_RADIUS_M;
+    let radius = socrates_map::ROBOT_RADIUS_M + socrates_sim::PERSON_RADIUS_M;
     let mut states = rig.node.subscriber::<RobotState>(rig.keys.robot_state(), 4096).await.unwrap();
     let stop = CancellationToken::new();
     let driving = drive(&rig, CommandSource::Navigation, Twist2D { vx: speed, vy: 0.0, omega: 0.0 }, stop.clone());

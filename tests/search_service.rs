@@ -15,11 +15,11 @@ use socrates_proto::{
     ApproachMethod, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
     Pose2D, SearchMethod, Service, VelocityCommand,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, Node, QueryError, Subscriber};
 use socrates_search::operator::SimOperator;
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{mom_request, session_pair, within};
 
 fn maps() -> PathBuf {

@@ -23,9 +23,9 @@ use std::time::Duration;
 use socrates_proto::{
     CommandSource, HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand,
 };
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::RobotConfig;
 use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Qos, Secret};
+use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{free_port, within};
 use zenoh::query::{ConsolidationMode, QueryTarget};
 use zenoh::sample::SampleKind;

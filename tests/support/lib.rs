@@ -184,8 +184,8 @@ pub fn mom_request(id: &str) -> socrates_proto::MissionRequest {
 
 /// The sim oracle without misreads: for tests about the services or the network, not
 /// perception noise (a misread would send a real-time mission on a long tour of the house).
-pub fn exact_oracle() -> socrates_perception::SimOracle {
-    socrates_perception::SimOracle { noise: socrates_perception::OracleNoise { confusion: 0.0, ..Default::default() } }
+pub fn exact_oracle() -> socrates_sim::SimOracle {
+    socrates_sim::SimOracle { noise: socrates_sim::OracleNoise { confusion: 0.0, ..Default::default() } }
 }
 
 /// The shipped maps.
@@ -488,12 +488,12 @@ pub mod llm {
         }
 
         /// A client for it: one attempt of `timeout_s`, no cache.
-        pub fn client(&self, timeout_s: u64) -> socrates_search::llm::ChatClient {
-            let mut cfg = socrates_search::llm::LlmConfig::new(self.url.clone(), "test-model");
+        pub fn client(&self, timeout_s: u64) -> socrates_llm::ChatClient {
+            let mut cfg = socrates_llm::LlmConfig::new(self.url.clone(), "test-model");
             cfg.timeout = std::time::Duration::from_secs(timeout_s);
             cfg.retries = 0;
             cfg.cache_dir = None;
-            socrates_search::llm::ChatClient::new(cfg).expect("an LLM client")
+            socrates_llm::ChatClient::new(cfg).expect("an LLM client")
         }
     }
 

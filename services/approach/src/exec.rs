@@ -67,9 +67,8 @@ impl Default for ApproachConfig {
 
 /// `p` (map frame) in the frame of `person` (origin at the person, +x where they face).
 pub fn to_person_frame(person: Pose2D, p: Pose2D) -> Se2 {
-    let (dx, dy) = (p.x - person.x, p.y - person.y);
-    let (s, c) = person.theta.sin_cos();
-    Se2::new(c * dx + s * dy, -s * dx + c * dy, wrap(p.theta - person.theta))
+    let (x, y, theta) = crate::grid::person_frame(person, p);
+    Se2::new(x, y, theta)
 }
 
 /// The inverse of [`to_person_frame`].

@@ -6,18 +6,18 @@
 //! reward-weighted cost in SE(2); [`exec`] turns the plan into velocity commands.
 
 pub mod bench;
-pub mod demo;
 pub mod eval;
 pub mod exec;
 pub mod expert;
 pub mod fmt;
-pub mod grid;
 pub mod kd;
 pub mod kdmrl;
-pub mod record;
 pub mod reward;
 pub mod service;
 pub mod svg;
+
+// The state grid, the demonstration format and the recorder (shared with the console).
+pub use socrates_demos::{demo, grid, record};
 
 pub use demo::{DemoError, DemoSet, Demonstration};
 pub use grid::{State, StateGrid};

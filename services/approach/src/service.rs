@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use socrates_llm::ChatClient;
 use socrates_map::{AnnotatedMap, GridPlanner, ROBOT_RADIUS_M};
 use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, HealthState, Keys,
     MissionEvent, Pose2D, RobotState, Service, Severity, VelocityCommand,
 };
 use socrates_runtime::{CancellationToken, IncomingQuery, Node, Qos, RuntimeError};
-use socrates_search::llm::ChatClient;
 use tokio::sync::watch;
 
 use crate::eval::Side;

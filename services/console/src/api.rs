@@ -16,8 +16,7 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::json;
-use socrates_approach::demo::DemoSet;
-use socrates_approach::record::Recorder;
+use socrates_demos::{DemoSet, Recorder};
 use socrates_map::AnnotatedMap;
 use socrates_proto::{
     ApproachMethod, CommandSource, Keys, MissionCommand, MissionReply, MissionRequest, Pose2D, RobotControl,

@@ -6,13 +6,14 @@ pub mod backend;
 pub mod clip;
 pub mod colour;
 pub mod eval;
-pub mod image_io;
 pub mod models;
 pub mod offline;
-pub mod onnx;
 pub mod service;
 pub mod text;
 pub mod vlm;
 
-pub use backend::{OracleNoise, PerceptionBackend, SimOracle};
+// ONNX sessions and image decoding are shared with the search (crates/vision).
+pub use socrates_vision::{image_io, onnx};
+
+pub use backend::PerceptionBackend;
 pub use offline::OfflineBackend;

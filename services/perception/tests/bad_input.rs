@@ -5,11 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use socrates_perception::service::{handle, MAX_BATCH};
-use socrates_perception::SimOracle;
 use socrates_proto::{
     BoundingBox, Image, ImageEncoding, PerceptionErrorKind, PerceptionInput, PerceptionReply, PerceptionRequest,
     PersonAttributes, SimPersonInView,
 };
+use socrates_sim::SimOracle;
 
 fn png(w: u32, h: u32) -> Vec<u8> {
     let img = image::RgbImage::from_pixel(w, h, image::Rgb([200, 200, 200]));
@@ -135,7 +135,7 @@ fn the_oracle_misses_more_people_far_away_and_is_deterministic() {
     let far_edge = oracle.detection_probability(&p, std::f64::consts::FRAC_PI_4);
     assert!(near == 1.0 && far < 0.4 && far_edge < far, "{near} {far} {far_edge}");
     // The exact oracle (the compose fault suite's) misses only what is hidden.
-    let exact = SimOracle { noise: socrates_perception::OracleNoise::exact() };
+    let exact = SimOracle { noise: socrates_sim::OracleNoise::exact() };
     assert_eq!(exact.detection_probability(&p, std::f64::consts::FRAC_PI_4), 1.0);
     p.visible_fraction = 0.5;
     assert_eq!(exact.detection_probability(&p, std::f64::consts::FRAC_PI_4), 0.5);
@@ -151,7 +151,7 @@ fn the_oracle_reads_a_navy_garment_as_the_description_means_it() {
     // unmatchable: the truth "navy" was compared with the text's "blue").
     let mut input = sim_input();
     input.sim_truth.as_mut().unwrap()[0].attributes.upper_colour = "navy".into();
-    let exact = SimOracle { noise: socrates_perception::OracleNoise::exact() };
+    let exact = SimOracle { noise: socrates_sim::OracleNoise::exact() };
     let ask = |text: &str| {
         let r = handle(
             &exact,

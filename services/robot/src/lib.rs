@@ -29,7 +29,6 @@ pub mod backend;
 pub mod collision;
 pub mod mux;
 pub mod safety;
-pub mod sim;
 
 pub use backend::{BackendError, RobotBackend, Sensors, StepResult};
 pub use collision::{CollisionConfig, CollisionMonitor, Verdict};

@@ -2,8 +2,8 @@
 //! person really is: `cargo run -p socrates-search --example priors -- maps/house maps/office`.
 
 use socrates_map::AnnotatedMap;
-use socrates_search::embed::SentenceEmbedder;
 use socrates_search::prior;
+use socrates_vision::embed::SentenceEmbedder;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let emb = SentenceEmbedder::from_env()?;

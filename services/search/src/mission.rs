@@ -972,7 +972,7 @@ impl<P: Platform> Search<'_, P> {
             question_id: format!("{}-q{}", self.request.mission_id, self.questions),
             mission_id: self.request.mission_id.clone(),
             appearance: self.request.appearance.clone(),
-            crop: crate::platform::crop(frame, &bbox),
+            crop: socrates_vision::image_io::crop_jpeg(frame, &bbox),
             score,
             evidence,
             candidate_pose: Some(Pose2D::new(person.0, person.1, 0.0)),

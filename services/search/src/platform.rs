@@ -4,26 +4,21 @@
 //! Two implementations run the same mission code:
 //! - [`ZenohPlatform`]: the real thing over Zenoh (the robot service, the perception service,
 //!   whoever answers the operator query), in real time;
-//! - [`FastSim`]: fast-forward for the benchmark: the simulator's world and camera geometry
-//!   (ground truth only, no pixels), path-planned motion that takes no time, the sim-oracle
-//!   perception backend called in-process, and the simulated operator.
+//! - `socrates_sim::FastSim`: fast-forward for the benchmark (in the `sim/` crate, so the
+//!   search links no simulator).
 
 use std::time::Duration;
 
-use socrates_map::GridPlanner;
-use socrates_nav::{NavError, Navigator, PLAN_RADIUS_M};
-use socrates_perception::{PerceptionBackend, SimOracle};
+use socrates_map::PERSON_RADIUS_M;
+use socrates_nav::{NavError, Navigator};
 use socrates_proto::keys::Service;
 use socrates_proto::{
-    AppearanceAnswer, ApproachCommand, ApproachReply, ApproachRequest, BoundingBox, CameraFrame, Gaze, Image,
-    ImageEncoding, Keys, MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput,
-    PerceptionReply, PerceptionRequest, PersonDetection, Pose2D, RobotState, Severity, Twist2D,
+    AppearanceAnswer, ApproachCommand, ApproachReply, ApproachRequest, BoundingBox, CameraFrame, Gaze, Keys,
+    MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput, PerceptionReply, PerceptionRequest,
+    PersonDetection, Pose2D, RobotState,
 };
-use socrates_robot::sim::{SimWorld, PERSON_RADIUS_M};
 use socrates_runtime::{CancellationToken, Latest, Node, Publisher, QueryError, RuntimeError};
 use tokio::sync::watch;
-
-use crate::operator::SimOperator;
 
 /// Why the platform could not do what the mission asked.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -112,167 +107,6 @@ pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
     let p = frame.pose;
     let (c, s) = (p.theta.cos(), p.theta.sin());
     Some((p.x + z * c - lateral * s, p.y + z * s + lateral * c))
-}
-
-/// The candidate cut out of the frame, as JPEG (the whole frame when it cannot be cropped).
-pub fn crop(frame: &CameraFrame, bbox: &BoundingBox) -> Image {
-    let Ok(img) = socrates_perception::image_io::decode(&frame.image) else { return frame.image.clone() };
-    let Ok(b) = socrates_perception::image_io::clip_box(bbox, img.width(), img.height()) else {
-        return frame.image.clone();
-    };
-    let (x, y) = ((b.x1.max(0.0) as u32).min(img.width() - 1), (b.y1.max(0.0) as u32).min(img.height() - 1));
-    let w = (b.width().max(1.0) as u32).clamp(1, img.width() - x);
-    let h = (b.height().max(1.0) as u32).clamp(1, img.height() - y);
-    let cut = image::imageops::crop_imm(&img, x, y, w, h).to_image();
-    let mut out = Vec::new();
-    let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85);
-    match image::ImageEncoder::write_image(enc, cut.as_raw(), w, h, image::ExtendedColorType::Rgb8) {
-        Ok(()) => Image { encoding: ImageEncoding::Jpeg, width: w, height: h, data: out },
-        Err(_) => frame.image.clone(),
-    }
-}
-
-// ---------------------------------------------------------------- fast-forward simulation
-
-/// The planner of a simulated world: its map, with its people as people — passed at reduced
-/// clearance, asked to make way where nothing else fits — rather than walls.
-pub fn people_planner(world: &SimWorld) -> GridPlanner<'_> {
-    let people: Vec<(f64, f64)> = world.people.iter().map(|p| (p.pose.x, p.pose.y)).collect();
-    GridPlanner::new(&world.map.grid, PLAN_RADIUS_M).with_people(&people, PERSON_RADIUS_M)
-}
-
-/// Fast-forward platform for benchmarks (see the module docs). Motion follows planned paths
-/// instantly; the odometer adds their length.
-#[derive(Debug)]
-pub struct FastSim<'w> {
-    world: &'w SimWorld,
-    planner: &'w GridPlanner<'w>,
-    oracle: SimOracle,
-    operator: SimOperator,
-    pose: Pose2D,
-    odometer: f64,
-    stamp_ns: u64,
-    pub trajectory: Vec<(f64, f64)>,
-    pub events: Vec<MissionEvent>,
-}
-
-impl<'w> FastSim<'w> {
-    /// `planner` is [`people_planner`] of `world`.
-    pub fn new(
-        world: &'w SimWorld,
-        planner: &'w GridPlanner<'w>,
-        start: Pose2D,
-        oracle: SimOracle,
-        operator: SimOperator,
-    ) -> Self {
-        Self {
-            world,
-            planner,
-            oracle,
-            operator,
-            pose: start,
-            odometer: 0.0,
-            stamp_ns: 1,
-            trajectory: vec![(start.x, start.y)],
-            events: Vec::new(),
-        }
-    }
-
-    fn input(frame: &CameraFrame) -> PerceptionInput {
-        PerceptionInput { image: frame.image.clone(), sim_truth: frame.sim_truth.clone() }
-    }
-}
-
-impl Platform for FastSim<'_> {
-    async fn state(&mut self) -> Result<RobotState, PlatformError> {
-        Ok(RobotState {
-            pose: self.pose,
-            velocity: Twist2D::ZERO,
-            estopped: false,
-            command_fresh: false,
-            bumped: false,
-            odometer_m: self.odometer,
-            backend: "fast-sim".into(),
-            stamp_ns: self.stamp_ns,
-            driver: None,
-            refused_commands: 0,
-            blocked_m: None,
-        })
-    }
-
-    async fn go_to(&mut self, goal: (f64, f64)) -> Result<Pose2D, PlatformError> {
-        let goal = if self.planner.fits(goal.0, goal.1) {
-            goal
-        } else {
-            self.planner
-                .nearest_free(goal.0, goal.1)
-                // A goal a person covers moves beside them.
-                .filter(|g| (g.0 - goal.0).hypot(g.1 - goal.1) < 1.0)
-                .ok_or_else(|| PlatformError::Unreachable(format!("({:.1}, {:.1}) is blocked", goal.0, goal.1)))?
-        };
-        let path = self
-            .planner
-            .plan((self.pose.x, self.pose.y), goal)
-            .map_err(|e| PlatformError::Unreachable(e.to_string()))?;
-        if let Some(p) = self.planner.make_way_point(&path) {
-            // The simulated person steps aside when asked (the path then runs where they stood).
-            self.stamp_ns += 1;
-            self.events.push(MissionEvent {
-                // The mission's id, from the first event it published (its prior).
-                mission_id: self.events.first().map(|e| e.mission_id.clone()).unwrap_or_default(),
-                severity: Severity::Warning,
-                kind: "make_way".into(),
-                message: format!("a person stands in the way at ({:.1}, {:.1}): asking them to make way", p.0, p.1),
-                pose: Some(self.pose),
-                stamp_ns: self.stamp_ns,
-            });
-        }
-        self.odometer += socrates_map::path_length(&path);
-        if let [.., a, b] = path.as_slice() {
-            self.pose.theta = (b.1 - a.1).atan2(b.0 - a.0);
-        }
-        self.trajectory.extend(path.iter().skip(1));
-        self.pose.x = goal.0;
-        self.pose.y = goal.1;
-        self.stamp_ns += 1;
-        Ok(self.pose)
-    }
-
-    async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError> {
-        self.pose.theta = heading.sin().atan2(heading.cos());
-        self.stamp_ns += 1;
-        Ok(self.pose)
-    }
-
-    async fn capture(&mut self) -> Result<CameraFrame, PlatformError> {
-        self.stamp_ns += 1;
-        Ok(self.world.observe(self.pose, self.stamp_ns))
-    }
-
-    async fn detect(&mut self, frame: &CameraFrame) -> Result<Vec<PersonDetection>, PlatformError> {
-        self.oracle.detect(&Self::input(frame)).map_err(|e| PlatformError::Perception(e.message))
-    }
-
-    async fn appearance(
-        &mut self,
-        frame: &CameraFrame,
-        person: Option<BoundingBox>,
-        text: &str,
-    ) -> Result<AppearanceAnswer, PlatformError> {
-        self.oracle
-            .appearance(&Self::input(frame), person.as_ref(), text)
-            .map_err(|e| PlatformError::Perception(e.message))
-    }
-
-    async fn ask(&mut self, q: OperatorQuestion, _timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
-        Ok(Some(self.operator.answer(&q)))
-    }
-
-    async fn status(&mut self, _status: &MissionStatus) {}
-
-    async fn event(&mut self, event: MissionEvent) {
-        self.events.push(event);
-    }
 }
 
 // ---------------------------------------------------------------- Zenoh

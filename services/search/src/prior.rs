@@ -24,7 +24,7 @@ use socrates_proto::PriorSource;
 use crate::embed::{cosine, EmbedError, SentenceEmbedder};
 
 /// The paper's number of LLM answers M.
-pub const ANSWERS_M: usize = 20;
+pub use socrates_llm::ANSWERS_M;
 
 /// An answer is on topic when some area scores at least this; a reply where fewer than a
 /// quarter of the answers are on topic is treated as off-topic text (the mission falls back to

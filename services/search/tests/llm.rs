@@ -11,11 +11,11 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use serde_json::{json, Value};
+use socrates_llm::{ChatClient, LlmConfig, LlmError, Provenance};
 use socrates_map::AnnotatedMap;
 use socrates_proto::PriorSource;
-use socrates_search::embed::SentenceEmbedder;
-use socrates_search::llm::{ChatClient, LlmConfig, LlmError, Provenance};
 use socrates_search::service::PriorEngine;
+use socrates_vision::embed::SentenceEmbedder;
 use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
 
 #[derive(Clone, Copy, PartialEq)]

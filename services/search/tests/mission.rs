@@ -7,17 +7,18 @@ use std::path::Path;
 
 use socrates_map::{Budget, GridPlanner};
 use socrates_nav::PLAN_RADIUS_M;
-use socrates_perception::{OracleNoise, SimOracle};
 use socrates_proto::{
     AppearanceAnswer, ApproachMethod, BoundingBox, CameraFrame, MissionEvent, MissionRequest, PersonDetection, Pose2D,
     SearchMethod,
 };
-use socrates_search::eval::{self, Episode, EvalMap};
 use socrates_search::explore;
 use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
-use socrates_search::platform::{locate, people_planner, FastSim, Platform, PlatformError};
+use socrates_search::platform::{locate, Platform, PlatformError};
 use socrates_search::prior::Prior;
+use socrates_sim::eval::{self, Episode, EvalMap};
+use socrates_sim::{people_planner, FastSim};
+use socrates_sim::{OracleNoise, SimOracle};
 
 fn house() -> EvalMap {
     EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/house")).unwrap()

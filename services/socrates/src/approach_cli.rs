@@ -11,9 +11,9 @@ use socrates_approach::kd::{prompt, synthetic_answers, ANSWERS_PER_CAPTION};
 use socrates_approach::kdmrl::{learn, KdmrlParams, LearnedReward};
 use socrates_approach::service::ApproachServiceConfig;
 use socrates_approach::{expert, DemoSet, Method, StateGrid};
+use socrates_llm::{ChatClient, LlmConfig};
 use socrates_proto::{ApproachMethod, Keys};
 use socrates_runtime::{CancellationToken, RuntimeError};
-use socrates_search::llm::{ChatClient, LlmConfig};
 use std::sync::Arc;
 
 /// The shipped demonstrations, relative to the repository root (or `$SOCRATES_DEMOS`).

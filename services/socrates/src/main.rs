@@ -10,9 +10,9 @@ use clap::{Parser, Subcommand};
 use socrates_map::{render, AnnotatedMap, GridPlanner};
 use socrates_nav::Navigator;
 use socrates_proto::{ApproachMethod, Keys, Pose2D, RobotControl, RobotState, Service};
-use socrates_robot::sim::{SimConfig, SimRobot};
 use socrates_robot::{RobotBackend, RobotConfig};
 use socrates_runtime::{CancellationToken, CommonArgs, Node, Qos};
+use socrates_sim::{SimConfig, SimRobot};
 
 mod approach_cli;
 mod map_cli;
@@ -62,14 +62,11 @@ struct SimNoiseArgs {
 }
 
 impl SimNoiseArgs {
-    fn oracle(&self) -> socrates_perception::SimOracle {
-        let mut noise = if self.sim_exact {
-            socrates_perception::OracleNoise::exact()
-        } else {
-            socrates_perception::OracleNoise::default()
-        };
+    fn oracle(&self) -> socrates_sim::SimOracle {
+        let mut noise =
+            if self.sim_exact { socrates_sim::OracleNoise::exact() } else { socrates_sim::OracleNoise::default() };
         noise.confusion = self.sim_confusion.unwrap_or(noise.confusion);
-        socrates_perception::SimOracle { noise }
+        socrates_sim::SimOracle { noise }
     }
 }
 

@@ -8,7 +8,7 @@ use socrates_map::generate::{self, GenerateOptions};
 use socrates_map::venue::{Split, Venue};
 use socrates_map::{render, AnnotatedMap};
 use socrates_proto::SearchMethod;
-use socrates_search::eval;
+use socrates_sim::eval;
 
 /// One generated map of a set.
 #[derive(Debug, Clone)]
@@ -105,7 +105,7 @@ pub fn generate_set(
 /// The generated benchmark's report: every split and venue on its own (ordering included),
 /// printed and written to OUT/generated.md.
 pub fn report_generated(methods: &[SearchMethod], episodes: &[eval::Episode], made: &[Made], out: &Path) -> Result<()> {
-    let noise = socrates_perception::OracleNoise::default();
+    let noise = socrates_sim::OracleNoise::default();
     let mut s = String::new();
     let subset = |pred: &dyn Fn(&Made) -> bool| {
         let maps: Vec<String> = made.iter().filter(|m| pred(m)).map(|m| m.name.clone()).collect();

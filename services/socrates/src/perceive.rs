@@ -343,13 +343,14 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
 /// scenario person, looking at them, along every free bearing around them. The sim oracle
 /// (`OracleNoise::default()`, the benchmark's perception) answers about the same frames, side
 /// by side, so its noise model can be checked against the real models.
-pub fn detection_range(sim: socrates_robot::sim::SimConfig, models: Option<&Path>) -> Result<()> {
-    use socrates_perception::{OracleNoise, PerceptionBackend, SimOracle};
+pub fn detection_range(sim: socrates_sim::SimConfig, models: Option<&Path>) -> Result<()> {
+    use socrates_perception::PerceptionBackend;
     use socrates_robot::RobotBackend;
+    use socrates_sim::{OracleNoise, SimOracle};
     let backend = load_backend(models)?;
     let oracle = SimOracle::default();
     let truth_oracle = SimOracle { noise: OracleNoise::exact() };
-    let robot = socrates_robot::sim::SimRobot::new(&sim)?;
+    let robot = socrates_sim::SimRobot::new(&sim)?;
     let world = robot.world().clone();
     let sensors = robot.sensors();
     // Every description in the scenario: a person's own, and the others they must be refused for.

@@ -15,9 +15,9 @@ use socrates_proto::{
     MissionStatus, RobotState, SearchMethod, Service, Severity,
 };
 use socrates_runtime::{CancellationToken, Node};
-use socrates_search::eval::{self, EvalMap};
 use socrates_search::operator::{self, Answerer, SimOperator, TerminalOperator};
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
+use socrates_sim::eval::{self, EvalMap};
 
 /// What to look for: a scenario person, or free text.
 #[derive(Debug, Clone)]
@@ -281,7 +281,7 @@ pub async fn eval(
     let specs: Vec<eval::EpisodeSpec> =
         loaded.iter().enumerate().flat_map(|(i, m)| m.specs(i, methods, seeds)).collect();
     anyhow::ensure!(!specs.is_empty(), "no episodes: the maps' scenarios list no people with start poses");
-    let noise = socrates_perception::OracleNoise { seed: seeds[0], ..Default::default() };
+    let noise = socrates_sim::OracleNoise { seed: seeds[0], ..Default::default() };
     let pb = ProgressBar::new(specs.len() as u64);
     pb.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed} {wide_msg}")

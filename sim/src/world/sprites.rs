@@ -13,7 +13,7 @@ use image::RgbaImage;
 use socrates_map::palette;
 use socrates_proto::PersonAttributes;
 
-use crate::backend::BackendError;
+use socrates_robot::BackendError;
 
 /// A loaded cut-out, cropped to its opaque pixels.
 pub struct Sprite {

@@ -1,5 +1,5 @@
 //! The paper's simulation benchmark (Table II): every scenario person from each of their start
-//! poses, for each method, fast-forward (see [`crate::platform::FastSim`]).
+//! poses, for each method, fast-forward (see [`crate::FastSim`]).
 //!
 //! Metrics, per method over N episodes (S_i success, p_i path length, l_i shortest path):
 //! - SR = (1/N) Σ S_i;
@@ -19,14 +19,14 @@ use std::sync::Arc;
 
 use serde::Serialize;
 use socrates_map::{AnnotatedMap, GridPlanner};
-use socrates_perception::{OracleNoise, SimOracle};
 use socrates_proto::{ApproachMethod, MissionRequest, Pose2D, SearchMethod};
-use socrates_robot::sim::{SimConfig, SimWorld};
+use socrates_search::mission::{self, Failure, SearchConfig};
+use socrates_search::operator::SimOperator;
+use socrates_search::prior::Prior;
 
-use crate::mission::{self, Failure, SearchConfig};
-use crate::operator::SimOperator;
-use crate::platform::{people_planner, FastSim};
-use crate::prior::Prior;
+use crate::fast::{people_planner, FastSim};
+use crate::oracle::{OracleNoise, SimOracle};
+use crate::world::{SimConfig, SimWorld};
 
 /// The method names used on the command line and in results.
 pub fn method_name(m: SearchMethod) -> &'static str {

@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-use socrates_perception::onnx::{self, Model, ModelError};
+use crate::onnx::{self, Model, ModelError};
 
 /// Files of an embedding model folder.
 pub const MODEL_FILE: &str = "model.onnx";

@@ -198,6 +198,14 @@ impl StateGrid {
     }
 }
 
+/// `p` (map frame) in the frame of `person` (origin at the person, +x where they face), as
+/// `(x, y, theta)`.
+pub fn person_frame(person: socrates_proto::Pose2D, p: socrates_proto::Pose2D) -> (f64, f64, f64) {
+    let (dx, dy) = (p.x - person.x, p.y - person.y);
+    let (s, c) = person.theta.sin_cos();
+    (c * dx + s * dy, -s * dx + c * dy, wrap(p.theta - person.theta))
+}
+
 /// Wraps an angle to (−π, π].
 pub fn wrap(a: f64) -> f64 {
     let t = (a + PI).rem_euclid(2.0 * PI);

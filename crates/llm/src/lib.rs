@@ -1,5 +1,5 @@
 //! A client for OpenAI-compatible chat completions (OpenAI, vLLM, llama.cpp, Ollama...), for
-//! the search prior's M answers.
+//! the search prior's M answers and the approach's advice.
 //!
 //! - M answers come from one request with `n = M`; servers that ignore `n` (llama.cpp returns
 //!   one choice) are topped up with concurrent single requests.
@@ -14,6 +14,9 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use sha2::{Digest, Sha256};
+
+/// M, the number of answers the paper asks the LLM for (and averages into the search prior).
+pub const ANSWERS_M: usize = 20;
 
 /// Where and how to ask.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,7 +46,7 @@ impl LlmConfig {
             base_url: base_url.into(),
             model: model.into(),
             api_key: None,
-            answers: crate::prior::ANSWERS_M,
+            answers: ANSWERS_M,
             temperature: 1.0,
             max_tokens: 96,
             timeout: Duration::from_secs(30),

@@ -78,3 +78,21 @@ pub fn clip_box(b: &BoundingBox, w: u32, h: u32) -> Result<BoundingBox, Percepti
     }
     Ok(c)
 }
+
+/// The candidate cut out of the frame, as JPEG (the whole frame when it cannot be cropped).
+pub fn crop_jpeg(frame: &socrates_proto::CameraFrame, bbox: &BoundingBox) -> Image {
+    let Ok(img) = decode(&frame.image) else { return frame.image.clone() };
+    let Ok(b) = clip_box(bbox, img.width(), img.height()) else {
+        return frame.image.clone();
+    };
+    let (x, y) = ((b.x1.max(0.0) as u32).min(img.width() - 1), (b.y1.max(0.0) as u32).min(img.height() - 1));
+    let w = (b.width().max(1.0) as u32).clamp(1, img.width() - x);
+    let h = (b.height().max(1.0) as u32).clamp(1, img.height() - y);
+    let cut = image::imageops::crop_imm(&img, x, y, w, h).to_image();
+    let mut out = Vec::new();
+    let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85);
+    match image::ImageEncoder::write_image(enc, cut.as_raw(), w, h, image::ExtendedColorType::Rgb8) {
+        Ok(()) => Image { encoding: ImageEncoding::Jpeg, width: w, height: h, data: out },
+        Err(_) => frame.image.clone(),
+    }
+}

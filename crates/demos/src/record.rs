@@ -4,8 +4,7 @@
 use socrates_proto::Pose2D;
 
 use crate::demo::Demonstration;
-use crate::exec::to_person_frame;
-use crate::grid::State;
+use crate::grid::{person_frame, State};
 
 /// Accumulates one demonstration.
 #[derive(Debug, Clone)]
@@ -38,11 +37,11 @@ impl Recorder {
             return false;
         }
         let v = pose.distance(&p0) / (t_s - t0);
-        let q = to_person_frame(self.person, p0);
-        self.states.push(State { x: q.x, y: q.y, theta: q.theta, v });
+        let (x, y, theta) = person_frame(self.person, p0);
+        self.states.push(State { x, y, theta, v });
         self.last = Some((t_s, pose));
-        let here = to_person_frame(self.person, pose);
-        here.x.hypot(here.y) <= self.stop_distance_m && v < 0.05
+        let (hx, hy, _) = person_frame(self.person, pose);
+        hx.hypot(hy) <= self.stop_distance_m && v < 0.05
     }
 
     pub fn len(&self) -> usize {

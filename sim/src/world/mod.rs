@@ -12,7 +12,7 @@ use std::sync::Arc;
 use socrates_map::{AnnotatedMap, Posture, ROBOT_RADIUS_M};
 use socrates_proto::{CameraFrame, LaserScan, PersonAttributes, Pose2D, Twist2D};
 
-use crate::backend::{BackendError, RobotBackend, Sensors, StepResult};
+use socrates_robot::{BackendError, RobotBackend, Sensors, StepResult};
 
 mod camera;
 mod sprites;
@@ -20,8 +20,7 @@ mod sprites;
 pub use camera::CameraConfig;
 pub use sprites::{Sprite, SpriteLibrary};
 
-/// Radius of a person for collisions and the laser, metres.
-pub const PERSON_RADIUS_M: f64 = 0.25;
+pub use socrates_map::PERSON_RADIUS_M;
 
 /// A person in the simulated world.
 #[derive(Debug, Clone)]

@@ -208,6 +208,10 @@ impl Scenario {
 /// simulator uses a 0.3 m disc).
 pub const ROBOT_RADIUS_M: f64 = 0.3;
 
+/// Radius of a person, metres: the simulator's collisions and laser, the planner's clearance
+/// around people, and where a person's centre lies behind the surface a camera sees.
+pub const PERSON_RADIUS_M: f64 = 0.25;
+
 /// A loaded, checked map folder.
 #[derive(Debug, Clone)]
 pub struct AnnotatedMap {

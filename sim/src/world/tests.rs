@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use super::*;
 
 fn house() -> SimConfig {
-    SimConfig::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/house"))
+    SimConfig::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps/house"))
 }
 
 fn twist(vx: f64, vy: f64, omega: f64) -> Twist2D {
