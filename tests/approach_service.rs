@@ -147,7 +147,7 @@ async fn the_robot_walks_up_to_the_person_and_stops_within_reach_facing_them() {
     let rig = rig().await;
     let r = approach_the_mom(&rig, "a1", ApproachMethod::Hybrid).await;
     assert!(r.reward.contains("no LLM configured"), "{}", r.reward);
-    assert_eq!(r.side, "front", "she looks at the robot: {r:?}");
+    assert_eq!(r.side, socrates_proto::ApproachSide::Front, "she looks at the robot: {r:?}");
     shut_down(rig).await;
 }
 
@@ -161,7 +161,7 @@ async fn llm_advice_is_distilled_into_the_hybrid_reward_and_a_failing_llm_is_nam
     let rig = rig_with(Some(llm.client(5))).await;
     let r = approach_the_mom(&rig, "k1", ApproachMethod::Hybrid).await;
     assert!(r.reward.starts_with("hybrid: learned + distilled from"), "{}", r.reward);
-    assert_eq!(r.side, "front", "{r:?}");
+    assert_eq!(r.side, socrates_proto::ApproachSide::Front, "{r:?}");
     let asked = llm.requests();
     assert!(!asked.is_empty());
     let prompt = asked[0]["messages"].to_string();

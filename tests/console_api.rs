@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use reqwest::{header, StatusCode};
 use serde_json::{json, Value};
+use socrates_proto::EventKind;
 use socrates_proto::{
     CommandSource, Image, ImageEncoding, Keys, MissionEvent, OperatorAnswer, OperatorQuestion, Pose2D, RobotState,
     Service, Severity, Twist2D, VelocityCommand,
@@ -246,7 +247,7 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
     let event = MissionEvent {
         mission_id: "m-sse".into(),
         severity: Severity::Info,
-        kind: "area_selected".into(),
+        kind: EventKind::AreaSelected,
         message: "kitchen (sse test)".into(),
         pose: None,
         stamp_ns: socrates_proto::now_ns(),
@@ -380,7 +381,7 @@ async fn two_consoles_answering_at_once_count_once() {
                 .put(&MissionEvent {
                     mission_id: "m-q".into(),
                     severity: Severity::Info,
-                    kind: "operator_answer".into(),
+                    kind: EventKind::OperatorAnswer,
                     message: "console (ada): yes".into(),
                     pose: None,
                     stamp_ns: socrates_proto::now_ns(),

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use reqwest::StatusCode;
 use serde_json::{json, Value};
+use socrates_proto::EventKind;
 use socrates_proto::{
     encode, ApproachMethod, CommandSource, Keys, Meta, MissionCommand, MissionEvent, MissionPhase, MissionReply,
     MissionRequest, MissionStatus, Pose2D, RobotControl, RobotState, SearchMethod, Service, ServiceHealth, Twist2D,
@@ -392,7 +393,7 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     let lost = Instant::now();
     within(Duration::from_secs(10), "the search noticing", async {
         loop {
-            if events.recv().await.unwrap().msg.kind == "operator_lost" {
+            if events.recv().await.unwrap().msg.kind == EventKind::OperatorLost {
                 return;
             }
         }
@@ -460,8 +461,8 @@ impl Observer {
     }
 
     /// Waits for an event of `kind` (recording every event on the way).
-    async fn event(&mut self, kind: &str, limit: Duration) -> MissionEvent {
-        within(limit, kind, async {
+    async fn event(&mut self, kind: EventKind, limit: Duration) -> MissionEvent {
+        within(limit, kind.name(), async {
             loop {
                 let e = self.events.recv().await.unwrap().msg;
                 self.seen.push((Instant::now(), e.clone()));
@@ -512,8 +513,8 @@ impl Observer {
         assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
     }
 
-    fn kinds_since(&self, since: Instant) -> Vec<String> {
-        self.seen.iter().filter(|(t, _)| *t >= since).map(|(_, e)| e.kind.clone()).collect()
+    fn kinds_since(&self, since: Instant) -> Vec<EventKind> {
+        self.seen.iter().filter(|(t, _)| *t >= since).map(|(_, e)| e.kind).collect()
     }
 }
 
@@ -611,7 +612,8 @@ async fn join_all(stop: &CancellationToken, tasks: Vec<tokio::task::JoinHandle<(
 }
 
 /// Events that need perception's answers: none may appear while it is down.
-const PERCEIVED: [&str; 4] = ["person_seen", "appearance", "operator_answer", "found"];
+const PERCEIVED: [EventKind; 4] =
+    [EventKind::PersonSeen, EventKind::Appearance, EventKind::OperatorAnswer, EventKind::Found];
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succeeds() {
@@ -625,21 +627,21 @@ async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succee
     let mut obs = Observer::new(&laptop, &keys).await;
     obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
     obs.start("perception-killed").await;
-    obs.event("area_selected", Duration::from_secs(30)).await;
+    obs.event(EventKind::AreaSelected, Duration::from_secs(30)).await;
 
     // Fault: perception dies mid-search.
     perception_stop.cancel();
     within(Duration::from_secs(10), "perception stopping", perception).await.unwrap();
     let killed = Instant::now();
     // Expected: the search notices and waits, and invents nothing meanwhile.
-    obs.event("perception_down", Duration::from_secs(30)).await;
+    obs.event(EventKind::PerceptionDown, Duration::from_secs(30)).await;
     let noticed = killed.elapsed();
     tokio::time::sleep(Duration::from_secs(3)).await;
     while let Some(e) = obs.events.try_recv() {
         obs.seen.push((Instant::now(), e.msg));
     }
-    let during: Vec<String> = obs.kinds_since(killed);
-    assert!(during.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events while perception was down: {during:?}");
+    let during: Vec<EventKind> = obs.kinds_since(killed);
+    assert!(during.iter().all(|k| !PERCEIVED.contains(k)), "events while perception was down: {during:?}");
     // Every status published since the start, not only the oldest queued one: none may be an end.
     let mut statuses = Vec::new();
     while let Some(s) = obs.status.try_recv() {
@@ -655,7 +657,7 @@ async fn perception_killed_mid_search_is_waited_for_and_the_mission_still_succee
     let perception_stop = CancellationToken::new();
     let perception = spawn_perception(&workstation, &keys, &perception_stop);
     let back = Instant::now();
-    let seen = obs.event("person_seen", Duration::from_secs(60)).await;
+    let seen = obs.event(EventKind::PersonSeen, Duration::from_secs(60)).await;
     let resumed = back.elapsed();
     let done = obs.end(Duration::from_secs(90)).await;
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
@@ -689,7 +691,7 @@ async fn the_robot_killed_mid_search_fails_the_mission_with_the_reason_and_the_s
     let mut obs = Observer::new(&workstation, &keys).await;
     obs.node.wait_for(Service::Robot, Duration::from_secs(10)).await.unwrap();
     obs.start("robot-killed").await;
-    obs.event("area_selected", Duration::from_secs(30)).await;
+    obs.event(EventKind::AreaSelected, Duration::from_secs(30)).await;
 
     robot_stop.cancel();
     within(Duration::from_secs(10), "the robot stopping", robot).await.unwrap();
@@ -698,8 +700,8 @@ async fn the_robot_killed_mid_search_fails_the_mission_with_the_reason_and_the_s
     let noticed = killed.elapsed();
     let MissionPhase::Failed { reason } = &done.phase else { panic!("{done:?}") };
     assert!(reason.contains("robot"), "the reason does not name the robot: {reason}");
-    let after: Vec<String> = obs.kinds_since(killed);
-    assert!(after.iter().all(|k| !PERCEIVED.contains(&k.as_str())), "events after the robot died: {after:?}");
+    let after: Vec<EventKind> = obs.kinds_since(killed);
+    assert!(after.iter().all(|k| !PERCEIVED.contains(k)), "events after the robot died: {after:?}");
 
     // A robot again: the search takes a new mission (and is cancelled here; finding is tested elsewhere).
     tasks.push(spawn_robot(&laptop, &keys, &stop));
@@ -725,7 +727,7 @@ async fn the_search_killed_mid_drive_leaves_the_robot_stopped_and_a_new_search_t
     let mut states = obs.node.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
     obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
     obs.start("search-killed").await;
-    obs.event("area_selected", Duration::from_secs(30)).await;
+    obs.event(EventKind::AreaSelected, Duration::from_secs(30)).await;
     let moving = |s: &RobotState| s.command_fresh && (s.velocity.vx.abs() > 0.01 || s.velocity.omega.abs() > 0.01);
     within(Duration::from_secs(20), "the search driving the robot", async {
         while !moving(&states.recv().await.unwrap().msg) {}
@@ -772,7 +774,7 @@ async fn the_approach_killed_mid_approach_fails_the_mission_and_the_robot_stops(
     let ended = killed.elapsed();
     let MissionPhase::Failed { reason } = &done.phase else { panic!("{done:?}") };
     assert!(reason.contains("approach"), "the reason does not name the approach: {reason}");
-    assert!(obs.seen.iter().any(|(_, e)| e.kind == "approach_failed"), "no approach_failed event");
+    assert!(obs.seen.iter().any(|(_, e)| e.kind == EventKind::ApproachFailed), "no approach_failed event");
     eprintln!(
         "approach killed: the robot stopped {:.0} ms after it; the mission failed {:.2} s after it: {reason}",
         stop_after.as_secs_f64() * 1e3,
@@ -852,9 +854,9 @@ async fn a_mission_cancelled_during_the_approach_cancels_the_approach_and_the_ro
     let done = rig.obs.end(Duration::from_secs(10)).await;
     let ended = cancelled.elapsed();
     assert_eq!(done.phase, MissionPhase::Cancelled, "{done:?}");
-    let said = rig.obs.seen.iter().find(|(_, e)| e.kind == "cancelled").map(|(_, e)| e.message.clone());
+    let said = rig.obs.seen.iter().find(|(_, e)| e.kind == EventKind::Cancelled).map(|(_, e)| e.message.clone());
     assert!(said.as_deref().is_some_and(|m| m.contains("during the approach")), "cancel event: {said:?}");
-    assert!(!rig.obs.seen.iter().any(|(_, e)| e.kind == "approach_done"), "the approach still arrived");
+    assert!(!rig.obs.seen.iter().any(|(_, e)| e.kind == EventKind::ApproachDone), "the approach still arrived");
     let stopped = stopped_since(&mut rig.states, cancelled_ns).await;
     let stop_after = Duration::from_nanos(stopped.stamp_ns - cancelled_ns);
     assert!(stop_after <= Duration::from_millis(1000), "stopped {stop_after:?} after the cancel");
@@ -934,7 +936,7 @@ async fn mission_with_a_broken_llm(port: u16, what: &str) {
     obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
     let started = Instant::now();
     obs.start(&format!("llm-{what}")).await;
-    let fallback = obs.event("prior_fallback", Duration::from_secs(20)).await;
+    let fallback = obs.event(EventKind::PriorFallback, Duration::from_secs(20)).await;
     let decided = started.elapsed();
     assert!(
         fallback.message.contains("LLM failed") && fallback.message.contains("embedding prior instead"),
@@ -943,9 +945,9 @@ async fn mission_with_a_broken_llm(port: u16, what: &str) {
     );
     // Two 1 s attempts and a backoff, not a stalled mission.
     assert!(decided < Duration::from_secs(8), "{what}: the prior took {decided:?}");
-    let prior = obs.event("prior", Duration::from_secs(10)).await;
+    let prior = obs.event(EventKind::Prior, Duration::from_secs(10)).await;
     assert!(prior.message.starts_with("Embedding prior"), "{what}: {}", prior.message);
-    let area = obs.event("area_selected", Duration::from_secs(10)).await;
+    let area = obs.event(EventKind::AreaSelected, Duration::from_secs(10)).await;
     assert!(area.message.contains("kitchen"), "{what}: {}", area.message);
     let done = obs.end(Duration::from_secs(90)).await;
     assert_eq!(done.phase, MissionPhase::Succeeded, "{what}: {done:?}");
@@ -1021,7 +1023,7 @@ async fn a_router_restart_mid_mission_reconnects_every_service_and_the_mission_c
     let mut obs = Observer::new(&watcher, &keys).await;
     obs.node.wait_for(Service::Perception, Duration::from_secs(10)).await.unwrap();
     obs.start("router-restart").await;
-    obs.event("area_selected", Duration::from_secs(30)).await;
+    obs.event(EventKind::AreaSelected, Duration::from_secs(30)).await;
 
     // Fault: the router goes away for a second and comes back on the same port.
     router.close().await.unwrap();

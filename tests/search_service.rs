@@ -11,6 +11,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use socrates_map::AnnotatedMap;
+use socrates_proto::EventKind;
 use socrates_proto::{
     ApproachMethod, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
     Pose2D, SearchMethod, Service, VelocityCommand,
@@ -106,8 +107,8 @@ async fn command(node: &Node, keys: &Keys, c: MissionCommand) -> MissionReply {
     .await
 }
 
-async fn wait_event(events: &mut Subscriber<MissionEvent>, kind: &str, limit: Duration) -> MissionEvent {
-    within(limit, kind, async {
+async fn wait_event(events: &mut Subscriber<MissionEvent>, kind: EventKind, limit: Duration) -> MissionEvent {
+    within(limit, kind.name(), async {
         loop {
             let e = events.recv().await.unwrap();
             if e.msg.kind == kind {
@@ -182,7 +183,7 @@ async fn a_mission_over_zenoh_finds_the_person_and_bad_starts_are_refused() {
         MissionReply::Rejected { reason } => assert!(reason.contains("m1 is running"), "{reason}"),
         other => panic!("{other:?}"),
     }
-    let fallback = wait_event(&mut events, "prior_fallback", Duration::from_secs(10)).await;
+    let fallback = wait_event(&mut events, EventKind::PriorFallback, Duration::from_secs(10)).await;
     assert!(fallback.message.contains("uniform"), "{}", fallback.message);
     let done = wait_phase(&mut status, "mission end", Duration::from_secs(120), |p| {
         matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)
@@ -227,12 +228,12 @@ async fn a_mission_waits_for_perception_skips_a_silent_operator_and_obeys_pause_
         MissionReply::Accepted { .. }
     ));
     // No perception service yet: the mission says so and waits.
-    wait_event(&mut events, "perception_down", Duration::from_secs(20)).await;
+    wait_event(&mut events, EventKind::PerceptionDown, Duration::from_secs(20)).await;
     let perception_stop = CancellationToken::new();
     let perception = spawn_perception(&b, &keys, exact_oracle(), &perception_stop);
     // It resumes, finds the mom, and nobody answers the question: the candidate is skipped.
-    wait_event(&mut events, "operator_question", Duration::from_secs(60)).await;
-    let skipped = wait_event(&mut events, "operator_timeout", Duration::from_secs(10)).await;
+    wait_event(&mut events, EventKind::OperatorQuestion, Duration::from_secs(60)).await;
+    let skipped = wait_event(&mut events, EventKind::OperatorTimeout, Duration::from_secs(10)).await;
     assert!(skipped.message.contains("skipped"), "{}", skipped.message);
 
     assert!(matches!(
@@ -304,7 +305,7 @@ async fn a_mission_with_the_real_models_in_the_loop_finds_the_student() {
         approach: ApproachMethod::Baseline,
     };
     assert!(matches!(command(&node, &keys, MissionCommand::Start(request)).await, MissionReply::Accepted { .. }));
-    let prior = wait_event(&mut events, "area_selected", Duration::from_secs(20)).await;
+    let prior = wait_event(&mut events, EventKind::AreaSelected, Duration::from_secs(20)).await;
     assert!(prior.message.starts_with("workspace with robots"), "{}", prior.message);
     let done = wait_phase(&mut status, "mission end", Duration::from_secs(330), |p| {
         matches!(p, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled)

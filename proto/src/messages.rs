@@ -128,7 +128,8 @@ impl CommandSource {
 
 impl std::fmt::Display for CommandSource {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        // `pad`, so that a width (`{:<18}`) lines up the names in logs.
+        f.pad(self.name())
     }
 }
 
@@ -667,14 +668,53 @@ impl Message for ApproachCommand {
     }
 }
 
+/// Where the robot ended relative to where the person faces: front within 45° of their facing
+/// direction, back beyond 120°, side between. Written as `front`, `side`, `back`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ApproachSide {
+    Front,
+    Side,
+    Back,
+}
+
+impl ApproachSide {
+    /// The side of a robot at `bearing` (radians, person frame: 0 straight ahead of them).
+    pub fn of(bearing: f64) -> Self {
+        let b = bearing.abs().to_degrees();
+        if b < 45.0 {
+            Self::Front
+        } else if b <= 120.0 {
+            Self::Side
+        } else {
+            Self::Back
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Front => "front",
+            Self::Side => "side",
+            Self::Back => "back",
+        }
+    }
+}
+
+impl std::fmt::Display for ApproachSide {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // `pad`, so that a width (`{:<18}`) lines up the names in logs.
+        f.pad(self.name())
+    }
+}
+
 /// How an approach went.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ApproachResult {
     pub mission_id: String,
     /// Distance from the robot's centre to the person's at the end, metres.
     pub final_distance_m: f64,
-    /// `front`, `side` or `back`: where the robot ended relative to the person's facing.
-    pub side: String,
+    /// Where the robot ended relative to the person's facing.
+    pub side: ApproachSide,
     pub path_length_m: f64,
     pub duration_s: f64,
     pub replans: u32,
@@ -775,13 +815,190 @@ pub enum Severity {
     Error,
 }
 
+/// What a mission event reports. JSON, logs and the console write it as its snake_case name
+/// (`area_selected`); the wire carries the variant (a new kind is a wire-version bump).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The prior over the areas, and where it came from.
+    Prior,
+    /// Which prior the search uses (LLM, embedding, uniform).
+    PriorSource,
+    /// The LLM failed: the embedding prior stands in.
+    PriorFallback,
+    /// The next area to search.
+    AreaSelected,
+    /// An area with no reachable point.
+    AreaUnreachable,
+    /// An area searched to the end.
+    AreaExhausted,
+    /// An area searched in vain: its prior lowered.
+    Posterior,
+    /// Exploring towards a frontier.
+    Frontier,
+    /// A goal that cannot be reached.
+    Unreachable,
+    /// A person stands in the way and is asked to make way.
+    MakeWay,
+    /// A person in view.
+    PersonSeen,
+    /// An appearance check from where the person was seen.
+    FirstLook,
+    /// A second look from a better viewpoint.
+    SecondLook,
+    /// Second looks put off until the area is covered.
+    SecondLooksDeferred,
+    /// A second pass over the areas.
+    SecondPass,
+    /// An area searched again.
+    SearchAgain,
+    /// The person is not in view from the viewpoint.
+    Lost,
+    /// The appearance check's score and evidence.
+    Appearance,
+    /// A candidate ruled out by appearance.
+    RuledOut,
+    /// A perception request failed.
+    Perception,
+    /// Perception does not answer: the mission waits for it.
+    PerceptionDown,
+    /// The operator asked "is this the person?".
+    OperatorQuestion,
+    /// The operator said yes.
+    OperatorAnswer,
+    /// The operator said no.
+    FalseDetection,
+    /// Nobody answered in time.
+    OperatorTimeout,
+    /// The operator who was asked went away: asked again.
+    OperatorLost,
+    /// Asking the operator failed.
+    Operator,
+    /// Confirmed from afar: moving closer.
+    ClosingIn,
+    /// The person confirmed.
+    Found,
+    /// The mission failed.
+    Failed,
+    /// The mission cancelled.
+    Cancelled,
+    /// Which reward the approach plans on.
+    ApproachReward,
+    /// The approach's plan.
+    ApproachPlan,
+    /// The person moved: the approach re-planned.
+    ApproachReplan,
+    /// The approach arrived (the approach service's own event).
+    Approached,
+    /// Within reach: the mission succeeded.
+    ApproachDone,
+    /// The approach did not arrive.
+    ApproachFailed,
+}
+
+impl EventKind {
+    /// Every kind, in declaration order.
+    pub const ALL: [Self; 37] = [
+        Self::Prior,
+        Self::PriorSource,
+        Self::PriorFallback,
+        Self::AreaSelected,
+        Self::AreaUnreachable,
+        Self::AreaExhausted,
+        Self::Posterior,
+        Self::Frontier,
+        Self::Unreachable,
+        Self::MakeWay,
+        Self::PersonSeen,
+        Self::FirstLook,
+        Self::SecondLook,
+        Self::SecondLooksDeferred,
+        Self::SecondPass,
+        Self::SearchAgain,
+        Self::Lost,
+        Self::Appearance,
+        Self::RuledOut,
+        Self::Perception,
+        Self::PerceptionDown,
+        Self::OperatorQuestion,
+        Self::OperatorAnswer,
+        Self::FalseDetection,
+        Self::OperatorTimeout,
+        Self::OperatorLost,
+        Self::Operator,
+        Self::ClosingIn,
+        Self::Found,
+        Self::Failed,
+        Self::Cancelled,
+        Self::ApproachReward,
+        Self::ApproachPlan,
+        Self::ApproachReplan,
+        Self::Approached,
+        Self::ApproachDone,
+        Self::ApproachFailed,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Prior => "prior",
+            Self::PriorSource => "prior_source",
+            Self::PriorFallback => "prior_fallback",
+            Self::AreaSelected => "area_selected",
+            Self::AreaUnreachable => "area_unreachable",
+            Self::AreaExhausted => "area_exhausted",
+            Self::Posterior => "posterior",
+            Self::Frontier => "frontier",
+            Self::Unreachable => "unreachable",
+            Self::MakeWay => "make_way",
+            Self::PersonSeen => "person_seen",
+            Self::FirstLook => "first_look",
+            Self::SecondLook => "second_look",
+            Self::SecondLooksDeferred => "second_looks_deferred",
+            Self::SecondPass => "second_pass",
+            Self::SearchAgain => "search_again",
+            Self::Lost => "lost",
+            Self::Appearance => "appearance",
+            Self::RuledOut => "ruled_out",
+            Self::Perception => "perception",
+            Self::PerceptionDown => "perception_down",
+            Self::OperatorQuestion => "operator_question",
+            Self::OperatorAnswer => "operator_answer",
+            Self::FalseDetection => "false_detection",
+            Self::OperatorTimeout => "operator_timeout",
+            Self::OperatorLost => "operator_lost",
+            Self::Operator => "operator",
+            Self::ClosingIn => "closing_in",
+            Self::Found => "found",
+            Self::Failed => "failed",
+            Self::Cancelled => "cancelled",
+            Self::ApproachReward => "approach_reward",
+            Self::ApproachPlan => "approach_plan",
+            Self::ApproachReplan => "approach_replan",
+            Self::Approached => "approached",
+            Self::ApproachDone => "approach_done",
+            Self::ApproachFailed => "approach_failed",
+        }
+    }
+
+    /// The kind named `name` (as [`Self::name`] writes it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+impl std::fmt::Display for EventKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // `pad`, so that a width (`{:<18}`) lines up the names in logs.
+        f.pad(self.name())
+    }
+}
+
 /// Something that happened during a mission (for the console's timeline and the mission log).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MissionEvent {
     pub mission_id: String,
     pub severity: Severity,
-    /// Short machine-readable kind (`prior`, `area_selected`, `person_seen`, `operator_answer`...).
-    pub kind: String,
+    pub kind: EventKind,
     pub message: String,
     pub pose: Option<Pose2D>,
     pub stamp_ns: u64,

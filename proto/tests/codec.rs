@@ -249,15 +249,34 @@ fn a_version_1_velocity_command_is_refused_with_a_clear_error() {
     // Version 1's layout: the twist and the ttl, nothing after.
     let old_payload = &wire.payload[..wire.payload.len() - 1];
     let err = decode::<VelocityCommand>(old_payload, Some(&att)).unwrap_err();
-    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 2 });
-    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 2)");
+    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 3 });
+    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 3)");
+}
+
+/// A sender of wire version 2 (events whose kind was free text) is refused the same way: its
+/// event would otherwise be misread as some other kind.
+#[test]
+fn a_version_2_mission_event_is_refused_with_a_clear_error() {
+    let event = MissionEvent {
+        mission_id: "m".into(),
+        severity: Severity::Info,
+        kind: EventKind::Found,
+        message: "found".into(),
+        pose: None,
+        stamp_ns: 1,
+    };
+    let wire = encode(&event, &meta::<MissionEvent>()).unwrap();
+    let mut att = wire.attachment.clone();
+    att[..2].copy_from_slice(&2u16.to_le_bytes());
+    let err = decode::<MissionEvent>(&wire.payload, Some(&att)).unwrap_err();
+    assert_eq!(err.to_string(), "unsupported wire version 2 (this build speaks 3)");
 }
 
 /// The layout of the velocity command and the robot state, byte for byte: a change to either
 /// without a wire-version bump fails here.
 #[test]
 fn golden_bytes_of_the_velocity_command_and_the_robot_state() {
-    assert_eq!(WIRE_VERSION, 2, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 3, "a wire-version bump: update the golden bytes below with it");
     let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: -0.25, omega: 1.0 }, 300);
     let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
     assert_eq!(hex(&wire.payload), GOLDEN_VELOCITY);
@@ -414,6 +433,15 @@ fn golden_samples() -> Vec<(&'static str, String)> {
         enc(&MissionReply::Accepted { mission_id: "m".into() }),
         enc(&ApproachCommand::Cancel { mission_id: "m".into() }),
         enc(&ApproachReply::Ok),
+        enc(&ApproachReply::Arrived(ApproachResult {
+            mission_id: "m".into(),
+            final_distance_m: 0.5,
+            side: ApproachSide::Side,
+            path_length_m: 2.0,
+            duration_s: 4.0,
+            replans: 1,
+            reward: "r".into(),
+        })),
         enc(&MissionStatus {
             mission_id: "m".into(),
             phase: MissionPhase::LocalSearch { area: "kitchen".into() },
@@ -428,7 +456,7 @@ fn golden_samples() -> Vec<(&'static str, String)> {
         enc(&MissionEvent {
             mission_id: "m".into(),
             severity: Severity::Warning,
-            kind: "k".into(),
+            kind: EventKind::ApproachFailed,
             message: "text".into(),
             pose: Some(pose),
             stamp_ns: 5,
@@ -456,7 +484,7 @@ fn golden_samples() -> Vec<(&'static str, String)> {
 
 #[test]
 fn golden_bytes_of_every_other_message() {
-    assert_eq!(WIRE_VERSION, 2, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 3, "a wire-version bump: update the golden bytes below with it");
     let got = golden_samples();
     let table: Vec<String> = got.iter().map(|(k, h)| format!("    (\"{k}\", \"{h}\"),")).collect();
     assert_eq!(got.len(), GOLDEN_OTHERS.len(), "the table, as encoded now:\n{}", table.join("\n"));
@@ -476,9 +504,37 @@ const GOLDEN_OTHERS: &[(&str, &str)] = &[
     ("MissionReply", "00016d"),
     ("ApproachCommand", "02016d"),
     ("ApproachReply", "03"),
+    ("ApproachReply", "00016d000000000000e03f0100000000000000400000000000001040010172"),
     ("MissionStatus", "016d03076b69746368656e000000000000000004400101000000000000f03f00000000000000c0000000000000d03f0004"),
-    ("MissionEvent", "016d01016b047465787401000000000000f03f00000000000000c0000000000000d03f05"),
+    ("MissionEvent", "016d0124047465787401000000000000f03f00000000000000c0000000000000d03f05"),
     ("OperatorQuestion", "0171016d0a612072656420636f6174000101030102030000403f0000"),
     ("OperatorAnswer", "01710103616461"),
     ("ServiceHealth", "05726f626f7401690201640607"),
 ];
+
+#[test]
+fn event_kinds_keep_their_names_in_json_and_on_the_wire() {
+    for (i, kind) in EventKind::ALL.into_iter().enumerate() {
+        // JSON (the console, logs) writes the name; the name reads back.
+        assert_eq!(serde_json::to_string(&kind).unwrap(), format!("\"{}\"", kind.name()));
+        assert_eq!(EventKind::from_name(kind.name()), Some(kind));
+        assert_eq!(kind.to_string(), kind.name());
+        assert_eq!(format!("{kind:<30}|").len(), 31, "{kind}: a width pads the name");
+        // The wire carries the variant index: ALL is in declaration order.
+        let event = MissionEvent {
+            mission_id: "m".into(),
+            severity: Severity::Info,
+            kind,
+            message: String::new(),
+            pose: None,
+            stamp_ns: 1,
+        };
+        let wire = encode(&event, &meta::<MissionEvent>()).unwrap();
+        assert_eq!(wire.payload[3], u8::try_from(i).unwrap(), "{kind}");
+        assert_eq!(decode::<MissionEvent>(&wire.payload, Some(&wire.attachment)).unwrap().0.kind, kind);
+    }
+    assert_eq!(EventKind::from_name("no_such_kind"), None);
+    for side in [ApproachSide::Front, ApproachSide::Side, ApproachSide::Back] {
+        assert_eq!(serde_json::to_string(&side).unwrap(), format!("\"{side}\""));
+    }
+}

@@ -8,6 +8,7 @@ use std::time::Duration;
 use socrates_map::{GridPlanner, PERSON_RADIUS_M};
 use socrates_nav::PLAN_RADIUS_M;
 use socrates_perception::PerceptionBackend;
+use socrates_proto::EventKind;
 use socrates_proto::{
     AppearanceAnswer, BoundingBox, CameraFrame, MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion,
     PerceptionInput, PersonDetection, Pose2D, RobotState, Severity, Twist2D,
@@ -105,7 +106,7 @@ impl Platform for FastSim<'_> {
                 // The mission's id, from the first event it published (its prior).
                 mission_id: self.events.first().map(|e| e.mission_id.clone()).unwrap_or_default(),
                 severity: Severity::Warning,
-                kind: "make_way".into(),
+                kind: EventKind::MakeWay,
                 message: format!("a person stands in the way at ({:.1}, {:.1}): asking them to make way", p.0, p.1),
                 pose: Some(self.pose),
                 stamp_ns: self.stamp_ns,

@@ -92,35 +92,9 @@ impl World {
     }
 }
 
-/// Where the robot ended relative to where the person faces: front within 45° of their facing
-/// direction, back beyond 120°, side between.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    Front,
-    Side,
-    Back,
-}
-
-impl Side {
-    pub fn of(bearing: f64) -> Self {
-        let b = bearing.abs().to_degrees();
-        if b < 45.0 {
-            Side::Front
-        } else if b <= 120.0 {
-            Side::Side
-        } else {
-            Side::Back
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Side::Front => "front",
-            Side::Side => "side",
-            Side::Back => "back",
-        }
-    }
-}
+/// Where the robot ended relative to where the person faces (front within 45° of their facing
+/// direction, back beyond 120°, side between): the approach result's own type.
+pub use socrates_proto::ApproachSide as Side;
 
 /// The proxies for one run.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use socrates_llm::ChatClient;
 use socrates_map::{AnnotatedMap, GridPlanner, ROBOT_RADIUS_M};
+use socrates_proto::EventKind;
 use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, HealthState, Keys,
     MissionEvent, Pose2D, RobotState, Service, Severity, VelocityCommand,
@@ -227,10 +228,10 @@ async fn drive(
     let state = node.latest::<RobotState>(keys.robot_state()).await.map_err(e)?;
     let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.map_err(e)?;
     let events = node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.map_err(e)?;
-    let event = |severity, kind: &str, message: String, pose: Option<Pose2D>| MissionEvent {
+    let event = |severity, kind: EventKind, message: String, pose: Option<Pose2D>| MissionEvent {
         mission_id: req.mission_id.clone(),
         severity,
-        kind: kind.into(),
+        kind,
         message,
         pose,
         stamp_ns: socrates_proto::now_ns(),
@@ -251,7 +252,7 @@ async fn drive(
     let mut person = *person_rx.borrow_and_update();
     let q = to_person_frame(person, first.pose);
     let (reward, which) = reward_for(learned, llm, req, (q.x, q.y)).await;
-    let _ = events.put(&event(Severity::Info, "approach_reward", which.clone(), Some(first.pose))).await;
+    let _ = events.put(&event(Severity::Info, EventKind::ApproachReward, which.clone(), Some(first.pose))).await;
     let planner = GridPlanner::new(&map.grid, ROBOT_RADIUS_M);
     let free = |x: f64, y: f64| planner.fits(x, y);
     let cfg = config.approach;
@@ -269,14 +270,16 @@ async fn drive(
             return Ok(result(req, first.pose, person, 0.0, 0.0, 0, which));
         }
         Err(err) => {
-            let _ = events.put(&event(Severity::Warning, "approach_failed", err.to_string(), Some(first.pose))).await;
+            let _ = events
+                .put(&event(Severity::Warning, EventKind::ApproachFailed, err.to_string(), Some(first.pose)))
+                .await;
             return Err(format!("approach: {err}"));
         }
     };
     let _ = events
         .put(&event(
             Severity::Info,
-            "approach_plan",
+            EventKind::ApproachPlan,
             format!(
                 "planned {} poses to the person, cost {:.2}",
                 follower.trajectory().poses.len(),
@@ -316,7 +319,7 @@ async fn drive(
                         let _ = events
                             .put(&event(
                                 Severity::Info,
-                                "approach_replan",
+                                EventKind::ApproachReplan,
                                 "the person moved: re-planned".into(),
                                 Some(s.pose),
                             ))
@@ -351,7 +354,7 @@ async fn drive(
             let _ = events
                 .put(&event(
                     Severity::Info,
-                    "approached",
+                    EventKind::Approached,
                     format!(
                         "within reach: {:.2} m from the person, approached from the {}",
                         r.final_distance_m, r.side
@@ -397,7 +400,7 @@ fn result(
     ApproachResult {
         mission_id: req.mission_id.clone(),
         final_distance_m: robot.distance(&person),
-        side: Side::of(q.y.atan2(q.x)).name().to_owned(),
+        side: Side::of(q.y.atan2(q.x)),
         path_length_m: path,
         duration_s: secs,
         replans,

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use serde_json::json;
+use socrates_proto::EventKind;
 use socrates_proto::{
     BoundingBox, CameraFrame, Evidence, MissionEvent, MissionPhase, MissionStatus, OperatorAnswer, OperatorQuestion,
     Pose2D, RobotState, ServiceHealth,
@@ -205,7 +206,7 @@ impl Hub {
     pub fn on_event(&self, event: MissionEvent) {
         // The search takes the first answer from any console: when it reports an answer, a
         // question still pending here was answered elsewhere.
-        if matches!(event.kind.as_str(), "operator_answer" | "false_detection" | "operator_timeout") {
+        if matches!(event.kind, EventKind::OperatorAnswer | EventKind::FalseDetection | EventKind::OperatorTimeout) {
             let (mission, stamp) = (event.mission_id.clone(), event.stamp_ns);
             self.withdraw(|q| q.mission_id == mission && q.asked_ns < stamp, "answered elsewhere");
         }
@@ -523,7 +524,7 @@ mod tests {
         hub.on_event(MissionEvent {
             mission_id: "m".into(),
             severity: socrates_proto::Severity::Info,
-            kind: "operator_answer".into(),
+            kind: EventKind::OperatorAnswer,
             message: "console-2: yes".into(),
             pose: None,
             stamp_ns: socrates_proto::now_ns() + 1,

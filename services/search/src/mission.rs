@@ -19,6 +19,7 @@ use std::time::Duration;
 
 use socrates_map::{AnnotatedMap, Budget, GridPlanner};
 use socrates_nav::PLAN_RADIUS_M;
+use socrates_proto::EventKind;
 use socrates_proto::{
     now_ns, AreaPrior, BoundingBox, CameraFrame, MissionEvent, MissionPhase, MissionRequest, MissionStatus,
     OperatorQuestion, Pose2D, SearchMethod, Severity,
@@ -339,9 +340,11 @@ pub async fn run<P: Platform>(
         Err(f) => MissionPhase::Failed { reason: f.to_string() },
     };
     let (severity, kind, message) = match &result {
-        Ok(f) => (Severity::Info, "found", format!("person confirmed at ({:.1}, {:.1})", f.person.0, f.person.1)),
-        Err(Failure::Cancelled) => (Severity::Info, "cancelled", "mission cancelled".to_owned()),
-        Err(f) => (Severity::Warning, "failed", f.to_string()),
+        Ok(f) => {
+            (Severity::Info, EventKind::Found, format!("person confirmed at ({:.1}, {:.1})", f.person.0, f.person.1))
+        }
+        Err(Failure::Cancelled) => (Severity::Info, EventKind::Cancelled, "mission cancelled".to_owned()),
+        Err(f) => (Severity::Warning, EventKind::Failed, f.to_string()),
     };
     s.event(severity, kind, message).await;
     s.status.phase = phase;
@@ -365,13 +368,13 @@ fn platform_failure(e: PlatformError) -> Failure {
 }
 
 impl<P: Platform> Search<'_, P> {
-    async fn event(&mut self, severity: Severity, kind: &str, message: String) {
+    async fn event(&mut self, severity: Severity, kind: EventKind, message: String) {
         let pose = self.platform.state().await.ok().map(|s| s.pose);
         self.platform
             .event(MissionEvent {
                 mission_id: self.request.mission_id.clone(),
                 severity,
-                kind: kind.to_owned(),
+                kind,
                 message,
                 pose,
                 stamp_ns: now_ns(),
@@ -424,7 +427,8 @@ impl<P: Platform> Search<'_, P> {
                 Ok(true)
             }
             Err(PlatformError::Unreachable(why)) => {
-                self.event(Severity::Warning, "unreachable", format!("({:.1}, {:.1}): {why}", goal.0, goal.1)).await;
+                self.event(Severity::Warning, EventKind::Unreachable, format!("({:.1}, {:.1}): {why}", goal.0, goal.1))
+                    .await;
                 self.pose().await?;
                 Ok(false)
             }
@@ -443,8 +447,12 @@ impl<P: Platform> Search<'_, P> {
         if d <= within {
             return Ok(found);
         }
-        self.event(Severity::Info, "closing_in", format!("confirmed from {d:.1} m: moving to within {within:.1} m"))
-            .await;
+        self.event(
+            Severity::Info,
+            EventKind::ClosingIn,
+            format!("confirmed from {d:.1} m: moving to within {within:.1} m"),
+        )
+        .await;
         let dist = self.distances_from((here.x, here.y))?;
         let viewpoint =
             explore::viewpoint(self.map, &self.planner, &dist, (here.x, here.y), found.person, within - 0.1, true);
@@ -468,12 +476,12 @@ impl<P: Platform> Search<'_, P> {
         let source = self.prior.source;
         let summary: Vec<String> =
             self.map.labels().iter().zip(&self.prior.p).map(|(l, p)| format!("{l} {p:.2}")).collect();
-        self.event(Severity::Info, "prior", format!("{source:?} prior: {}", summary.join(", "))).await;
+        self.event(Severity::Info, EventKind::Prior, format!("{source:?} prior: {}", summary.join(", "))).await;
         for pass in 0..self.cfg.passes.max(1) {
             if pass > 0 {
                 self.event(
                     Severity::Info,
-                    "second_pass",
+                    EventKind::SecondPass,
                     "every area searched: searching again from new viewpoints".into(),
                 )
                 .await;
@@ -516,13 +524,14 @@ impl<P: Platform> Search<'_, P> {
             }
             for i in unreachable {
                 let label = self.map.areas[i].label.clone();
-                self.event(Severity::Warning, "area_unreachable", format!("no reachable point in {label}")).await;
+                self.event(Severity::Warning, EventKind::AreaUnreachable, format!("no reachable point in {label}"))
+                    .await;
                 unvisited.retain(|&a| a != i);
             }
             let Some((i, goal, cost)) = best else { break };
             let label = self.map.areas[i].label.clone();
             self.area = label.clone();
-            self.event(Severity::Info, "area_selected", format!("{label} (cost {cost:.1})")).await;
+            self.event(Severity::Info, EventKind::AreaSelected, format!("{label} (cost {cost:.1})")).await;
             self.set_phase(MissionPhase::GlobalSearch { area: label.clone() }).await;
             if (goal.0 - here.x).hypot(goal.1 - here.y) > 0.3 {
                 if let Travel::Found(f) = self.travel(goal).await? {
@@ -542,7 +551,7 @@ impl<P: Platform> Search<'_, P> {
             if !self.areas_visited.contains(&label) {
                 self.areas_visited.push(label.clone());
             }
-            self.event(Severity::Info, "area_exhausted", format!("{label} searched")).await;
+            self.event(Severity::Info, EventKind::AreaExhausted, format!("{label} searched")).await;
             if self.cfg.area_recall > 0.0 {
                 self.searched_in_vain(i).await;
             }
@@ -554,7 +563,7 @@ impl<P: Platform> Search<'_, P> {
                 self.forget_area(i);
                 self.event(
                     Severity::Info,
-                    "search_again",
+                    EventKind::SearchAgain,
                     format!("{label} is still the likeliest: searching it again"),
                 )
                 .await;
@@ -575,7 +584,8 @@ impl<P: Platform> Search<'_, P> {
         }
         let label = area.label.clone();
         let p = self.prior.p[i];
-        self.event(Severity::Info, "posterior", format!("{label} searched in vain: its prior is now {p:.2}")).await;
+        self.event(Severity::Info, EventKind::Posterior, format!("{label} searched in vain: its prior is now {p:.2}"))
+            .await;
     }
 
     /// Forgets what was seen and checked in area `i`, for a new search of it (which checks
@@ -637,7 +647,7 @@ impl<P: Platform> Search<'_, P> {
                 if !look_again {
                     self.event(
                         Severity::Info,
-                        "second_looks_deferred",
+                        EventKind::SecondLooksDeferred,
                         "other areas are likelier: near misses here are looked at again after them".into(),
                     )
                     .await;
@@ -645,7 +655,12 @@ impl<P: Platform> Search<'_, P> {
                 }
                 return self.second_looks(Some(area)).await;
             };
-            self.event(Severity::Info, "frontier", format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1)).await;
+            self.event(
+                Severity::Info,
+                EventKind::Frontier,
+                format!("exploring towards ({:.1}, {:.1})", goal.0, goal.1),
+            )
+            .await;
             match self.travel(goal).await? {
                 Travel::Found(f) => return Ok(Step::Found(f)),
                 Travel::Arrived | Travel::Diverted => {}
@@ -688,7 +703,7 @@ impl<P: Platform> Search<'_, P> {
             self.near_misses[i].looked = true;
             self.event(
                 Severity::Info,
-                "second_look",
+                EventKind::SecondLook,
                 format!("the person at ({:.1}, {:.1}) nearly matched: looking again", person.0, person.1),
             )
             .await;
@@ -760,7 +775,7 @@ impl<P: Platform> Search<'_, P> {
             Ok(a) => a,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
-                self.event(Severity::Warning, "perception", e.to_string()).await;
+                self.event(Severity::Warning, EventKind::Perception, e.to_string()).await;
                 return Ok(Step::Continue);
             }
         };
@@ -778,7 +793,7 @@ impl<P: Platform> Search<'_, P> {
             Ok(d) => d,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
-                self.event(Severity::Warning, "perception", e.to_string()).await;
+                self.event(Severity::Warning, EventKind::Perception, e.to_string()).await;
                 return Ok(Step::Continue);
             }
         };
@@ -794,7 +809,12 @@ impl<P: Platform> Search<'_, P> {
             if self.checked.seen_before(person, here, self.cfg.same_person_m, self.cfg.t_g) {
                 continue;
             }
-            self.event(Severity::Info, "person_seen", format!("a person at ({:.1}, {:.1})", person.0, person.1)).await;
+            self.event(
+                Severity::Info,
+                EventKind::PersonSeen,
+                format!("a person at ({:.1}, {:.1})", person.0, person.1),
+            )
+            .await;
             let far =
                 (person.0 - here.0).hypot(person.1 - here.1) > self.cfg.view_distance_m + self.cfg.view_tolerance_m;
             // The appearance read on the frame that found them, when it was read.
@@ -822,7 +842,7 @@ impl<P: Platform> Search<'_, P> {
                     if let Some(answer) = first_look.filter(|a| a.score >= self.cfg.t_c) {
                         self.event(
                             Severity::Info,
-                            "first_look",
+                            EventKind::FirstLook,
                             format!(
                                 "the person at ({:.1}, {:.1}) matched where first seen (score {:.2}): asking about that view",
                                 person.0, person.1, answer.score
@@ -872,7 +892,7 @@ impl<P: Platform> Search<'_, P> {
         let (x, y) = person;
         self.event(
             Severity::Info,
-            "ruled_out",
+            EventKind::RuledOut,
             format!("the person at ({x:.1}, {y:.1}), from afar: {}", evidence.join(", ")),
         )
         .await;
@@ -909,7 +929,7 @@ impl<P: Platform> Search<'_, P> {
             Ok(d) => d,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
-                self.event(Severity::Warning, "perception", e.to_string()).await;
+                self.event(Severity::Warning, EventKind::Perception, e.to_string()).await;
                 mark_lost(self);
                 return Ok(Check::NotSeen);
             }
@@ -921,7 +941,7 @@ impl<P: Platform> Search<'_, P> {
             .filter(|(_, e)| *e < cfg.same_person_m * 1.5)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((bbox, _)) = target else {
-            self.event(Severity::Info, "lost", "the person is not in view from the viewpoint".into()).await;
+            self.event(Severity::Info, EventKind::Lost, "the person is not in view from the viewpoint".into()).await;
             mark_lost(self);
             return Ok(Check::NotSeen);
         };
@@ -929,14 +949,19 @@ impl<P: Platform> Search<'_, P> {
             Ok(a) => a,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
-                self.event(Severity::Warning, "perception", e.to_string()).await;
+                self.event(Severity::Warning, EventKind::Perception, e.to_string()).await;
                 mark_lost(self);
                 return Ok(Check::NotSeen);
             }
         };
         let evidence: Vec<String> =
             answer.evidence.iter().map(|e| format!("{}: {} {:.2}", e.region, e.measured, e.score)).collect();
-        self.event(Severity::Info, "appearance", format!("score {:.2} ({})", answer.score, evidence.join("; "))).await;
+        self.event(
+            Severity::Info,
+            EventKind::Appearance,
+            format!("score {:.2} ({})", answer.score, evidence.join("; ")),
+        )
+        .await;
         let person = locate(&frame, &bbox).unwrap_or(person);
         if answer.score < cfg.t_c {
             mark_checked(self);
@@ -979,7 +1004,7 @@ impl<P: Platform> Search<'_, P> {
         };
         self.event(
             Severity::Info,
-            "operator_question",
+            EventKind::OperatorQuestion,
             format!("is the person at ({:.1}, {:.1}) the one?", person.0, person.1),
         )
         .await;
@@ -987,14 +1012,14 @@ impl<P: Platform> Search<'_, P> {
             Ok(a) => a,
             Err(PlatformError::Cancelled) => return Err(Failure::Cancelled),
             Err(e) => {
-                self.event(Severity::Warning, "operator", e.to_string()).await;
+                self.event(Severity::Warning, EventKind::Operator, e.to_string()).await;
                 None
             }
         };
         let here = self.pose().await?;
         match answer {
             Some(a) if a.is_target => {
-                self.event(Severity::Info, "operator_answer", format!("{}: yes", a.operator)).await;
+                self.event(Severity::Info, EventKind::OperatorAnswer, format!("{}: yes", a.operator)).await;
                 Ok(Step::Found(Found { person, robot: here, bbox, score }))
             }
             Some(a) => {
@@ -1002,7 +1027,7 @@ impl<P: Platform> Search<'_, P> {
                 self.rejected.push(person);
                 self.event(
                     Severity::Info,
-                    "false_detection",
+                    EventKind::FalseDetection,
                     format!("{}: no (false detection {})", a.operator, self.status.false_detections),
                 )
                 .await;
@@ -1013,7 +1038,7 @@ impl<P: Platform> Search<'_, P> {
             None => {
                 self.event(
                     Severity::Warning,
-                    "operator_timeout",
+                    EventKind::OperatorTimeout,
                     format!("no answer within {:?}: candidate skipped", self.cfg.operator_timeout),
                 )
                 .await;

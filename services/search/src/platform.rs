@@ -12,6 +12,7 @@ use std::time::Duration;
 use socrates_map::PERSON_RADIUS_M;
 use socrates_nav::{NavError, Navigator};
 use socrates_proto::keys::Service;
+use socrates_proto::EventKind;
 use socrates_proto::{
     AppearanceAnswer, ApproachCommand, ApproachReply, ApproachRequest, BoundingBox, CameraFrame, Gaze, Keys,
     MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput, PerceptionReply, PerceptionRequest,
@@ -272,7 +273,8 @@ impl ZenohPlatform {
                 Err(QueryError::NoReply) => {
                     if !warned {
                         warned = true;
-                        self.warn("perception_down", "perception is not answering: waiting for it".into()).await;
+                        self.warn(EventKind::PerceptionDown, "perception is not answering: waiting for it".into())
+                            .await;
                     }
                     // The token is a hint and the query is the truth: ask again at least every
                     // few seconds even when no token shows up.
@@ -341,12 +343,12 @@ impl ZenohPlatform {
         }
     }
 
-    async fn warn(&mut self, kind: &str, message: String) {
+    async fn warn(&mut self, kind: EventKind, message: String) {
         let pose = self.nav.robot_state(Duration::from_millis(100)).await.ok().map(|s| s.pose);
         let e = MissionEvent {
             mission_id: self.mission_id.clone(),
             severity: socrates_proto::Severity::Warning,
-            kind: kind.into(),
+            kind,
             message,
             pose,
             stamp_ns: socrates_proto::now_ns(),
@@ -494,7 +496,7 @@ impl Platform for ZenohPlatform {
             if !announced {
                 announced = true;
                 let message = "no operator answered (none connected, or one went away): asking again when one connects";
-                self.warn("operator_lost", message.into()).await;
+                self.warn(EventKind::OperatorLost, message.into()).await;
             }
             let is_operator = |s: &Service| matches!(s, Service::Console | Service::Operator);
             let mut changes = operators.changes();

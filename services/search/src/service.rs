@@ -8,6 +8,7 @@ use std::time::Duration;
 
 use socrates_map::{AnnotatedMap, Budget};
 use socrates_proto::keys::Service;
+use socrates_proto::EventKind;
 use socrates_proto::{
     now_ns, HealthState, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
     Severity,
@@ -339,10 +340,10 @@ async fn run_one(
         stamp_ns: now_ns(),
     };
     let _ = status_pub.put(&planning).await;
-    let event = |severity, kind: &str, message: String| MissionEvent {
+    let event = |severity, kind: EventKind, message: String| MissionEvent {
         mission_id: req.mission_id.clone(),
         severity,
-        kind: kind.into(),
+        kind,
         message,
         pose: None,
         stamp_ns: now_ns(),
@@ -357,7 +358,7 @@ async fn run_one(
         }
     };
     for n in &report.notes {
-        let _ = event_pub.put(&event(Severity::Info, "prior_source", n.clone())).await;
+        let _ = event_pub.put(&event(Severity::Info, EventKind::PriorSource, n.clone())).await;
     }
     if priors.llm.is_some() && !report.warnings.is_empty() {
         // The console shows this as "search degraded": the LLM is unreachable or unusable.
@@ -369,7 +370,7 @@ async fn run_one(
     }
     for w in &report.warnings {
         tracing::warn!("{w}");
-        let _ = event_pub.put(&event(Severity::Warning, "prior_fallback", w.clone())).await;
+        let _ = event_pub.put(&event(Severity::Warning, EventKind::PriorFallback, w.clone())).await;
     }
     let mut platform =
         match ZenohPlatform::new(node, keys, map.clone(), req.mission_id.clone(), control, cancel, timeouts).await {
@@ -399,7 +400,7 @@ async fn run_one(
             status.phase = MissionPhase::Succeeded;
             (
                 Severity::Info,
-                "approach_done",
+                EventKind::ApproachDone,
                 format!(
                     "within reach: {:.2} m from the person, from the {}, {:.1} s; {}",
                     r.final_distance_m, r.side, r.duration_s, r.reward
@@ -408,11 +409,11 @@ async fn run_one(
         }
         Err(mission::Failure::Cancelled) => {
             status.phase = MissionPhase::Cancelled;
-            (Severity::Info, "cancelled", "mission cancelled during the approach".to_owned())
+            (Severity::Info, EventKind::Cancelled, "mission cancelled during the approach".to_owned())
         }
         Err(f) => {
             status.phase = MissionPhase::Failed { reason: f.to_string() };
-            (Severity::Warning, "approach_failed", f.to_string())
+            (Severity::Warning, EventKind::ApproachFailed, f.to_string())
         }
     };
     let _ = event_pub.put(&event(severity, kind, message)).await;

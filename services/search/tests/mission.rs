@@ -7,6 +7,7 @@ use std::path::Path;
 
 use socrates_map::{Budget, GridPlanner};
 use socrates_nav::PLAN_RADIUS_M;
+use socrates_proto::EventKind;
 use socrates_proto::{
     AppearanceAnswer, ApproachMethod, BoundingBox, CameraFrame, MissionEvent, MissionRequest, PersonDetection, Pose2D,
     SearchMethod,
@@ -79,11 +80,11 @@ fn socrates_finds_the_dad_in_the_kitchen_and_reports_how() {
     assert!((found.robot.x - dad.x).hypot(found.robot.y - dad.y) <= cfg.view_distance_m + 1.0);
     assert!(out.path_length_m > 1.0 && out.path_length_m < 30.0, "{}", out.path_length_m);
     assert_eq!(out.false_detections, 0);
-    let kinds: Vec<&str> = fast.events.iter().map(|e| e.kind.as_str()).collect();
-    assert_eq!(kinds.first(), Some(&"prior"));
-    assert!(kinds.contains(&"area_selected") && kinds.contains(&"operator_question"), "{kinds:?}");
-    assert_eq!(kinds.last(), Some(&"found"));
-    assert!(fast.events.iter().any(|e| e.kind == "area_selected" && e.message.starts_with("kitchen")));
+    let kinds: Vec<EventKind> = fast.events.iter().map(|e| e.kind).collect();
+    assert_eq!(kinds.first(), Some(&EventKind::Prior));
+    assert!(kinds.contains(&EventKind::AreaSelected) && kinds.contains(&EventKind::OperatorQuestion), "{kinds:?}");
+    assert_eq!(kinds.last(), Some(&EventKind::Found));
+    assert!(fast.events.iter().any(|e| e.kind == EventKind::AreaSelected && e.message.starts_with("kitchen")));
 }
 
 #[test]
@@ -253,7 +254,7 @@ fn the_benchmark_runs_every_person_from_every_start_and_socrates_beats_cow() {
 struct MisreadOnce {
     misread: (f64, f64),
     done: bool,
-    until: &'static str,
+    until: EventKind,
 }
 
 /// Changes to what the fast simulator's perception reports, for [`Tweaked`].
@@ -332,7 +333,8 @@ impl Tweak for MisreadOnce {
             let (x, y) = parse_position(m);
             (x - self.misread.0).hypot(y - self.misread.1) < 1.0
         };
-        let cleared = events.iter().any(|e| e.kind == self.until && (e.kind != "second_look" || at_them(&e.message)));
+        let cleared =
+            events.iter().any(|e| e.kind == self.until && (e.kind != EventKind::SecondLook || at_them(&e.message)));
         if !cleared && here.is_some_and(|p| (p.0 - self.misread.0).hypot(p.1 - self.misread.1) < 1.0) {
             self.done = true;
             a.matches = false;
@@ -349,7 +351,7 @@ impl Tweak for MisreadOnce {
 /// (a near miss) until the event `until`; asserts that he was checked at all.
 fn dad_misread_in_the_kitchen(
     m: &EvalMap,
-    until: &'static str,
+    until: EventKind,
     cfg: &SearchConfig,
 ) -> (mission::MissionOutcome, Vec<socrates_proto::MissionEvent>) {
     let planner = people_planner(&m.world);
@@ -371,19 +373,20 @@ fn a_target_misread_once_gets_a_second_look_before_the_robot_leaves_the_area() {
         cfg.second_looks = second_looks;
         // Only the second look differs between the two runs.
         cfg.area_recall = 0.0;
-        let (out, events) = dad_misread_in_the_kitchen(&m, "second_look", &cfg);
+        let (out, events) = dad_misread_in_the_kitchen(&m, EventKind::SecondLook, &cfg);
         (out, kinds(&events))
     };
     // With second looks: found in the kitchen, after a second look, without visiting another area.
     let (out, kinds) = run(true);
     assert!(out.result.is_ok(), "{kinds:?}");
-    let second = kinds.iter().position(|k| k == "second_look").unwrap_or_else(|| panic!("no second look: {kinds:?}"));
-    assert!(second < kinds.iter().position(|k| k == "found").unwrap(), "{kinds:?}");
-    assert_eq!(kinds.iter().filter(|k| *k == "area_selected").count(), 1, "{kinds:?}");
+    let second =
+        kinds.iter().position(|k| *k == EventKind::SecondLook).unwrap_or_else(|| panic!("no second look: {kinds:?}"));
+    assert!(second < kinds.iter().position(|k| *k == EventKind::Found).unwrap(), "{kinds:?}");
+    assert_eq!(kinds.iter().filter(|k| **k == EventKind::AreaSelected).count(), 1, "{kinds:?}");
     // Without: the robot leaves the kitchen with the dad unconfirmed (here the misread never
     // clears, so it searches the whole house, twice, and fails).
     let (without, kinds_without) = run(false);
-    assert!(kinds_without.iter().filter(|k| *k == "area_selected").count() > 1, "{kinds_without:?}");
+    assert!(kinds_without.iter().filter(|k| **k == EventKind::AreaSelected).count() > 1, "{kinds_without:?}");
     assert!(without.result.is_err() || without.path_length_m > out.path_length_m);
     eprintln!(
         "misread once: found after {:.1} m with a second look, {:.1} m without ({:?})",
@@ -402,19 +405,19 @@ fn a_second_look_waits_while_the_areas_still_to_search_are_likelier() {
     let dad = m.map.scenario.person("dad").unwrap().pose();
     // In the kitchen, where the search starts: kitchen 0.6 against 0.5 + 0.5 elsewhere.
     let inner = sim(&m, &planner, Pose2D::new(4.0, 3.0, 3.0), "dad", no_confusion());
-    let tweak = MisreadOnce { misread: (dad.x, dad.y), done: false, until: "second_look" };
+    let tweak = MisreadOnce { misread: (dad.x, dad.y), done: false, until: EventKind::SecondLook };
     let mut platform = Tweaked { inner, tweak };
     let p = m.map.labels().iter().map(|l| if *l == "kitchen" { 0.6 } else { 0.5 }).collect();
     let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
     let cfg = SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
     let req = request(&m, "dad", SearchMethod::Socrates);
     let out = block_on(mission::run(&mut platform, m.map.clone(), &req, prior, &cfg));
-    let kinds: Vec<String> = platform.inner.events.iter().map(|e| e.kind.clone()).collect();
+    let kinds: Vec<EventKind> = platform.inner.events.iter().map(|e| e.kind).collect();
     assert!(platform.tweak.done && out.result.is_ok(), "{kinds:?}");
-    let at = |k: &str| kinds.iter().position(|x| x == k).unwrap_or_else(|| panic!("no {k}: {kinds:?}"));
+    let at = |k: EventKind| kinds.iter().position(|x| *x == k).unwrap_or_else(|| panic!("no {k}: {kinds:?}"));
     // Deferred in the kitchen; every area searched before the dad's second look confirms them.
-    assert!(at("second_looks_deferred") < at("second_look"), "{kinds:?}");
-    let selected_before_found = kinds[..at("found")].iter().filter(|k| *k == "area_selected").count();
+    assert!(at(EventKind::SecondLooksDeferred) < at(EventKind::SecondLook), "{kinds:?}");
+    let selected_before_found = kinds[..at(EventKind::Found)].iter().filter(|k| **k == EventKind::AreaSelected).count();
     assert_eq!(selected_before_found, 3, "{kinds:?}");
     assert_eq!(out.areas_visited.len(), 3, "{:?}", out.areas_visited);
     let found = out.result.unwrap().person;
@@ -445,8 +448,8 @@ fn a_viewpoint_off_the_line_of_approach_is_found_when_the_line_is_blocked() {
 }
 
 /// Kinds of the events, in order.
-fn kinds(events: &[socrates_proto::MissionEvent]) -> Vec<String> {
-    events.iter().map(|e| e.kind.clone()).collect()
+fn kinds(events: &[socrates_proto::MissionEvent]) -> Vec<EventKind> {
+    events.iter().map(|e| e.kind).collect()
 }
 
 /// The likeliest area searched in vain (the dad misread at every look in it, second looks
@@ -460,18 +463,19 @@ fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_one
         let mut cfg =
             SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 200.0, max_false_detections: 3 });
         cfg.area_recall = recall;
-        dad_misread_in_the_kitchen(&m, "posterior", &cfg)
+        dad_misread_in_the_kitchen(&m, EventKind::Posterior, &cfg)
     };
     let (out, events) = run(0.8);
     let k = kinds(&events);
     assert!(out.result.is_ok(), "{k:?}");
-    let posterior = events.iter().find(|e| e.kind == "posterior").unwrap_or_else(|| panic!("no posterior: {k:?}"));
+    let posterior =
+        events.iter().find(|e| e.kind == EventKind::Posterior).unwrap_or_else(|| panic!("no posterior: {k:?}"));
     assert!(posterior.message.starts_with("kitchen") && posterior.message.ends_with("0.20"), "{}", posterior.message);
     // Only the kitchen, twice, before the dad is found.
-    let found = k.iter().position(|x| x == "found").unwrap();
+    let found = k.iter().position(|x| *x == EventKind::Found).unwrap();
     let selected: Vec<&str> = events[..found]
         .iter()
-        .filter(|e| e.kind == "area_selected")
+        .filter(|e| e.kind == EventKind::AreaSelected)
         .map(|e| e.message.split(" (").next().unwrap())
         .collect();
     assert_eq!(selected, ["kitchen", "kitchen"], "{k:?}");
@@ -479,8 +483,8 @@ fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_one
     // in this pass.
     let (without, events) = run(0.0);
     let k = kinds(&events);
-    assert!(!k.iter().any(|x| x == "posterior"), "{k:?}");
-    assert!(events.iter().filter(|e| e.kind == "area_selected").count() >= 3, "{k:?}");
+    assert!(!k.iter().any(|x| *x == EventKind::Posterior), "{k:?}");
+    assert!(events.iter().filter(|e| e.kind == EventKind::AreaSelected).count() >= 3, "{k:?}");
     assert!(without.result.is_err() || without.path_length_m > out.path_length_m, "{k:?}");
 }
 
@@ -500,13 +504,13 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
     let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
     let k = kinds(&fast.events);
     assert_eq!(out.result.unwrap_err(), Failure::Exhausted, "{k:?}");
-    assert!(!k.iter().any(|x| x == "search_again"), "{k:?}");
+    assert!(!k.iter().any(|x| *x == EventKind::SearchAgain), "{k:?}");
     // Each area once per pass, and every area searched in vain discounted twice by 1 − 0.8
     // (from a third each: 0.2 / 3 then 0.04 / 3).
     let selected: Vec<&str> = fast
         .events
         .iter()
-        .filter(|e| e.kind == "area_selected")
+        .filter(|e| e.kind == EventKind::AreaSelected)
         .map(|e| e.message.split(" (").next().unwrap())
         .collect();
     assert_eq!(selected.len(), 6, "{selected:?}");
@@ -555,8 +559,8 @@ fn strangers_ruled_out_from_afar_cost_no_trip_and_the_target_is_never_ruled_out(
         for start in person.starts() {
             let (with, events) = run(true, person, start);
             let (without, events_without) = run(false, person, start);
-            assert!(!events_without.iter().any(|e| e.kind == "ruled_out"));
-            for e in events.iter().filter(|e| e.kind == "ruled_out") {
+            assert!(!events_without.iter().any(|e| e.kind == EventKind::RuledOut));
+            for e in events.iter().filter(|e| e.kind == EventKind::RuledOut) {
                 ruled_out += 1;
                 let (x, y) = parse_position(&e.message);
                 assert!((x - target.x).hypot(y - target.y) > 1.0, "the target was ruled out: {}", e.message);
@@ -643,19 +647,19 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
     let (out, k) = run(true, SearchMethod::Socrates);
     assert!(out.result.is_ok(), "{k:?}");
     assert_eq!(out.false_detections, 0, "{k:?}");
-    let lost = k.iter().position(|e| e == "lost").unwrap_or_else(|| panic!("never lost: {k:?}"));
-    let first = k.iter().position(|e| e == "first_look").unwrap_or_else(|| panic!("no first look: {k:?}"));
-    let question = k.iter().rposition(|e| e == "operator_question").unwrap();
+    let lost = k.iter().position(|e| *e == EventKind::Lost).unwrap_or_else(|| panic!("never lost: {k:?}"));
+    let first = k.iter().position(|e| *e == EventKind::FirstLook).unwrap_or_else(|| panic!("no first look: {k:?}"));
+    let question = k.iter().rposition(|e| *e == EventKind::OperatorQuestion).unwrap();
     assert!(lost < first && first < question, "{k:?}");
-    assert_eq!(k.iter().filter(|e| *e == "first_look").count(), 1, "{k:?}");
+    assert_eq!(k.iter().filter(|e| **e == EventKind::FirstLook).count(), 1, "{k:?}");
     // Without it the only view of him is dropped, and the search never sees him again.
     let (without, k_without) = run(false, SearchMethod::Socrates);
     assert!(without.result.is_err(), "{k_without:?}");
-    assert!(!k_without.iter().any(|e| e == "first_look"));
+    assert!(!k_without.iter().any(|e| *e == EventKind::FirstLook));
     // Direct search has no viewpoint to lose him from: it asks about the frame it has.
     let (direct, k_direct) = run(true, SearchMethod::KnowledgePrior);
     assert!(direct.result.is_ok(), "{k_direct:?}");
-    assert!(!k_direct.iter().any(|e| e == "first_look" || e == "lost"), "{k_direct:?}");
+    assert!(!k_direct.iter().any(|e| *e == EventKind::FirstLook || *e == EventKind::Lost), "{k_direct:?}");
 }
 
 #[test]
@@ -683,9 +687,9 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
                 };
                 let d = (found.person.0 - found.robot.x).hypot(found.person.1 - found.robot.y);
                 assert!(d <= cfg.view_distance_m, "{}: ended {d:.2} m from them ({k:?})", person.id);
-                if let Some(i) = k.iter().position(|e| e == "closing_in") {
+                if let Some(i) = k.iter().position(|e| *e == EventKind::ClosingIn) {
                     closed_in += 1;
-                    assert_eq!(k[i + 1], "found", "{k:?}");
+                    assert_eq!(k[i + 1], EventKind::Found, "{k:?}");
                 }
             }
         }
@@ -762,9 +766,9 @@ fn a_person_in_a_corridor_pinch_is_passed_or_asked_to_make_way_and_the_target_is
         let out = block_on(mission::run(&mut fast, m.map.clone(), &req, prior, &cfg));
         let k = kinds(&fast.events);
         out.result.unwrap_or_else(|e| panic!("{corridor_w} m: {e} ({k:?})"));
-        assert_eq!(k.iter().any(|e| e == "make_way"), asks, "{corridor_w} m: {k:?}");
+        assert_eq!(k.iter().any(|e| *e == EventKind::MakeWay), asks, "{corridor_w} m: {k:?}");
         if asks {
-            let e = fast.events.iter().find(|e| e.kind == "make_way").unwrap();
+            let e = fast.events.iter().find(|e| e.kind == EventKind::MakeWay).unwrap();
             assert!(e.message.contains("make way") && e.mission_id == req.mission_id, "{e:?}");
         }
     }
