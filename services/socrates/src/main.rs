@@ -70,6 +70,81 @@ impl SimNoiseArgs {
     }
 }
 
+/// Which perception backend answers (`--perception` of `run`, `--backend` of `perception`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PerceptionKind {
+    /// The ONNX models and measured colours (real photos; in simulation, with --sprites).
+    #[value(alias = "onnx")]
+    Offline,
+    /// An OpenAI-compatible multimodal chat endpoint (with the offline models for detection
+    /// and gaze).
+    Vlm,
+    /// ONNX CLIP-style towers (with the offline models for detection and gaze).
+    Clip,
+    /// Simulator ground truth through a noise model, for benchmarks.
+    Sim,
+}
+
+/// Where the perception backends' models and servers are.
+#[derive(Debug, Clone, clap::Args)]
+struct PerceptionArgs {
+    /// The offline models' folder (default: `SOCRATES_MODELS`).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// VLM base URL, e.g. `http://workstation:8000/v1`.
+    #[arg(long, env = "SOCRATES_VLM_URL")]
+    vlm_url: Option<String>,
+    /// VLM model name.
+    #[arg(long, env = "SOCRATES_VLM_MODEL", default_value = "default")]
+    vlm_model: String,
+    /// VLM request timeout, seconds.
+    #[arg(long, default_value_t = 20)]
+    vlm_timeout_s: u64,
+    /// CLIP model folder for the `clip` backend (see docs/perception.md).
+    #[arg(long, env = "SOCRATES_CLIP_MODELS")]
+    clip_models: Option<PathBuf>,
+    #[command(flatten)]
+    noise: SimNoiseArgs,
+}
+
+impl PerceptionArgs {
+    /// The one place a perception backend is made from the command line.
+    fn backend(&self, kind: PerceptionKind) -> Result<Arc<dyn socrates_perception::PerceptionBackend>> {
+        // The VLM and CLIP backends borrow the offline models for detection and gaze.
+        let borrowed_offline = || match perceive::load_backend(self.models.as_deref()) {
+            Ok(b) => Some(Arc::new(b)),
+            Err(e) => {
+                tracing::warn!("no offline models ({e:#}): detection and gaze requests will fail");
+                None
+            }
+        };
+        Ok(match kind {
+            PerceptionKind::Offline => Arc::new(perceive::load_backend(self.models.as_deref())?),
+            PerceptionKind::Sim => Arc::new(self.noise.oracle()),
+            PerceptionKind::Vlm => {
+                let base_url = self.vlm_url.clone().context("the vlm backend needs --vlm-url (or SOCRATES_VLM_URL)")?;
+                let config = socrates_perception::vlm::VlmConfig {
+                    base_url,
+                    model: self.vlm_model.clone(),
+                    api_key: std::env::var("SOCRATES_VLM_KEY").ok(),
+                    timeout: Duration::from_secs(self.vlm_timeout_s),
+                };
+                Arc::new(
+                    socrates_perception::vlm::VlmBackend::new(config, borrowed_offline())
+                        .map_err(|e| anyhow::anyhow!(e.message))?,
+                )
+            }
+            PerceptionKind::Clip => {
+                let dir = self
+                    .clip_models
+                    .clone()
+                    .context("the clip backend needs --clip-models (or SOCRATES_CLIP_MODELS)")?;
+                Arc::new(socrates_perception::clip::ClipBackend::load(&dir, borrowed_offline(), 2)?)
+            }
+        })
+    }
+}
+
 /// Who to look for.
 #[derive(Debug, Clone, clap::Args)]
 struct WhoArgs {
@@ -129,14 +204,12 @@ enum Command {
         /// Demonstrations the approach learns its reward from.
         #[arg(long, env = "SOCRATES_DEMOS")]
         demos: Option<PathBuf>,
-        /// Perception backend: `sim` (simulator ground truth with noise) or `offline` (the ONNX
-        /// models; use with --sprites so people are photos).
-        #[arg(long, default_value = "sim")]
-        perception: String,
+        /// Perception backend: `sim` (simulator ground truth with noise), `offline` (the ONNX
+        /// models; use with --sprites so people are photos), `vlm` or `clip`.
+        #[arg(long, value_enum, default_value_t = PerceptionKind::Sim)]
+        perception: PerceptionKind,
         #[command(flatten)]
-        noise: SimNoiseArgs,
-        #[arg(long)]
-        models: Option<PathBuf>,
+        perception_args: PerceptionArgs,
         /// Who answers "is this the person?": `sim` (ground truth), `cli` (you, on this
         /// terminal) or `none` (another process: a console or `socrates operator`).
         #[arg(long, default_value = "sim")]
@@ -374,24 +447,10 @@ enum Command {
         /// `offline` (ONNX models, real photos), `vlm` (an OpenAI-compatible multimodal chat
         /// endpoint), `clip` (ONNX CLIP-style towers) — both with the offline models for
         /// detection and gaze — or `sim` (simulator ground truth with noise, for benchmarks).
-        #[arg(long, default_value = "offline")]
-        backend: String,
-        #[arg(long)]
-        models: Option<PathBuf>,
-        /// VLM base URL, e.g. `http://workstation:8000/v1`.
-        #[arg(long, env = "SOCRATES_VLM_URL")]
-        vlm_url: Option<String>,
-        /// VLM model name.
-        #[arg(long, env = "SOCRATES_VLM_MODEL", default_value = "default")]
-        vlm_model: String,
-        /// VLM request timeout, seconds.
-        #[arg(long, default_value_t = 20)]
-        vlm_timeout_s: u64,
-        /// CLIP model folder for `--backend clip` (see docs/perception.md).
-        #[arg(long, env = "SOCRATES_CLIP_MODELS")]
-        clip_models: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = PerceptionKind::Offline)]
+        backend: PerceptionKind,
         #[command(flatten)]
-        noise: SimNoiseArgs,
+        perception_args: PerceptionArgs,
     },
     /// Print the search prior: each area's probability for a clue, likeliest first (LLM when
     /// `SOCRATES_LLM_URL` is set, else the embedding prior).
@@ -730,8 +789,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
             approach,
             demos,
             perception,
-            noise,
-            models,
+            perception_args,
             operator,
             out,
             timeout_s,
@@ -747,8 +805,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 approach,
                 demos,
                 perception,
-                noise,
-                models,
+                perception_args,
                 operator,
                 out,
                 timeout: Duration::from_secs(timeout_s),
@@ -948,40 +1005,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 sessions: sessions.max(1),
             })
         }
-        Command::Perception { backend, models, vlm_url, vlm_model, vlm_timeout_s, clip_models, noise } => {
-            let backend: Arc<dyn socrates_perception::PerceptionBackend> = match backend.as_str() {
-                "offline" => Arc::new(perceive::load_backend(models.as_deref())?),
-                "sim" => Arc::new(noise.oracle()),
-                "vlm" => {
-                    let base_url = vlm_url.context("--backend vlm needs --vlm-url (or SOCRATES_VLM_URL)")?;
-                    let offline = match perceive::load_backend(models.as_deref()) {
-                        Ok(b) => Some(Arc::new(b)),
-                        Err(e) => {
-                            tracing::warn!("no offline models ({e:#}): detection and gaze requests will fail");
-                            None
-                        }
-                    };
-                    let config = socrates_perception::vlm::VlmConfig {
-                        base_url,
-                        model: vlm_model,
-                        api_key: std::env::var("SOCRATES_VLM_KEY").ok(),
-                        timeout: Duration::from_secs(vlm_timeout_s),
-                    };
-                    Arc::new(
-                        socrates_perception::vlm::VlmBackend::new(config, offline)
-                            .map_err(|e| anyhow::anyhow!(e.message))?,
-                    )
-                }
-                "clip" => {
-                    let dir = clip_models.context("--backend clip needs --clip-models (or SOCRATES_CLIP_MODELS)")?;
-                    let offline = perceive::load_backend(models.as_deref()).ok().map(Arc::new);
-                    if offline.is_none() {
-                        tracing::warn!("no offline models: detection and gaze requests will fail");
-                    }
-                    Arc::new(socrates_perception::clip::ClipBackend::load(&dir, offline, 2)?)
-                }
-                other => bail!("unknown perception backend {other:?} (offline, vlm, clip, sim)"),
-            };
+        Command::Perception { backend, perception_args } => {
+            let backend = perception_args.backend(backend)?;
             let session = cli.common.open_session().await?;
             socrates_perception::service::run(session, keys, backend, socrates_runtime::shutdown_signal()).await?;
             Ok(())
@@ -1109,9 +1134,8 @@ struct RunOptions {
     method: String,
     approach: String,
     demos: Option<PathBuf>,
-    perception: String,
-    noise: SimNoiseArgs,
-    models: Option<PathBuf>,
+    perception: PerceptionKind,
+    perception_args: PerceptionArgs,
     operator: String,
     out: PathBuf,
     timeout: Duration,
@@ -1135,11 +1159,7 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
     let map = AnnotatedMap::load(&cfg.map_dir)?;
     let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
     let method = search_cli::method(&opts.method)?;
-    let perception: Arc<dyn socrates_perception::PerceptionBackend> = match opts.perception.as_str() {
-        "sim" => Arc::new(opts.noise.oracle()),
-        "offline" | "onnx" => Arc::new(perceive::load_backend(opts.models.as_deref())?),
-        other => bail!("unknown perception {other:?} (sim, offline)"),
-    };
+    let perception = opts.perception_args.backend(opts.perception)?;
     // With the console, the person at the page answers.
     let operator = if opts.console.is_some() { "none" } else { opts.operator.as_str() };
     let answerer = search_cli::answerer(operator, &map, target.person.clone())?;

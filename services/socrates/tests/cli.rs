@@ -283,6 +283,18 @@ fn bad_arguments_fail_with_a_clear_message() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a valid name"));
+
+    // One parser for the perception backends, in both commands: an unknown one lists the
+    // known ones; one that needs a server says which option names it.
+    for args in [["perception", "--backend", "magic"], ["run", "--perception", "magic"]] {
+        let o = socrates().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success());
+        assert!(err.contains("invalid value 'magic'") && err.contains("offline, vlm, clip, sim"), "{err}");
+    }
+    let o = socrates().args(["perception", "--backend", "vlm"]).env_remove("SOCRATES_VLM_URL").output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs --vlm-url"), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// The console's command line parses (its HTTP address must not collide with Zenoh's global
