@@ -483,7 +483,7 @@ fn the_likeliest_area_searched_in_vain_is_searched_again_before_the_unlikely_one
     // in this pass.
     let (without, events) = run(0.0);
     let k = kinds(&events);
-    assert!(!k.iter().any(|x| *x == EventKind::Posterior), "{k:?}");
+    assert!(!k.contains(&EventKind::Posterior), "{k:?}");
     assert!(events.iter().filter(|e| e.kind == EventKind::AreaSelected).count() >= 3, "{k:?}");
     assert!(without.result.is_err() || without.path_length_m > out.path_length_m, "{k:?}");
 }
@@ -504,7 +504,7 @@ fn with_a_uniform_prior_no_area_is_searched_again_before_every_area_was_searched
     let out = block_on(mission::run(&mut fast, m.map.clone(), &req, Prior::uniform(3), &cfg));
     let k = kinds(&fast.events);
     assert_eq!(out.result.unwrap_err(), Failure::Exhausted, "{k:?}");
-    assert!(!k.iter().any(|x| *x == EventKind::SearchAgain), "{k:?}");
+    assert!(!k.contains(&EventKind::SearchAgain), "{k:?}");
     // Each area once per pass, and every area searched in vain discounted twice by 1 − 0.8
     // (from a third each: 0.2 / 3 then 0.04 / 3).
     let selected: Vec<&str> = fast
@@ -655,7 +655,7 @@ fn a_person_lost_from_the_viewpoint_is_judged_on_the_frame_that_found_them() {
     // Without it the only view of him is dropped, and the search never sees him again.
     let (without, k_without) = run(false, SearchMethod::Socrates);
     assert!(without.result.is_err(), "{k_without:?}");
-    assert!(!k_without.iter().any(|e| *e == EventKind::FirstLook));
+    assert!(!k_without.contains(&EventKind::FirstLook));
     // Direct search has no viewpoint to lose him from: it asks about the frame it has.
     let (direct, k_direct) = run(true, SearchMethod::KnowledgePrior);
     assert!(direct.result.is_ok(), "{k_direct:?}");
@@ -766,7 +766,7 @@ fn a_person_in_a_corridor_pinch_is_passed_or_asked_to_make_way_and_the_target_is
         let out = block_on(mission::run(&mut fast, m.map.clone(), &req, prior, &cfg));
         let k = kinds(&fast.events);
         out.result.unwrap_or_else(|e| panic!("{corridor_w} m: {e} ({k:?})"));
-        assert_eq!(k.iter().any(|e| *e == EventKind::MakeWay), asks, "{corridor_w} m: {k:?}");
+        assert_eq!(k.contains(&EventKind::MakeWay), asks, "{corridor_w} m: {k:?}");
         if asks {
             let e = fast.events.iter().find(|e| e.kind == EventKind::MakeWay).unwrap();
             assert!(e.message.contains("make way") && e.mission_id == req.mission_id, "{e:?}");
