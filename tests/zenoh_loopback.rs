@@ -203,3 +203,55 @@ async fn waiting_for_a_service_sees_a_token_declared_as_the_wait_starts_and_time
     assert!(matches!(r, Err(socrates_runtime::RuntimeError::Timeout(_))), "{r:?}");
     assert!(started.elapsed() < Duration::from_secs(4), "{:?}", started.elapsed());
 }
+
+/// Every service starts the same way (`Node::start_service`): health `Starting` at once, no
+/// liveliness token until it serves, then the token and `Ready` together; the health repeats
+/// every `HEALTH_PERIOD`, and dropping the lifecycle withdraws the token.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_service_reports_starting_then_ready_with_its_token_and_repeats_its_health() {
+    use socrates_proto::{HealthState, ServiceHealth};
+    let (a, b) = session_pair().await;
+    let na = Node::new(a, keys(), Service::Approach);
+    let nb = Node::new(b, keys(), Service::Console);
+    let mut health = nb.subscriber::<ServiceHealth>(keys().health(Service::Approach), 64).await.unwrap();
+    let watcher = nb.watch_alive().await.unwrap();
+    let stop = socrates_runtime::CancellationToken::new();
+    // The subscriber may still be propagating: start until a Starting health arrives.
+    let mut lifecycle = within(T, "a Starting health", async {
+        loop {
+            let l = na.start_service(stop.clone()).await.unwrap();
+            if let Ok(Some(h)) = tokio::time::timeout(Duration::from_millis(500), health.recv()).await {
+                assert_eq!(h.msg.state, HealthState::Starting);
+                break l;
+            }
+        }
+    })
+    .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(!lifecycle.is_ready() && !watcher.alive().contains(&Service::Approach), "alive before it serves");
+
+    lifecycle.ready("serving").await.unwrap();
+    eventually(T, "the token", || watcher.alive().contains(&Service::Approach)).await;
+    let ready = within(T, "a Ready health", async {
+        loop {
+            let h = health.recv().await.unwrap().msg;
+            if h.state == HealthState::Ready {
+                break h;
+            }
+        }
+    })
+    .await;
+    assert_eq!(ready.detail, "serving");
+    // Nothing changes now: the healths that follow are the periodic repeats, HEALTH_PERIOD
+    // apart by their stamps (the first repeat falls on the period's grid, not after Ready).
+    let next = within(T, "a repeated health", health.recv()).await.unwrap().msg;
+    let after = within(T, "another repeated health", health.recv()).await.unwrap().msg;
+    assert_eq!((next.state, after.state), (HealthState::Ready, HealthState::Ready));
+    let gap = Duration::from_nanos(after.stamp_ns - next.stamp_ns);
+    let period = socrates_runtime::HEALTH_PERIOD;
+    assert!(gap > period - Duration::from_millis(300) && gap < period + Duration::from_millis(700), "{gap:?}");
+
+    drop(lifecycle);
+    eventually(T, "the token withdrawn", || !watcher.alive().contains(&Service::Approach)).await;
+    stop.cancel();
+}

@@ -17,7 +17,7 @@ pub mod telemetry;
 pub use args::{CommonArgs, Mode, Secret};
 pub use node::{
     AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError, Queryable, Received,
-    Subscriber,
+    ServiceLifecycle, Subscriber, HEALTH_PERIOD,
 };
 pub use tokio_util::sync::CancellationToken;
 

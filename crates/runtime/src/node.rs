@@ -324,6 +324,18 @@ impl Node {
         Ok(AliveWatcher { rx, _inner: inner })
     }
 
+    /// Starts a service the one way every service starts: its health is published at once as
+    /// `Starting` (then every [`HEALTH_PERIOD`] and on every change), and its liveliness token
+    /// is declared only by [`ServiceLifecycle::ready`], once it serves: a peer that sees the
+    /// token can use the service.
+    pub async fn start_service(
+        &self,
+        shutdown: tokio_util::sync::CancellationToken,
+    ) -> Result<ServiceLifecycle, RuntimeError> {
+        let health = self.spawn_health(HEALTH_PERIOD, shutdown).await?;
+        Ok(ServiceLifecycle { node: self.clone(), health, alive: None })
+    }
+
     /// Publishes this service's health every `period` and whenever it changes.
     pub async fn spawn_health(
         &self,
@@ -518,6 +530,39 @@ impl AliveWatcher {
     /// A receiver that changes whenever a service appears or disappears.
     pub fn changes(&self) -> watch::Receiver<Vec<Service>> {
         self.rx.clone()
+    }
+}
+
+/// How often every service repeats its health (it also publishes on every change).
+pub const HEALTH_PERIOD: Duration = Duration::from_secs(2);
+
+/// A running service's health and liveliness, from [`Node::start_service`]; dropping it
+/// withdraws the liveliness token.
+#[derive(Debug)]
+pub struct ServiceLifecycle {
+    node: Node,
+    health: HealthReporter,
+    alive: Option<zenoh::liveliness::LivelinessToken>,
+}
+
+impl ServiceLifecycle {
+    /// The service serves: declares its liveliness token (once) and reports `Ready` with `detail`.
+    pub async fn ready(&mut self, detail: impl Into<String>) -> Result<(), RuntimeError> {
+        if self.alive.is_none() {
+            self.alive = Some(self.node.declare_alive().await?);
+        }
+        self.health.set(HealthState::Ready, detail);
+        Ok(())
+    }
+
+    /// The health reporter, for the state changes that follow (degraded, busy, ready again).
+    pub fn health(&self) -> &HealthReporter {
+        &self.health
+    }
+
+    /// Whether the liveliness token is declared.
+    pub fn is_ready(&self) -> bool {
+        self.alive.is_some()
     }
 }
 

@@ -10,8 +10,8 @@ use socrates_llm::ChatClient;
 use socrates_map::{AnnotatedMap, GridPlanner, ROBOT_RADIUS_M};
 use socrates_proto::EventKind;
 use socrates_proto::{
-    ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, HealthState, Keys,
-    MissionEvent, Pose2D, RobotState, Service, Severity, VelocityCommand,
+    ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, Keys, MissionEvent,
+    Pose2D, RobotState, Service, Severity, VelocityCommand,
 };
 use socrates_runtime::{CancellationToken, IncomingQuery, Node, Qos, RuntimeError};
 use tokio::sync::watch;
@@ -64,12 +64,10 @@ pub async fn run(
 ) -> Result<(), RuntimeError> {
     let node = Node::new(session, keys.clone(), Service::Approach);
     let mut queries = node.queryable::<ApproachCommand, ApproachReply>(keys.svc_approach(), 16).await?;
-    let health = node.spawn_health(Duration::from_secs(1), shutdown.clone()).await?;
-    let _alive = node.declare_alive().await?;
-    health.set(
-        HealthState::Ready,
-        if llm.is_some() { "learned reward + LLM advice" } else { "learned reward alone (no LLM configured)" },
-    );
+    let mut lifecycle = node.start_service(shutdown.clone()).await?;
+    lifecycle
+        .ready(if llm.is_some() { "learned reward + LLM advice" } else { "learned reward alone (no LLM configured)" })
+        .await?;
     let llm = Arc::new(llm);
     let mut running: Option<Running> = None;
     loop {

@@ -15,7 +15,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use socrates_proto::HealthState;
 use socrates_proto::{
     CameraFrame, Keys, MissionEvent, MissionStatus, OperatorAnswer, OperatorQuestion, PerceptionInput, PerceptionReply,
     PerceptionRequest, RobotState, Service, ServiceHealth,
@@ -105,11 +104,10 @@ pub async fn run(
     let limits = cfg.http;
     let node = Node::new(session, keys.clone(), Service::Console);
     let hub = Arc::new(Hub::new());
-    let _alive = node.declare_alive().await?;
-    let health = node.spawn_health(Duration::from_secs(2), shutdown.clone()).await?;
+    let mut lifecycle = node.start_service(shutdown.clone()).await?;
     let bridge = spawn_bridge(&node, &keys, &hub, &cfg, &shutdown).await?;
     let app = api::App::new(node.clone(), keys, hub, auth, cfg).await?;
-    health.set(HealthState::Ready, format!("http://{}", listener.local_addr()?));
+    lifecycle.ready(format!("http://{}", listener.local_addr()?)).await?;
     tracing::info!(addr = %listener.local_addr()?, "console serving");
     let stop = shutdown.clone();
     let served = serve::serve(listener, api::router(app), limits, stop).await;

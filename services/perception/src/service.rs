@@ -3,11 +3,8 @@
 //! spoils the others and never stops the service.
 
 use std::sync::Arc;
-use std::time::Duration;
 
-use socrates_proto::{
-    HealthState, Keys, PerceptionError, PerceptionErrorKind, PerceptionReply, PerceptionRequest, Service,
-};
+use socrates_proto::{Keys, PerceptionError, PerceptionErrorKind, PerceptionReply, PerceptionRequest, Service};
 use socrates_runtime::{CancellationToken, Node, RuntimeError};
 
 use crate::backend::PerceptionBackend;
@@ -97,9 +94,8 @@ pub async fn run(
 ) -> Result<(), RuntimeError> {
     let node = Node::new(session, keys.clone(), Service::Perception);
     let mut queries = node.queryable::<PerceptionRequest, PerceptionReply>(keys.svc_perception(), 32).await?;
-    let health = node.spawn_health(Duration::from_secs(2), shutdown.clone()).await?;
-    let _alive = node.declare_alive().await?;
-    health.set(HealthState::Ready, format!("{} backend", backend.name()));
+    let mut lifecycle = node.start_service(shutdown.clone()).await?;
+    lifecycle.ready(format!("{} backend", backend.name())).await?;
     tracing::info!(backend = backend.name(), "perception ready");
     loop {
         let query = tokio::select! {

@@ -96,7 +96,8 @@ pub async fn run<B: RobotBackend>(
     let mut velocity = node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 64).await?;
     let mut control = node.subscriber::<RobotControl>(keys.cmd_control(), 64).await?;
     let state_pub = node.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await?;
-    let health = node.spawn_health(Duration::from_secs(2), shutdown.clone()).await?;
+    let mut lifecycle = node.start_service(shutdown.clone()).await?;
+    let health = lifecycle.health().clone();
 
     let (pose_tx, pose_rx) = watch::channel(backend.pose());
     let sensors = backend.sensors();
@@ -132,8 +133,7 @@ pub async fn run<B: RobotBackend>(
     } else {
         format!("{} backend; collision monitor off (no laser scan)", backend.name())
     };
-    let _alive = node.declare_alive().await?;
-    health.set(HealthState::Ready, ready.clone());
+    lifecycle.ready(ready.clone()).await?;
     tracing::info!(backend = backend.name(), pose = ?backend.pose(), "robot ready");
 
     let mut gate = SafetyGate::new(config.deadman, config.limits);

@@ -176,12 +176,11 @@ pub async fn run(
 ) -> Result<(), RuntimeError> {
     let node = Node::new(session, keys.clone(), Service::Search);
     let mut queries = node.queryable::<MissionCommand, MissionReply>(keys.svc_mission(), 16).await?;
-    let health = node.spawn_health(Duration::from_secs(1), shutdown.clone()).await?;
-    let _alive = node.declare_alive().await?;
-    health.set(
-        HealthState::Ready,
-        if priors.llm.is_some() { "LLM prior configured" } else { "embedding prior (no LLM configured)" },
-    );
+    let mut lifecycle = node.start_service(shutdown.clone()).await?;
+    let health = lifecycle.health().clone();
+    lifecycle
+        .ready(if priors.llm.is_some() { "LLM prior configured" } else { "embedding prior (no LLM configured)" })
+        .await?;
     let mut running: Option<Running> = None;
     // Which start is the latest: a mission that ended only reports the service idle while no
     // newer one has started.
