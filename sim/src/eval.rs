@@ -38,12 +38,6 @@ pub fn method_name(m: SearchMethod) -> &'static str {
     }
 }
 
-pub fn parse_method(s: &str) -> Option<SearchMethod> {
-    [SearchMethod::Cow, SearchMethod::CowIndirect, SearchMethod::KnowledgePrior, SearchMethod::Socrates]
-        .into_iter()
-        .find(|m| method_name(*m) == s.trim())
-}
-
 /// One episode to run.
 #[derive(Debug, Clone)]
 pub struct EpisodeSpec {

@@ -48,6 +48,17 @@ impl Method {
     }
 }
 
+impl From<socrates_proto::ApproachMethod> for Method {
+    fn from(m: socrates_proto::ApproachMethod) -> Self {
+        match m {
+            socrates_proto::ApproachMethod::Baseline => Method::Baseline,
+            socrates_proto::ApproachMethod::Lfd => Method::Lfd,
+            socrates_proto::ApproachMethod::Kd => Method::Kd,
+            socrates_proto::ApproachMethod::Hybrid => Method::Hybrid,
+        }
+    }
+}
+
 impl std::fmt::Display for Method {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

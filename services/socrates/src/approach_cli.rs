@@ -32,18 +32,6 @@ pub fn default_demos_near(maps_dir: &Path) -> PathBuf {
     maps_dir.parent().map(|root| root.join(DEFAULT_DEMOS)).filter(|p| p.exists()).unwrap_or(here)
 }
 
-/// `--approach`: a method, or `none`.
-pub fn method(s: &str) -> Result<Option<ApproachMethod>> {
-    Ok(match s {
-        "none" => None,
-        "baseline" => Some(ApproachMethod::Baseline),
-        "lfd" => Some(ApproachMethod::Lfd),
-        "kd" => Some(ApproachMethod::Kd),
-        "hybrid" => Some(ApproachMethod::Hybrid),
-        other => bail!("unknown approach {other:?} (baseline, lfd, kd, hybrid, none)"),
-    })
-}
-
 /// The LLM for the approach's advice, when one is configured.
 fn advice_client() -> Result<Option<ChatClient>> {
     let Some(mut cfg) = LlmConfig::from_env() else { return Ok(None) };
@@ -160,7 +148,7 @@ pub async fn advice(source: &str, caption: &str) -> Result<([Option<Vec<String>>
 
 pub async fn eval_cmd(
     demos: &Path,
-    methods: &str,
+    methods: &[ApproachMethod],
     advice_source: &str,
     world: &str,
     out: &Path,
@@ -168,12 +156,7 @@ pub async fn eval_cmd(
 ) -> Result<()> {
     let world = socrates_approach::eval::World::parse(world)
         .with_context(|| format!("unknown world {world:?}; expected open or cluttered"))?;
-    let methods: Vec<Method> = methods
-        .split(',')
-        .map(|m| {
-            Method::parse(m.trim()).with_context(|| format!("unknown method {m:?}; expected baseline, lfd, kd, hybrid"))
-        })
-        .collect::<Result<_>>()?;
+    let methods: Vec<Method> = methods.iter().map(|&m| Method::from(m)).collect();
     let learned = learn_from(demos)?;
     let caption = match world {
         socrates_approach::eval::World::Open => "a person standing in an open room",

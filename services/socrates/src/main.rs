@@ -85,6 +85,50 @@ enum PerceptionKind {
     Sim,
 }
 
+/// A search method (`--method`, `--methods`): the paper's four.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SearchMethodArg {
+    Cow,
+    CowIndirect,
+    KnowledgePrior,
+    Socrates,
+}
+
+impl From<SearchMethodArg> for socrates_proto::SearchMethod {
+    fn from(m: SearchMethodArg) -> Self {
+        match m {
+            SearchMethodArg::Cow => Self::Cow,
+            SearchMethodArg::CowIndirect => Self::CowIndirect,
+            SearchMethodArg::KnowledgePrior => Self::KnowledgePrior,
+            SearchMethodArg::Socrates => Self::Socrates,
+        }
+    }
+}
+
+/// An approach method (`--approach`, and `approach eval --methods`), or `none` where a
+/// mission may end at the confirmation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ApproachArg {
+    Baseline,
+    Lfd,
+    Kd,
+    Hybrid,
+    /// No approach: the mission ends when the operator confirms the person.
+    None,
+}
+
+impl ApproachArg {
+    fn method(self) -> Option<ApproachMethod> {
+        match self {
+            Self::Baseline => Some(ApproachMethod::Baseline),
+            Self::Lfd => Some(ApproachMethod::Lfd),
+            Self::Kd => Some(ApproachMethod::Kd),
+            Self::Hybrid => Some(ApproachMethod::Hybrid),
+            Self::None => None,
+        }
+    }
+}
+
 /// Where the perception backends' models and servers are.
 #[derive(Debug, Clone, clap::Args)]
 struct PerceptionArgs {
@@ -194,13 +238,13 @@ enum Command {
         sim: SimArgs,
         #[command(flatten)]
         who: WhoArgs,
-        /// Search method: cow, cow-indirect, knowledge-prior, socrates.
-        #[arg(long, default_value = "socrates")]
-        method: String,
-        /// Approach method after the person is confirmed: baseline, lfd, kd, hybrid, or none
-        /// (the mission ends at the confirmation).
-        #[arg(long, default_value = "hybrid")]
-        approach: String,
+        /// Search method.
+        #[arg(long, value_enum, default_value_t = SearchMethodArg::Socrates)]
+        method: SearchMethodArg,
+        /// Approach method after the person is confirmed (`none`: the mission ends at the
+        /// confirmation).
+        #[arg(long, value_enum, default_value_t = ApproachArg::Hybrid)]
+        approach: ApproachArg,
         /// Demonstrations the approach learns its reward from.
         #[arg(long, env = "SOCRATES_DEMOS")]
         demos: Option<PathBuf>,
@@ -304,8 +348,8 @@ enum Command {
         map: String,
         #[command(flatten)]
         who: WhoArgs,
-        #[arg(long, default_value = "socrates")]
-        method: String,
+        #[arg(long, value_enum, default_value_t = SearchMethodArg::Socrates)]
+        method: SearchMethodArg,
         #[arg(long, default_value = "out")]
         out: PathBuf,
         #[arg(long, default_value_t = 900)]
@@ -318,8 +362,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "maps/house,maps/office")]
         maps: Vec<String>,
         /// Methods, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "cow,cow-indirect,knowledge-prior,socrates")]
-        methods: Vec<String>,
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "cow,cow-indirect,knowledge-prior,socrates")]
+        methods: Vec<SearchMethodArg>,
         #[arg(long, default_value = "out/eval")]
         out: PathBuf,
         /// Seed of the perception noise (the first one, with `--seeds`).
@@ -563,8 +607,8 @@ enum ApproachCli {
     Eval {
         #[arg(long, env = "SOCRATES_DEMOS", default_value = approach_cli::DEFAULT_DEMOS)]
         demos: PathBuf,
-        #[arg(long, default_value = "baseline,lfd,kd,hybrid")]
-        methods: String,
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "baseline,lfd,kd,hybrid")]
+        methods: Vec<ApproachArg>,
         /// Advice for kd/hybrid: `auto` (the LLM when SOCRATES_LLM_URL is set, else the
         /// synthetic advisor), `llm`, `synthetic` or `none`.
         #[arg(long, default_value = "auto")]
@@ -846,6 +890,8 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
             }
             ApproachCli::Eval { demos, methods, advice, world, out, no_plots } => {
+                let methods: Vec<ApproachMethod> = methods.iter().filter_map(|m| m.method()).collect();
+                anyhow::ensure!(!methods.is_empty(), "approach eval needs a method other than none");
                 approach_cli::eval_cmd(&demos, &methods, &advice, &world, &out, !no_plots).await
             }
         },
@@ -877,7 +923,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
         Command::Mission { map, who, method, out, timeout_s } => {
             let map = AnnotatedMap::load(resolve_map(&map)?)?;
             let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
-            let method = search_cli::method(&method)?;
+            let method = socrates_proto::SearchMethod::from(method);
             let session = cli.common.open_session().await?;
             let node = Node::new(session, keys.clone(), Service::Cli);
             search_cli::wait_for_services(&node, &[Service::Search]).await?;
@@ -903,7 +949,7 @@ async fn dispatch(cli: Cli) -> Result<()> {
             venue_dir,
             oracle_llm,
         } => {
-            let methods: Vec<_> = methods.iter().map(|m| search_cli::method(m)).collect::<Result<_>>()?;
+            let methods: Vec<socrates_proto::SearchMethod> = methods.into_iter().map(Into::into).collect();
             let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
             let seeds: Vec<u64> = (seed..seed.saturating_add(seeds)).collect();
             match generated {
@@ -1131,8 +1177,8 @@ fn print_console_url(listener: &tokio::net::TcpListener, generated: Option<&str>
 /// Options of `socrates run`.
 #[derive(Debug)]
 struct RunOptions {
-    method: String,
-    approach: String,
+    method: SearchMethodArg,
+    approach: ApproachArg,
     demos: Option<PathBuf>,
     perception: PerceptionKind,
     perception_args: PerceptionArgs,
@@ -1158,7 +1204,7 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
     let cfg = sim_config(sim)?;
     let map = AnnotatedMap::load(&cfg.map_dir)?;
     let target = search_cli::target(&map, who.person.as_deref(), who.appearance, who.clue)?;
-    let method = search_cli::method(&opts.method)?;
+    let method = socrates_proto::SearchMethod::from(opts.method);
     let perception = opts.perception_args.backend(opts.perception)?;
     // With the console, the person at the page answers.
     let operator = if opts.console.is_some() { "none" } else { opts.operator.as_str() };
@@ -1178,7 +1224,7 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
             map.name,
             target.appearance,
             target.clue,
-            opts.method,
+            socrates_sim::eval::method_name(method),
             perception.name(),
         );
     }
@@ -1194,7 +1240,7 @@ async fn run_mission(common: &CommonArgs, keys: Keys, sim: &SimArgs, who: WhoArg
         perception,
         services.clone(),
     )));
-    let approach = approach_cli::method(&opts.approach)?;
+    let approach = opts.approach.method();
     if approach.is_some() {
         let demos = opts.demos.clone().unwrap_or_else(|| approach_cli::default_demos_near(&maps_dir));
         let learned = approach_cli::learn_from(&demos)?;

@@ -51,11 +51,6 @@ pub fn target(
     Ok(Target { appearance, clue, person: scenario_person.map(|p| p.id.clone()) })
 }
 
-pub fn method(s: &str) -> Result<SearchMethod> {
-    eval::parse_method(s)
-        .with_context(|| format!("unknown method {s:?} (cow, cow-indirect, knowledge-prior, socrates)"))
-}
-
 /// The operator to serve in this process.
 pub fn answerer(kind: &str, map: &AnnotatedMap, target: Option<String>) -> Result<Option<Arc<dyn Answerer>>> {
     Ok(match kind {

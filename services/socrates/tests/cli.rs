@@ -54,10 +54,19 @@ fn run_refuses_unknown_people_methods_and_empty_descriptions() {
     let o = socrates().args(["run", "--map", "maps/house", "--person", "santa"]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("no person \"santa\"") && err.contains("dad, mom"), "{err}");
+    // Methods have one parser each (clap value enums): an unknown one lists the known ones.
     let o = socrates().args(["run", "--map", "maps/house", "--method", "psychic"]).output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("invalid value 'psychic'"), "{err}");
+    assert!(err.contains("cow, cow-indirect, knowledge-prior, socrates"), "{err}");
     let o = socrates().args(["run", "--map", "maps/house", "--approach", "teleport"]).output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown approach \"teleport\""));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("baseline, lfd, kd, hybrid, none"), "{err}");
+    let o = socrates().args(["eval", "--methods", "socrates,psychic"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("invalid value 'psychic'"));
+    let o = socrates().args(["approach", "eval", "--methods", "none"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("needs a method other than none"), "{err}");
     let o = socrates().args(["run", "--map", "maps/house", "--appearance", " ", "--clue", "dad"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("give both --appearance and --clue"));
 }
@@ -90,7 +99,8 @@ fn approach_eval_writes_the_table_and_the_figures_and_refuses_bad_demonstrations
         String::from_utf8_lossy(&o.stderr)
     );
     let o = socrates().args(["approach", "eval", "--methods", "lfd,teleport"]).output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method \"teleport\""));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("invalid value 'teleport'") && err.contains("hybrid, none"), "{err}");
 }
 
 #[test]
@@ -132,7 +142,7 @@ fn eval_writes_the_table_the_json_the_episodes_and_the_logs() {
     assert_eq!(std::fs::read_to_string(again.path().join("episodes.csv")).unwrap(), csv, "not deterministic");
     assert_eq!(std::fs::read_dir(out.path().join("logs")).unwrap().count(), 16);
     let o = socrates().args(["eval", "--maps", "maps/house", "--methods", "magic"]).output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown method"));
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("invalid value 'magic'"));
 }
 
 /// One row of `episodes.csv`.
