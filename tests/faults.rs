@@ -1060,9 +1060,28 @@ async fn a_router_restart_mid_mission_reconnects_every_service_and_the_mission_c
     router.close().await.unwrap();
 }
 
+/// The median round trip of five perception queries from `node` (a one-pixel frame the oracle
+/// answers at once): what the link itself costs a query, whatever the mission does.
+async fn perception_round_trip(node: &Node, keys: &Keys) -> Duration {
+    use socrates_proto::{Image, ImageEncoding, PerceptionInput, PerceptionReply, PerceptionRequest};
+    let image = Image { encoding: ImageEncoding::Rgb8, width: 1, height: 1, data: vec![1, 2, 3] };
+    let probe = PerceptionRequest::Detect { inputs: vec![PerceptionInput { image, sim_truth: Some(Vec::new()) }] };
+    let mut took = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        node.query::<PerceptionRequest, PerceptionReply>(keys.svc_perception(), &probe, Duration::from_secs(10))
+            .await
+            .expect("a probe reply across the link");
+        took.push(t.elapsed());
+    }
+    took.sort();
+    took[2]
+}
+
 /// One mom mission with perception across a [`ChaosLink`]; `faults` adds 150 ± 50 ms delay each
-/// way and 5 % packet loss on the link. Returns the mission's duration and final status.
-async fn mission_across_the_workstation_link(faults: bool) -> (Duration, MissionStatus) {
+/// way and 5 % packet loss on the link. Returns the mission's duration, a perception query's
+/// round trip on the link (measured just before the mission) and the final status.
+async fn mission_across_the_workstation_link(faults: bool) -> (Duration, Duration, MissionStatus) {
     let (laptop, workstation, link) = linked_pair().await;
     let name = if faults { "slow" } else { "clean" };
     let keys = Keys::new(&format!("faults-link-{name}")).unwrap();
@@ -1084,37 +1103,48 @@ async fn mission_across_the_workstation_link(faults: bool) -> (Duration, Mission
     } else {
         None
     };
+    let round_trip = perception_round_trip(&obs.node, &keys).await;
     let started = Instant::now();
     obs.start(&format!("link-{name}")).await;
     let done = obs.end(Duration::from_secs(150)).await;
     let took = started.elapsed();
     join_all(&stop, tasks).await;
-    (took, done)
+    (took, round_trip, done)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn delay_and_loss_on_the_workstation_link_slow_a_mission_but_it_still_succeeds() {
     // Setup: the same mission on a clean link, for reference.
-    let (clean, reference) = mission_across_the_workstation_link(false).await;
+    let (clean, clean_rtt, reference) = mission_across_the_workstation_link(false).await;
     assert_eq!(reference.phase, MissionPhase::Succeeded, "{reference:?}");
     // Fault: 150 ± 50 ms each way and 5 % loss between the laptop and the workstation.
-    let (slow, done) = mission_across_the_workstation_link(true).await;
+    let (slow, slow_rtt, done) = mission_across_the_workstation_link(true).await;
     // Expected: it still succeeds; Invariant: no false detection from a late or lost reply.
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}");
     assert_eq!(done.false_detections, 0, "{done:?}");
     eprintln!(
-        "delay 150 ± 50 ms + 5 % loss: mission {:.1} s ({:.1} m) vs {:.1} s ({:.1} m) on a clean link: {:+.1} s",
+        "delay 150 ± 50 ms + 5 % loss: a perception query {:.0} ms (clean {:.0} ms); mission {:.1} s ({:.1} m) vs {:.1} s ({:.1} m) on a clean link: {:+.1} s",
+        slow_rtt.as_secs_f64() * 1e3,
+        clean_rtt.as_secs_f64() * 1e3,
         slow.as_secs_f64(),
         done.path_length_m,
         clean.as_secs_f64(),
         reference.path_length_m,
         slow.as_secs_f64() - clean.as_secs_f64()
     );
-    // Bounded: the faults cost time (otherwise they never reached the link) but not a detour:
-    // late replies must not send the robot somewhere else.
-    assert!(slow > clean, "the delayed mission ({slow:?}) was not slower than the clean one ({clean:?})");
+    // The faults reached the link: a query crosses it twice, each way held at least 100 ms.
+    // (Comparing the two missions' times says less: a mission's route, and so its time, can
+    // differ from run to run by more than the delay costs; a CI run saw the clean one drive
+    // 11.8 m in 60 s and the delayed one 5.5 m in 57 s.)
+    assert!(slow_rtt >= Duration::from_millis(200), "a query across the faulty link took {slow_rtt:?}");
+    assert!(slow_rtt > clean_rtt, "faulty {slow_rtt:?} against clean {clean_rtt:?}");
+    // Bounded: the faults cost time but not a detour: late replies must not send the robot
+    // somewhere else. The clean link's own route varies from run to run (5.5, 11.8 and 16.1 m
+    // seen), so the bound is the longer of this run's clean route and the longest seen, plus
+    // half again and 5 m: well short of a tour of the house.
+    const LONGEST_CLEAN_ROUTE_M: f64 = 16.1;
     assert!(
-        done.path_length_m <= 1.5 * reference.path_length_m + 5.0,
+        done.path_length_m <= 1.5 * reference.path_length_m.max(LONGEST_CLEAN_ROUTE_M) + 5.0,
         "the delayed mission drove {:.1} m against {:.1} m on a clean link",
         done.path_length_m,
         reference.path_length_m
