@@ -3,21 +3,13 @@
 //! ground truth, so it can never answer about a real camera.
 
 use socrates_perception::appearance::T_C;
-use socrates_perception::backend::compose_caption;
+use socrates_perception::backend::{compose_caption, perr, text_error};
 use socrates_perception::offline::GAZE_LIMIT_DEG;
 use socrates_perception::{text, PerceptionBackend};
 use socrates_proto::{
     AppearanceAnswer, BoundingBox, Evidence, Gaze, PerceptionError, PerceptionErrorKind, PerceptionInput,
     PersonDetection, SimPersonInView,
 };
-
-fn perr(kind: PerceptionErrorKind, message: impl Into<String>) -> PerceptionError {
-    PerceptionError { kind, message: message.into() }
-}
-
-fn text_error(e: text::TextError) -> PerceptionError {
-    perr(PerceptionErrorKind::BadText, e.to_string())
-}
 
 /// Noise model of the simulator oracle. Detection probability of a person in view:
 /// `visible_fraction x distance term x off-centre term`, where the distance term is 1 up to

@@ -36,11 +36,13 @@ pub trait PerceptionBackend: Send + Sync + std::fmt::Debug {
     fn gaze(&self, input: &PerceptionInput, person: Option<&BoundingBox>) -> Result<Option<Gaze>, PerceptionError>;
 }
 
-fn perr(kind: PerceptionErrorKind, message: impl Into<String>) -> PerceptionError {
+/// A perception error of `kind` (the backends' one constructor).
+pub fn perr(kind: PerceptionErrorKind, message: impl Into<String>) -> PerceptionError {
     PerceptionError { kind, message: message.into() }
 }
 
-fn text_error(e: text::TextError) -> PerceptionError {
+/// A description that cannot be read, as the perception error every backend returns.
+pub fn text_error(e: text::TextError) -> PerceptionError {
     perr(PerceptionErrorKind::BadText, e.to_string())
 }
 

@@ -890,8 +890,9 @@ async fn dispatch(cli: Cli) -> Result<()> {
                 approach_cli::serve(session, keys, maps, &demos, socrates_runtime::shutdown_signal()).await
             }
             ApproachCli::Eval { demos, methods, advice, world, out, no_plots } => {
-                let methods: Vec<ApproachMethod> = methods.iter().filter_map(|m| m.method()).collect();
-                anyhow::ensure!(!methods.is_empty(), "approach eval needs a method other than none");
+                // Every method must be one: `none` compares nothing.
+                let methods: Option<Vec<ApproachMethod>> = methods.iter().map(|m| m.method()).collect();
+                let methods = methods.context("approach eval needs a method other than none in --methods")?;
                 approach_cli::eval_cmd(&demos, &methods, &advice, &world, &out, !no_plots).await
             }
         },
