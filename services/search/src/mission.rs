@@ -2,8 +2,9 @@
 //! drives the robot over Zenoh and the fast-forward benchmark.
 //!
 //! Global search: for every unvisited area, p_a is its closest reachable point (path length on
-//! the grid, not a straight line) and c_l = ||p_r − p_a|| + w_e (1 − p(a | t2)); the robot
-//! drives to the cheapest. Local search: look around (six headings); every person seen is a
+//! the grid, not a straight line) and c_l = ||p_r − p_a|| + w_e (1 − p(a | t2) / p_max), p_max
+//! the likeliest area still to search (priors discounted by searches in vain); the robot drives
+//! to the cheapest. Local search: look around (six headings); every person seen is a
 //! candidate: indirect methods move to a viewpoint about 5 m away, centre the person, and check
 //! the appearance there; direct methods check the appearance of the whole frame where they
 //! stand. A score ≥ t_c goes to the operator: yes ends the search, no counts a false detection
@@ -112,6 +113,16 @@ impl SearchConfig {
             area_recall: 0.8,
             lost_judged_on_first_look: true,
         }
+    }
+}
+
+/// p / the likeliest p, in [0, 1]; 1 when nothing is likelier than nothing (all zero or not
+/// finite), so a degenerate prior leaves the order to distance.
+fn relative(p: f64, likeliest: f64) -> f64 {
+    if likeliest > 0.0 && likeliest.is_finite() && p.is_finite() {
+        (p / likeliest).clamp(0.0, 1.0)
+    } else {
+        1.0
     }
 }
 
@@ -276,9 +287,6 @@ struct Search<'a, P: Platform> {
     area: String,
     /// Areas searched in vain once in this pass and queued again with a discounted prior.
     searched_again: Vec<bool>,
-    /// 1 / the likeliest area's starting probability: the area cost weighs the prior relative
-    /// to the likeliest area, however many areas share the mass.
-    prior_scale: f64,
 }
 
 /// Runs one mission to its end.
@@ -291,8 +299,6 @@ pub async fn run<P: Platform>(
 ) -> MissionOutcome {
     let map_ref: &AnnotatedMap = &map;
     let prior = if uses_prior(cfg.method) { prior } else { Prior::uniform(map_ref.areas.len()) };
-    let best = prior.p.iter().copied().fold(0.0, f64::max);
-    let prior_scale = if best > 0.0 && best.is_finite() { 1.0 / best } else { 1.0 };
     let status = MissionStatus {
         mission_id: request.mission_id.clone(),
         phase: MissionPhase::Planning,
@@ -327,7 +333,6 @@ pub async fn run<P: Platform>(
         areas_visited: Vec::new(),
         area: String::new(),
         searched_again: vec![false; map_ref.areas.len()],
-        prior_scale,
     };
     let result = match s.search().await {
         Ok(found) => s.close_in(found).await,
@@ -511,10 +516,14 @@ impl<P: Platform> Search<'_, P> {
             // c_l = ||p_r − p_a|| + w_e (1 − p): path length to the area's closest reachable point.
             let mut best: Option<(usize, (f64, f64), f64)> = None;
             let mut unreachable = Vec::new();
+            // The prior counts relative to the likeliest area still to search (after the
+            // discounts of areas searched in vain): the second guess costs no more than the
+            // first did, and an area the clue rules out still costs the full w_e.
+            let likeliest_left = unvisited.iter().map(|&a| self.prior.p[a]).fold(0.0, f64::max);
             for &i in &unvisited {
                 match explore::closest_point(self.map, &self.map.areas[i], &dist) {
                     Some((p, d)) => {
-                        let cost = d + self.cfg.w_e * (1.0 - self.prior.p[i] * self.prior_scale);
+                        let cost = d + self.cfg.w_e * (1.0 - relative(self.prior.p[i], likeliest_left));
                         if best.is_none_or(|(_, _, c)| cost < c) {
                             best = Some((i, p, cost));
                         }

@@ -447,6 +447,54 @@ fn a_viewpoint_off_the_line_of_approach_is_found_when_the_line_is_blocked() {
     assert!(dist[cy * w + cx].is_finite(), "reachable from the robot");
 }
 
+/// The area cost weighs the prior relative to the likeliest area *still to search*: once the
+/// first guess (the break room the robot starts in, 0.70) is searched in vain, the second guess
+/// (the maintenance workshop at the far end, 0.20) costs only its distance, and goes before
+/// the nearer rooms the clue rules out (0.0125 each). Weighed against the first guess's 0.70
+/// instead, the workshop kept 21 of the 30 m penalty and the nearer warehouse went first.
+#[test]
+fn the_second_guess_goes_next_once_the_first_is_searched_in_vain() {
+    let venues = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/venues");
+    let venue = socrates_map::venue::Venue::load(&venues.join("factory.yaml")).unwrap();
+    let generated =
+        socrates_map::generate::generate(&venue, &socrates_map::generate::GenerateOptions { seed: 0, ..Default::default() })
+            .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    generated.write(dir.path()).unwrap();
+    let m = EvalMap::load(dir.path()).unwrap();
+    let target = m.map.scenario.person("t1").unwrap();
+    let truth = m.map.area_at(target.pose().x, target.pose().y).map(|a| a.label.clone());
+    assert_eq!(truth.as_deref(), Some("maintenance workshop"), "the generator changed: pick another target");
+    let start = target.starts()[0];
+    assert_eq!(m.map.area_at(start.x, start.y).map(|a| a.label.as_str()), Some("break room"));
+    let p = m
+        .map
+        .labels()
+        .iter()
+        .map(|l| match *l {
+            "break room" => 0.70,
+            "maintenance workshop" => 0.20,
+            _ => 0.0125,
+        })
+        .collect();
+    let prior = Prior { source: socrates_proto::PriorSource::Embedding, p };
+    let planner = people_planner(&m.world);
+    let mut platform = sim(&m, &planner, start, "t1", no_confusion());
+    let cfg = SearchConfig::new(SearchMethod::Socrates, Budget { path_length_m: 300.0, max_false_detections: 3 });
+    let mut req = request(&m, "t1", SearchMethod::Socrates);
+    req.map = m.map.name.clone();
+    let out = block_on(mission::run(&mut platform, m.map.clone(), &req, prior, &cfg));
+    let selected: Vec<&str> = platform
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::AreaSelected)
+        .map(|e| e.message.split(" (cost").next().unwrap_or_default())
+        .collect();
+    assert_eq!(selected.first(), Some(&"break room"), "{selected:?}");
+    assert_eq!(selected.get(1), Some(&"maintenance workshop"), "{selected:?}");
+    assert!(out.result.is_ok(), "{:?} after {selected:?}", out.result);
+}
+
 /// Kinds of the events, in order.
 fn kinds(events: &[socrates_proto::MissionEvent]) -> Vec<EventKind> {
     events.iter().map(|e| e.kind).collect()
