@@ -57,15 +57,35 @@ impl Coverage {
 }
 
 /// Reachable cells (finite distance in `reachable`) inside `area`.
+/// Only the cells under the area's bounding box are tested (the polygon test on every cell
+/// of the map, for every area, was a seventh of the benchmark's time); the order is the map's.
 pub fn area_cells(map: &AnnotatedMap, area: &Area, reachable: &[f64]) -> Vec<usize> {
-    let w = map.grid.width();
-    (0..reachable.len())
-        .filter(|&i| reachable[i].is_finite())
-        .filter(|&i| {
-            let (x, y) = map.grid.centre_of(i % w, i / w);
-            area.contains(x, y)
-        })
-        .collect()
+    let (w, h) = (map.grid.width(), map.grid.height());
+    let (res, (ox, oy)) = (map.grid.resolution(), map.grid.origin());
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for [x, y] in area.polygons().flatten() {
+        (x0, y0, x1, y1) = (x0.min(*x), y0.min(*y), x1.max(*x), y1.max(*y));
+    }
+    if w == 0 || h == 0 || !(x0 <= x1 && y0 <= y1) {
+        return Vec::new();
+    }
+    // One cell of margin either side: a centre on the box's edge still counts.
+    let to_cell = |v: f64, o: f64, n: usize, pad: f64| (((v - o) / res).floor() + pad).clamp(0.0, (n - 1) as f64) as usize;
+    let (cx0, cx1) = (to_cell(x0, ox, w, -1.0), to_cell(x1, ox, w, 1.0));
+    let (cy0, cy1) = (to_cell(y0, oy, h, -1.0), to_cell(y1, oy, h, 1.0));
+    let mut cells = Vec::new();
+    for cy in cy0..=cy1 {
+        for cx in cx0..=cx1 {
+            let i = cy * w + cx;
+            if reachable.get(i).is_some_and(|d| d.is_finite()) {
+                let (x, y) = map.grid.centre_of(cx, cy);
+                if area.contains(x, y) {
+                    cells.push(i);
+                }
+            }
+        }
+    }
+    cells
 }
 
 /// The closest reachable point of `area` from where `dist` was computed, with its path length.

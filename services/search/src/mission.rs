@@ -287,6 +287,8 @@ struct Search<'a, P: Platform> {
     area: String,
     /// Areas searched in vain once in this pass and queued again with a discounted prior.
     searched_again: Vec<bool>,
+    /// The last distance field and the exact position it was computed from.
+    last_distances: Option<((u64, u64), Arc<Vec<f64>>)>,
 }
 
 /// Runs one mission to its end.
@@ -333,6 +335,7 @@ pub async fn run<P: Platform>(
         areas_visited: Vec::new(),
         area: String::new(),
         searched_again: vec![false; map_ref.areas.len()],
+        last_distances: None,
     };
     let result = match s.search().await {
         Ok(found) => s.close_in(found).await,
@@ -470,9 +473,21 @@ impl<P: Platform> Search<'_, P> {
         Ok(found)
     }
 
-    /// Path lengths from `p` to every cell.
-    fn distances_from(&self, p: (f64, f64)) -> Result<Vec<f64>, Failure> {
-        self.planner.distances_from(p).map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))
+    /// Path lengths from `p` to every cell. The planner's grid does not change during a
+    /// mission, so the last answer is reused while the robot has not moved (choosing an area,
+    /// a frontier and a viewpoint from one spot asked for the same field up to three times).
+    fn distances_from(&mut self, p: (f64, f64)) -> Result<Arc<Vec<f64>>, Failure> {
+        let key = (p.0.to_bits(), p.1.to_bits());
+        if let Some((k, d)) = &self.last_distances {
+            if *k == key {
+                return Ok(d.clone());
+            }
+        }
+        let d = Arc::new(
+            self.planner.distances_from(p).map_err(|e| Failure::Platform(format!("robot pose off the map: {e}")))?,
+        );
+        self.last_distances = Some((key, d.clone()));
+        Ok(d)
     }
 
     async fn search(&mut self) -> Result<Found, Failure> {

@@ -821,3 +821,29 @@ fn a_person_in_a_corridor_pinch_is_passed_or_asked_to_make_way_and_the_target_is
         }
     }
 }
+
+/// `explore::area_cells` looks only under each area's bounding box; it must give exactly the
+/// cells (and order) of the definition: every reachable cell whose centre is inside the area.
+/// The house's bedroom has two polygons; the office's areas touch the map's edge.
+#[test]
+fn area_cells_are_every_reachable_cell_inside_the_area_in_map_order() {
+    for name in ["house", "office"] {
+        let m = EvalMap::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps").join(name)).unwrap();
+        let map = &m.map;
+        let planner = GridPlanner::new(&map.grid, PLAN_RADIUS_M);
+        let start = map.scenario.default_start().expect("a default start");
+        let dist = planner.distances_from((start.x, start.y)).unwrap();
+        let w = map.grid.width();
+        for area in &map.areas {
+            let brute: Vec<usize> = (0..dist.len())
+                .filter(|&i| dist[i].is_finite())
+                .filter(|&i| {
+                    let (x, y) = map.grid.centre_of(i % w, i / w);
+                    area.contains(x, y)
+                })
+                .collect();
+            assert!(!brute.is_empty(), "{name}: {} has reachable cells", area.label);
+            assert_eq!(explore::area_cells(map, area, &dist), brute, "{name}: {}", area.label);
+        }
+    }
+}
