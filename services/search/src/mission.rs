@@ -287,9 +287,11 @@ struct Search<'a, P: Platform> {
     area: String,
     /// Areas searched in vain once in this pass and queued again with a discounted prior.
     searched_again: Vec<bool>,
-    /// The last distance field and the exact position it was computed from.
-    last_distances: Option<((u64, u64), Arc<Vec<f64>>)>,
+    last_distances: Option<DistanceField>,
 }
+
+/// A distance field and the exact position (x and y bits) it was computed from.
+type DistanceField = ((u64, u64), Arc<Vec<f64>>);
 
 /// Runs one mission to its end.
 pub async fn run<P: Platform>(
