@@ -70,7 +70,8 @@ pub fn area_cells(map: &AnnotatedMap, area: &Area, reachable: &[f64]) -> Vec<usi
         return Vec::new();
     }
     // One cell of margin either side: a centre on the box's edge still counts.
-    let to_cell = |v: f64, o: f64, n: usize, pad: f64| (((v - o) / res).floor() + pad).clamp(0.0, (n - 1) as f64) as usize;
+    let to_cell =
+        |v: f64, o: f64, n: usize, pad: f64| (((v - o) / res).floor() + pad).clamp(0.0, (n - 1) as f64) as usize;
     let (cx0, cx1) = (to_cell(x0, ox, w, -1.0), to_cell(x1, ox, w, 1.0));
     let (cy0, cy1) = (to_cell(y0, oy, h, -1.0), to_cell(y1, oy, h, 1.0));
     let mut cells = Vec::new();

@@ -456,9 +456,11 @@ fn a_viewpoint_off_the_line_of_approach_is_found_when_the_line_is_blocked() {
 fn the_second_guess_goes_next_once_the_first_is_searched_in_vain() {
     let venues = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/venues");
     let venue = socrates_map::venue::Venue::load(&venues.join("factory.yaml")).unwrap();
-    let generated =
-        socrates_map::generate::generate(&venue, &socrates_map::generate::GenerateOptions { seed: 0, ..Default::default() })
-            .unwrap();
+    let generated = socrates_map::generate::generate(
+        &venue,
+        &socrates_map::generate::GenerateOptions { seed: 0, ..Default::default() },
+    )
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     generated.write(dir.path()).unwrap();
     let m = EvalMap::load(dir.path()).unwrap();
