@@ -287,6 +287,7 @@ struct Search<'a, P: Platform> {
     area: String,
     /// Areas searched in vain once in this pass and queued again with a discounted prior.
     searched_again: Vec<bool>,
+    /// The last distance field, reused while the robot stands where it was computed.
     last_distances: Option<DistanceField>,
 }
 
@@ -530,7 +531,7 @@ impl<P: Platform> Search<'_, P> {
             self.check_budget().await?;
             let here = self.pose().await?;
             let dist = self.distances_from((here.x, here.y))?;
-            // c_l = ||p_r − p_a|| + w_e (1 − p): path length to the area's closest reachable point.
+            // c_l = ||p_r − p_a|| + w_e (1 − p / p_max): path length to the area's closest reachable point.
             let mut best: Option<(usize, (f64, f64), f64)> = None;
             let mut unreachable = Vec::new();
             // The prior counts relative to the likeliest area still to search (after the

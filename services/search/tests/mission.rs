@@ -826,7 +826,7 @@ fn a_person_in_a_corridor_pinch_is_passed_or_asked_to_make_way_and_the_target_is
 
 /// `explore::area_cells` looks only under each area's bounding box; it must give exactly the
 /// cells (and order) of the definition: every reachable cell whose centre is inside the area.
-/// The house's bedroom has two polygons; the office's areas touch the map's edge.
+/// The house's bedroom has two polygons.
 #[test]
 fn area_cells_are_every_reachable_cell_inside_the_area_in_map_order() {
     for name in ["house", "office"] {
