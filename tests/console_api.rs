@@ -18,7 +18,7 @@ use socrates_proto::{
     Service, Severity, Twist2D, VelocityCommand,
 };
 use socrates_robot::RobotConfig;
-use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_runtime::{CancellationToken, Node};
 use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::console::{http, login, spawn_console, Page, PASSWORD};
 use socrates_tests::{session_pair, within};
@@ -168,7 +168,7 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
 
     // Navigation drives; teleop from the console outranks it at the robot's command mux (the
     // console no longer judges who may drive), and the console's state says who drives.
-    let nav = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Reliable).await.unwrap();
+    let nav = node.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
     let creep = VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.05, vy: 0.0, omega: 0.0 }, 300);
     within(Duration::from_secs(10), "navigation drives", async {
         loop {
@@ -243,7 +243,7 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
     assert_eq!(sse.status(), StatusCode::OK);
     let first = String::from_utf8(sse.chunk().await.unwrap().unwrap().to_vec()).unwrap();
     assert!(first.starts_with("data: {\"data\"") || first.contains("\"type\":\"snapshot\""), "{first}");
-    let events = node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.unwrap();
+    let events = node.publisher::<MissionEvent>(keys.mission_events()).await.unwrap();
     let event = MissionEvent {
         mission_id: "m-sse".into(),
         severity: Severity::Info,
@@ -313,7 +313,7 @@ async fn two_consoles_answering_at_once_count_once() {
     within(Duration::from_secs(10), "both consoles' operator queryables", async {
         loop {
             let replies = a
-                .get(keys.svc_operator().as_str())
+                .get(keys.svc_operator().key())
                 .payload(vec![1u8, 2, 3])
                 .target(QueryTarget::All)
                 .timeout(Duration::from_secs(1))
@@ -374,7 +374,7 @@ async fn two_consoles_answering_at_once_count_once() {
 
     // The other console learns from the search's event that the question is settled: it stops
     // asking, and a late answer there does not count.
-    let events = asker.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.unwrap();
+    let events = asker.publisher::<MissionEvent>(keys.mission_events()).await.unwrap();
     within(Duration::from_secs(10), "the second console withdrawing", async {
         while !pending(&cyd).await.is_empty() {
             events

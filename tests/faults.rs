@@ -16,9 +16,9 @@ use socrates_proto::{
     VelocityCommand,
 };
 use socrates_robot::RobotConfig;
-use socrates_runtime::{CancellationToken, Node, Qos};
+use socrates_runtime::{CancellationToken, Node};
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
-use socrates_sim::SimOracle;
+use socrates_sim::{Launch, SimOracle};
 use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::console::{login, spawn_console};
 use socrates_tests::{fast_failure_detection, free_port, maps, peer_args, session_pair, within, ChaosLink};
@@ -29,49 +29,20 @@ fn robot_near_mom() -> SimRobot {
     SimRobot::new(&cfg).unwrap()
 }
 
-type Task<E> = tokio::task::JoinHandle<Result<(), E>>;
-
-/// Robot (near the mom), perception with `oracle` and the search on `session`.
-fn spawn_services(
-    session: &zenoh::Session,
-    keys: &Keys,
-    oracle: SimOracle,
-    cfg: SearchServiceConfig,
-    stop: &CancellationToken,
-) -> (Task<socrates_robot::RobotError>, Task<socrates_runtime::RuntimeError>, Task<socrates_runtime::RuntimeError>) {
-    let robot = tokio::spawn(socrates_robot::run(
-        session.clone(),
-        keys.clone(),
-        robot_near_mom(),
-        RobotConfig::default(),
-        stop.clone(),
-    ));
-    let perception =
-        tokio::spawn(socrates_perception::service::run(session.clone(), keys.clone(), Arc::new(oracle), stop.clone()));
-    let search = tokio::spawn(socrates_search::service::run(
-        session.clone(),
-        keys.clone(),
-        cfg,
-        PriorEngine::default(),
-        stop.clone(),
-    ));
-    (robot, perception, search)
+/// Robot (near the mom), perception with `oracle` and the search on `session`, launched as
+/// `socrates run` launches them.
+fn spawn_services(session: &zenoh::Session, keys: &Keys, oracle: SimOracle, cfg: SearchServiceConfig) -> Launch {
+    let mut launch = Launch::new(session.clone(), keys.clone());
+    launch
+        .robot(robot_near_mom(), RobotConfig::default())
+        .perception(Arc::new(oracle))
+        .search(cfg, PriorEngine::default());
+    launch
 }
 
 /// Stops them and checks each returned cleanly.
-async fn shut_down(
-    stop: &CancellationToken,
-    (robot, perception, search): (
-        Task<socrates_robot::RobotError>,
-        Task<socrates_runtime::RuntimeError>,
-        Task<socrates_runtime::RuntimeError>,
-    ),
-) {
-    stop.cancel();
-    for t in [perception, search] {
-        within(Duration::from_secs(10), "shutdown", t).await.unwrap().unwrap();
-    }
-    within(Duration::from_secs(10), "robot shutdown", robot).await.unwrap().unwrap();
+async fn shut_down(launch: Launch) {
+    within(Duration::from_secs(20), "shutdown", launch.shutdown()).await.unwrap();
 }
 
 /// Two peers joined through a [`ChaosLink`]: (robot side, far side, link).
@@ -116,7 +87,7 @@ async fn the_injector_cuts_and_heals_a_link() {
     let sub_node = Node::new(a, keys.clone(), Service::Cli);
     let pub_node = Node::new(b, keys.clone(), Service::Cli);
     let mut sub = sub_node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 1024).await.unwrap();
-    let publisher = pub_node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let publisher = pub_node.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
     let cmd = VelocityCommand::new(CommandSource::Navigation, Twist2D::ZERO, 300);
     within(Duration::from_secs(10), "a sample through the link", until_one_crosses(&publisher, &mut sub, &cmd)).await;
     // Fault: cut. Expected: nothing arrives while cut.
@@ -161,7 +132,7 @@ async fn a_partition_stops_the_robot_within_half_a_second_and_it_drives_again_af
     let local = Node::new(a, keys.clone(), Service::Cli);
     let mut states = local.subscriber::<RobotState>(keys.robot_state(), 4096).await.unwrap();
     let commander = Node::new(b, keys.clone(), Service::Search);
-    let publisher = commander.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let publisher = commander.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
     let drive = {
         let stop = stop.clone();
         tokio::spawn(async move {
@@ -235,8 +206,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     // Setup: robot, perception and search services; a raw Zenoh session as the attacker.
     let (a, b) = session_pair().await;
     let keys = Keys::new("faults").unwrap();
-    let stop = CancellationToken::new();
-    let services = spawn_services(&a, &keys, SimOracle::default(), SearchServiceConfig::new(maps()), &stop);
+    let services = spawn_services(&a, &keys, SimOracle::default(), SearchServiceConfig::new(maps()));
     let node = Node::new(b.clone(), keys.clone(), Service::Cli);
     for s in [Service::Robot, Service::Perception, Service::Search] {
         node.wait_for(s, Duration::from_secs(10)).await.unwrap();
@@ -246,15 +216,15 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     // Fault: on every key, garbage without an attachment, a valid message from a future wire
     // version, a message of the wrong kind, and truncated bytes.
     let pubsub = [
-        keys.robot_state(),
-        keys.camera(),
-        keys.scan(),
-        keys.cmd_velocity(),
-        keys.cmd_control(),
-        keys.cmd_nav_goal(),
-        keys.mission_status(),
-        keys.mission_events(),
-        keys.health(Service::Robot),
+        keys.robot_state().to_string(),
+        keys.camera().to_string(),
+        keys.scan().to_string(),
+        keys.cmd_velocity().to_string(),
+        keys.cmd_control().to_string(),
+        keys.cmd_nav_goal().to_string(),
+        keys.mission_status().to_string(),
+        keys.mission_events().to_string(),
+        keys.health(Service::Robot).to_string(),
     ];
     let estop = RobotControl::EStop { reason: "attack".into() };
     let wire = encode(&estop, &Meta::new::<RobotControl>("attacker/1", 0)).unwrap();
@@ -276,9 +246,12 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
         }
         // The search and perception serve these two; nobody here serves the operator's or the
         // approach's, so those get no reply at all.
-        for (key, served) in
-            [(keys.svc_mission(), 1), (keys.svc_perception(), 1), (keys.svc_operator(), 0), (keys.svc_approach(), 0)]
-        {
+        for (key, served) in [
+            (keys.svc_mission().to_string(), 1),
+            (keys.svc_perception().to_string(), 1),
+            (keys.svc_operator().to_string(), 0),
+            (keys.svc_approach().to_string(), 0),
+        ] {
             let replies = b.get(key.as_str()).payload(vec![1u8, 2, 3]).timeout(Duration::from_secs(2)).await.unwrap();
             let mut errors = 0;
             while let Ok(r) = replies.recv_async().await {
@@ -332,7 +305,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
         )
         .await;
     assert!(matches!(r, Ok(ref m) if matches!(m.msg, MissionReply::Rejected { .. })), "{r:?}");
-    let control = node.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await.unwrap();
+    let control = node.publisher::<RobotControl>(keys.cmd_control()).await.unwrap();
     let mut state = state;
     within(Duration::from_secs(5), "a real E-stop after the attack", async {
         loop {
@@ -348,7 +321,7 @@ async fn malformed_and_wrong_version_messages_on_every_key_are_rejected_and_coun
     for s in [Service::Robot, Service::Perception, Service::Search] {
         assert!(node.is_alive(s, Duration::from_secs(1)).await, "{s} died");
     }
-    shut_down(&stop, services).await;
+    shut_down(services).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -356,11 +329,10 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     // Setup: the robot near the mom, perception, search; a console on the other session.
     let (a, b) = session_pair().await;
     let keys = Keys::new("faults").unwrap();
-    let stop = CancellationToken::new();
     let oracle = socrates_tests::exact_oracle();
     let mut cfg = SearchServiceConfig::new(maps());
     cfg.operator_timeout = Duration::from_secs(60);
-    let services = spawn_services(&a, &keys, oracle, cfg, &stop);
+    let services = spawn_services(&a, &keys, oracle, cfg);
     let hash = socrates_console::hash_password(socrates_tests::console::PASSWORD).unwrap();
     let first_stop = CancellationToken::new();
     let (url1, first) = spawn_console(&b, &keys, &hash, &first_stop).await;
@@ -422,7 +394,7 @@ async fn a_question_pending_when_the_console_is_lost_is_asked_again_when_a_conso
     assert_eq!(done.false_detections, 0);
     second_stop.cancel();
     within(Duration::from_secs(10), "console shutdown", second).await.unwrap().unwrap();
-    shut_down(&stop, services).await;
+    shut_down(services).await;
 }
 
 // ------------------------------------------------------------------ whole missions under faults

@@ -100,7 +100,7 @@ async fn sim_frames_and_real_photos_are_answered_through_zenoh() {
     assert!(g[0].as_ref().unwrap().as_ref().unwrap().looking_at_robot, "the astronaut faces the camera");
 
     // Garbage: an error reply, and the service still answers afterwards.
-    let replies = b.get(keys.svc_perception()).payload(vec![9u8; 30]).timeout(T).await.unwrap();
+    let replies = b.get(keys.svc_perception().key()).payload(vec![9u8; 30]).timeout(T).await.unwrap();
     let r = within(T, "error reply", replies.recv_async()).await.unwrap();
     assert!(r.result().is_err());
     let PerceptionReply::Caption(c) =

@@ -15,7 +15,7 @@ use socrates_proto::{
     Twist2D, VelocityCommand,
 };
 use socrates_robot::RobotConfig;
-use socrates_runtime::{CancellationToken, Latest, Node, Qos, Received, Subscriber};
+use socrates_runtime::{CancellationToken, Latest, Node, Received, Subscriber};
 use socrates_sim::{SimConfig, SimRobot, SimWorld};
 use socrates_tests::{eventually, session_pair, within};
 
@@ -37,6 +37,11 @@ async fn rig() -> Rig {
 
 /// [`rig`] with the simulated world changed first (people added, say).
 async fn rig_with(change: impl FnOnce(&mut SimWorld)) -> Rig {
+    rig_configured(change, RobotConfig::default()).await
+}
+
+/// [`rig_with`] with a robot service configured by `config`.
+async fn rig_configured(change: impl FnOnce(&mut SimWorld), config: RobotConfig) -> Rig {
     let (a, b) = session_pair().await;
     let keys = Keys::new("test").unwrap();
     let mut cfg = SimConfig::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps/house"));
@@ -47,8 +52,7 @@ async fn rig_with(change: impl FnOnce(&mut SimWorld)) -> Rig {
     change(&mut world);
     let backend = SimRobot::with_world(Arc::new(world), start).unwrap();
     let shutdown = CancellationToken::new();
-    let service =
-        tokio::spawn(socrates_robot::run(a.clone(), keys.clone(), backend, RobotConfig::default(), shutdown.clone()));
+    let service = tokio::spawn(socrates_robot::run(a.clone(), keys.clone(), backend, config, shutdown.clone()));
     let node = Node::new(b, keys.clone(), Service::Cli);
     within(T, "robot liveliness", node.wait_for(Service::Robot, T)).await.unwrap();
     let mut state = node.latest::<RobotState>(keys.robot_state()).await.unwrap();
@@ -76,7 +80,7 @@ fn fwd(vx: f64) -> VelocityCommand {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn commands_move_the_robot_and_the_deadman_stops_it() {
     let rig = rig().await;
-    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity()).await.unwrap();
     let x0 = rig.pose().x;
     let mut states = rig.node.subscriber::<RobotState>(rig.keys.robot_state(), 1024).await.unwrap();
     // Drive at 0.5 m/s for about a second, sending at 10 Hz.
@@ -117,8 +121,8 @@ async fn commands_move_the_robot_and_the_deadman_stops_it() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn estop_latches_until_reset() {
     let rig = rig().await;
-    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity(), Qos::Command).await.unwrap();
-    let control = rig.node.publisher::<RobotControl>(rig.keys.cmd_control(), Qos::Safety).await.unwrap();
+    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity()).await.unwrap();
+    let control = rig.node.publisher::<RobotControl>(rig.keys.cmd_control()).await.unwrap();
     control.put(&RobotControl::EStop { reason: "test".into() }).await.unwrap();
     eventually(T, "E-stop to latch", || rig.now().estopped).await;
     let x0 = rig.pose().x;
@@ -193,9 +197,13 @@ async fn malformed_commands_are_refused_counted_and_the_service_keeps_running() 
     let nan_payload = bincode::serde::encode_to_vec(nan, bincode::config::standard()).unwrap();
     let x0 = rig.pose().x;
     for _ in 0..20 {
-        session.put(rig.keys.cmd_velocity(), vec![0xff; 40]).await.unwrap();
-        session.put(rig.keys.cmd_velocity(), nan_payload.clone()).attachment(good.attachment.clone()).await.unwrap();
-        session.put(rig.keys.cmd_control(), vec![7u8; 3]).attachment(good.attachment.clone()).await.unwrap();
+        session.put(rig.keys.cmd_velocity().key(), vec![0xff; 40]).await.unwrap();
+        session
+            .put(rig.keys.cmd_velocity().key(), nan_payload.clone())
+            .attachment(good.attachment.clone())
+            .await
+            .unwrap();
+        session.put(rig.keys.cmd_control().key(), vec![7u8; 3]).attachment(good.attachment.clone()).await.unwrap();
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     assert_eq!(rig.pose().x, x0, "garbage must not move the robot");
@@ -210,7 +218,7 @@ async fn malformed_commands_are_refused_counted_and_the_service_keeps_running() 
     .await;
     assert_eq!(h.state, HealthState::Ready);
     // Still serving: a good command moves it.
-    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let cmd = rig.node.publisher::<VelocityCommand>(rig.keys.cmd_velocity()).await.unwrap();
     for _ in 0..5 {
         cmd.put(&fwd(0.5)).await.unwrap();
         tokio::time::sleep(Duration::from_millis(100)).await;
@@ -250,7 +258,7 @@ fn drive(rig: &Rig, source: CommandSource, twist: Twist2D, stop: CancellationTok
     let node = rig.node.clone();
     let key = rig.keys.cmd_velocity();
     tokio::spawn(async move {
-        let cmd = node.publisher::<VelocityCommand>(key, Qos::Command).await.unwrap();
+        let cmd = node.publisher::<VelocityCommand>(key).await.unwrap();
         let mut last = 0;
         while !stop.is_cancelled() {
             last = socrates_proto::now_ns();
@@ -307,14 +315,17 @@ async fn teleop_outranks_navigation_which_drives_again_after_the_hold() {
 
 /// Drives straight at a person standing in the corridor at `speed` and returns the robot's
 /// closest gap to the person's disc and the state when it came to rest.
-async fn drive_at_a_person(speed: f64) -> (f64, RobotState) {
+async fn drive_at_a_person(speed: f64, config: RobotConfig) -> (f64, RobotState) {
     let person_at = Pose2D::new(7.5, 6.75, std::f64::consts::PI);
-    let rig = rig_with(|world| {
-        let mut person = world.people[0].clone();
-        person.id = "in-the-way".into();
-        person.pose = person_at;
-        world.people.push(person);
-    })
+    let rig = rig_configured(
+        |world| {
+            let mut person = world.people[0].clone();
+            person.id = "in-the-way".into();
+            person.pose = person_at;
+            world.people.push(person);
+        },
+        config,
+    )
     .await;
     let radius = socrates_map::ROBOT_RADIUS_M + socrates_sim::PERSON_RADIUS_M;
     let mut states = rig.node.subscriber::<RobotState>(rig.keys.robot_state(), 4096).await.unwrap();
@@ -343,7 +354,7 @@ async fn drive_at_a_person(speed: f64) -> (f64, RobotState) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn driven_at_a_person_the_robot_stops_short_at_walking_and_running_speed() {
     for speed in [0.5, 1.0] {
-        let (closest, rest) = drive_at_a_person(speed).await;
+        let (closest, rest) = drive_at_a_person(speed, RobotConfig::default()).await;
         println!("at {speed} m/s: closest gap {closest:.3} m, blocked {:?} m ahead", rest.blocked_m);
         let margin = socrates_robot::collision::CollisionConfig::default().stop_margin_m;
         assert!(closest > 0.0, "at {speed} m/s the robot touched the person (gap {closest:.3} m)");
@@ -355,5 +366,20 @@ async fn driven_at_a_person_the_robot_stops_short_at_walking_and_running_speed()
             "reported {ahead:.3} m ahead, gap {closest:.3}"
         );
         assert!(rest.driver == Some(CommandSource::Navigation), "{rest:?}");
+    }
+}
+
+/// A robot without a laser scanner: the collision monitor works from the camera's depth image
+/// (5 Hz), and the robot still stops short of the person at walking and running speed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_a_laser_the_camera_depth_stops_the_robot_short_of_a_person() {
+    for speed in [0.5, 1.0] {
+        let config = RobotConfig { scan_hz: 0.0, ..RobotConfig::default() };
+        let (closest, rest) = drive_at_a_person(speed, config).await;
+        println!("depth only, at {speed} m/s: closest gap {closest:.3} m, blocked {:?} m ahead", rest.blocked_m);
+        let margin = socrates_robot::collision::CollisionConfig::default().stop_margin_m;
+        assert!(closest >= margin - 0.03, "at {speed} m/s it entered the stop zone (gap {closest:.3} m)");
+        assert!(closest < 0.25, "at {speed} m/s it stopped {closest:.3} m short: further than the monitor needs");
+        assert!(rest.blocked_m.is_some(), "{rest:?}");
     }
 }

@@ -376,7 +376,7 @@ async fn an_e_stop_ends_the_mission_with_the_robots_reason() {
         .await
         .unwrap();
     let mut status = node.subscriber::<MissionStatus>(keys.mission_status(), 512).await.unwrap();
-    let control = node.publisher::<RobotControl>(keys.cmd_control(), socrates_runtime::Qos::Safety).await.unwrap();
+    let control = node.publisher::<RobotControl>(keys.cmd_control()).await.unwrap();
     assert!(matches!(
         command(&node, &keys, MissionCommand::Start(mom_request("e1"))).await,
         MissionReply::Accepted { .. }

@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use socrates_proto::{CommandSource, Keys, Meta, MissionCommand, MissionReply, Service, Twist2D, VelocityCommand};
-use socrates_runtime::{Node, Qos, QueryError};
+use socrates_runtime::{Node, QueryError};
 use socrates_tests::{eventually, init_tracing, session_pair, within};
 
 const T: Duration = Duration::from_secs(5);
@@ -25,7 +25,7 @@ async fn typed_pub_sub_carries_sequence_source_and_trace_context() {
     let (a, b) = session_pair().await;
     let (na, nb) = (Node::new(a, keys(), Service::Search), Node::new(b, keys(), Service::Robot));
     let mut sub = nb.subscriber::<VelocityCommand>(keys().cmd_velocity(), 16).await.unwrap();
-    let publisher = na.publisher::<VelocityCommand>(keys().cmd_velocity(), Qos::Command).await.unwrap();
+    let publisher = na.publisher::<VelocityCommand>(keys().cmd_velocity()).await.unwrap();
 
     let span = tracing::info_span!("test_send");
     let sent_trace = {
@@ -78,10 +78,10 @@ async fn malformed_and_wrong_version_samples_are_rejected_and_counted() {
     within(T, "a valid sample delivered and the bad ones counted", async {
         let mut delivered = false;
         loop {
-            a.put(keys().cmd_velocity(), vec![0xde, 0xad]).await.unwrap(); // no attachment
-            a.put(keys().cmd_velocity(), good.payload.clone()).attachment(old_version.clone()).await.unwrap();
-            a.put(keys().cmd_velocity(), trailing.clone()).attachment(good.attachment.clone()).await.unwrap();
-            a.put(keys().cmd_velocity(), good.payload.clone()).attachment(good.attachment.clone()).await.unwrap();
+            a.put(keys().cmd_velocity().key(), vec![0xde, 0xad]).await.unwrap(); // no attachment
+            a.put(keys().cmd_velocity().key(), good.payload.clone()).attachment(old_version.clone()).await.unwrap();
+            a.put(keys().cmd_velocity().key(), trailing.clone()).attachment(good.attachment.clone()).await.unwrap();
+            a.put(keys().cmd_velocity().key(), good.payload.clone()).attachment(good.attachment.clone()).await.unwrap();
             while let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
                 assert_eq!(r.msg, cmd(0.5), "only the valid sample is delivered");
                 delivered = true;
@@ -128,7 +128,7 @@ async fn queries_round_trip_and_bad_requests_get_error_replies() {
     assert_eq!(reply.msg, MissionReply::Accepted { mission_id: "m-1".into() });
 
     // A request that does not decode gets an error reply, and the server keeps serving.
-    let replies = nb.session().get(keys().svc_mission()).payload(vec![1u8, 2, 3]).timeout(T).await.unwrap();
+    let replies = nb.session().get(keys().svc_mission().key()).payload(vec![1u8, 2, 3]).timeout(T).await.unwrap();
     let r = within(T, "error reply", replies.recv_async()).await.unwrap();
     let err = r.result().expect_err("garbage must be refused");
     assert!(String::from_utf8_lossy(&err.payload().to_bytes()).contains("rejected"));

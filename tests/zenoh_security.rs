@@ -24,7 +24,7 @@ use socrates_proto::{
     CommandSource, HealthState, Keys, RobotControl, RobotState, Service, ServiceHealth, Twist2D, VelocityCommand,
 };
 use socrates_robot::RobotConfig;
-use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Qos, Secret};
+use socrates_runtime::{CancellationToken, CommonArgs, Mode, Node, Secret};
 use socrates_sim::{SimConfig, SimRobot};
 use socrates_tests::{free_port, within};
 use zenoh::query::{ConsolidationMode, QueryTarget};
@@ -153,8 +153,8 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
     // ...but its velocity commands and E-stops never reach the robot.
     let forward = VelocityCommand::new(CommandSource::Navigation, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 300);
     let start = odometer();
-    let perception_cmd = perception.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
-    let perception_ctl = perception.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await.unwrap();
+    let perception_cmd = perception.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
+    let perception_ctl = perception.publisher::<RobotControl>(keys.cmd_control()).await.unwrap();
     for _ in 0..30 {
         perception_cmd.put(&forward).await.unwrap();
         perception_ctl.put(&RobotControl::EStop { reason: "perception".into() }).await.unwrap();
@@ -165,7 +165,7 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
     assert!(!s.estopped, "perception E-stopped the robot");
 
     // The search (a mission service) moves it.
-    let search_cmd = search.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let search_cmd = search.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
     for _ in 0..30 {
         search_cmd.put(&forward).await.unwrap();
         tokio::time::sleep(Duration::from_millis(50)).await;
@@ -180,7 +180,7 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
         keys.clone(),
         Service::Console,
     );
-    let forger = console.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await.unwrap();
+    let forger = console.publisher::<RobotState>(keys.robot_state()).await.unwrap();
     let mut forged = s.clone();
     forged.backend = "forged".into();
     for _ in 0..10 {
@@ -201,7 +201,7 @@ async fn unauthenticated_sessions_are_refused_and_perception_cannot_move_the_rob
         keys.clone(),
         Service::Robot,
     );
-    let control = honest.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await.unwrap();
+    let control = honest.publisher::<RobotState>(keys.robot_state()).await.unwrap();
     let mut marked = s.clone();
     marked.backend = "control".into();
     within(Duration::from_secs(10), "a robot-role publication through the router", async {
@@ -278,22 +278,22 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
 
     // The table names every key the system uses, once.
     let mut used = vec![
-        keys.robot_state(),
-        keys.camera(),
-        keys.scan(),
-        keys.cmd_velocity(),
-        keys.cmd_control(),
-        keys.cmd_nav_goal(),
-        keys.mission_status(),
-        keys.mission_events(),
-        keys.svc_perception(),
-        keys.svc_mission(),
-        keys.svc_approach(),
-        keys.svc_operator(),
+        keys.robot_state().to_string(),
+        keys.camera().to_string(),
+        keys.scan().to_string(),
+        keys.cmd_velocity().to_string(),
+        keys.cmd_control().to_string(),
+        keys.cmd_nav_goal().to_string(),
+        keys.mission_status().to_string(),
+        keys.mission_events().to_string(),
+        keys.svc_perception().to_string(),
+        keys.svc_mission().to_string(),
+        keys.svc_approach().to_string(),
+        keys.svc_operator().to_string(),
     ];
     for s in Service::ALL {
         used.push(keys.alive(s));
-        used.push(keys.health(s));
+        used.push(keys.health(s).to_string());
     }
     let documented: BTreeSet<String> = table.iter().map(|r| full(&r.key)).collect();
     assert_eq!(documented.len(), table.len(), "a key is in the table twice");
@@ -343,8 +343,8 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
         .unwrap();
     let robot_speaker = &speakers[0].1;
     within(Duration::from_secs(10), "the robot's state reaching the observer", async {
-        while !seen.lock().unwrap().contains(&(keys.robot_state(), "robot".to_owned())) {
-            robot_speaker.put(keys.robot_state(), "robot").await.unwrap();
+        while !seen.lock().unwrap().contains(&(keys.robot_state().to_string(), "robot".to_owned())) {
+            robot_speaker.put(keys.robot_state().key(), "robot").await.unwrap();
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     })
@@ -414,7 +414,7 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
     // Positive control: the search's query reaches perception's queryable through the router.
     let search = speakers[2].1.clone();
     within(Duration::from_secs(10), "perception answering the search", async {
-        while !ask(search.clone(), keys.svc_perception()).await.contains("perception") {}
+        while !ask(search.clone(), keys.svc_perception().to_string()).await.contains("perception") {}
     })
     .await;
     let mut asked = tokio::task::JoinSet::new();

@@ -13,8 +13,19 @@
 //! | `health` | [`ServiceHealth`](crate::ServiceHealth) per service | pub/sub |
 //!
 //! User text (appearance, clue) never appears in a key: it travels in payloads.
+//!
+//! A pub/sub key comes as a [`Topic<M>`] (its message type and [`Qos`]) and a query key as an
+//! [`Rpc<Req, Rep>`], so a call site cannot pair a key with the wrong message type or send
+//! E-stops with the congestion control of camera frames.
 
 use std::fmt;
+use std::marker::PhantomData;
+
+use crate::messages::{
+    ApproachCommand, ApproachReply, CameraFrame, LaserScan, MissionCommand, MissionEvent, MissionReply, MissionStatus,
+    NavGoal, OperatorAnswer, OperatorQuestion, PerceptionReply, PerceptionRequest, RobotControl, RobotState,
+    ServiceHealth, VelocityCommand,
+};
 
 /// First chunk of every key.
 pub const ROOT: &str = "socrates";
@@ -32,6 +43,107 @@ fn check_chunk(name: &str) -> Result<(), InvalidName> {
         Ok(())
     } else {
         Err(InvalidName(name.to_owned()))
+    }
+}
+
+/// How a topic's samples travel; the runtime maps it to Zenoh congestion control and priority.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Qos {
+    /// Block when congested: state and events.
+    Reliable,
+    /// Drop when congested, latest wins: camera frames and scans.
+    Sensor,
+    /// Block, high priority, express (no batching): velocity commands.
+    Command,
+    /// Block, real-time priority, express: E-stop.
+    Safety,
+}
+
+/// A pub/sub key expression that carries its message type `M` and its [`Qos`].
+pub struct Topic<M> {
+    key: String,
+    qos: Qos,
+    _message: PhantomData<fn() -> M>,
+}
+
+impl<M> Topic<M> {
+    /// A topic outside [`Keys`] (a test's private key, a bridge): the caller names the type.
+    pub fn new(key: impl Into<String>, qos: Qos) -> Self {
+        Self { key: key.into(), qos, _message: PhantomData }
+    }
+    /// The key expression.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+    /// How its samples travel.
+    pub fn qos(&self) -> Qos {
+        self.qos
+    }
+}
+
+// By hand: a derive would ask `M: Clone` / `M: Debug` / `M: PartialEq`.
+impl<M> Clone for Topic<M> {
+    fn clone(&self) -> Self {
+        Self::new(self.key.clone(), self.qos)
+    }
+}
+
+impl<M> fmt::Debug for Topic<M> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Topic({}, {:?})", self.key, self.qos)
+    }
+}
+
+impl<M> fmt::Display for Topic<M> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.key)
+    }
+}
+
+impl<M> PartialEq<&str> for Topic<M> {
+    fn eq(&self, other: &&str) -> bool {
+        self.key == *other
+    }
+}
+
+/// A query key expression: requests of type `Req` answered with `Rep`.
+pub struct Rpc<Req, Rep> {
+    key: String,
+    _messages: PhantomData<fn(Req) -> Rep>,
+}
+
+impl<Req, Rep> Rpc<Req, Rep> {
+    /// A queryable outside [`Keys`] (a test's private key): the caller names the types.
+    pub fn new(key: impl Into<String>) -> Self {
+        Self { key: key.into(), _messages: PhantomData }
+    }
+    /// The key expression.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+impl<Req, Rep> Clone for Rpc<Req, Rep> {
+    fn clone(&self) -> Self {
+        Self::new(self.key.clone())
+    }
+}
+
+impl<Req, Rep> fmt::Debug for Rpc<Req, Rep> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Rpc({})", self.key)
+    }
+}
+
+impl<Req, Rep> fmt::Display for Rpc<Req, Rep> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.key)
+    }
+}
+
+impl<Req, Rep> PartialEq<&str> for Rpc<Req, Rep> {
+    fn eq(&self, other: &&str) -> bool {
+        self.key == *other
     }
 }
 
@@ -98,75 +210,75 @@ impl Keys {
 
     /// [`RobotState`](crate::RobotState), published by `robot` at ≥ 20 Hz; read by search,
     /// approach, console and CLI tools.
-    pub fn robot_state(&self) -> String {
-        self.key("state/robot")
+    pub fn robot_state(&self) -> Topic<RobotState> {
+        Topic::new(self.key("state/robot"), Qos::Reliable)
     }
 
     /// [`CameraFrame`](crate::CameraFrame), published by `robot` at a few Hz (congestion
     /// `Drop`: latest wins); read by search, approach and console.
-    pub fn camera(&self) -> String {
-        self.key("sensor/camera")
+    pub fn camera(&self) -> Topic<CameraFrame> {
+        Topic::new(self.key("sensor/camera"), Qos::Sensor)
     }
 
     /// [`LaserScan`](crate::LaserScan), published by `robot` at 10 Hz; read by search
     /// (frontier exploration) and console.
-    pub fn scan(&self) -> String {
-        self.key("sensor/scan")
+    pub fn scan(&self) -> Topic<LaserScan> {
+        Topic::new(self.key("sensor/scan"), Qos::Sensor)
     }
 
     /// [`VelocityCommand`](crate::VelocityCommand), published by search/approach/teleop
     /// (priority `InteractiveHigh`, express); read only by `robot`.
-    pub fn cmd_velocity(&self) -> String {
-        self.key("cmd/velocity")
+    pub fn cmd_velocity(&self) -> Topic<VelocityCommand> {
+        Topic::new(self.key("cmd/velocity"), Qos::Command)
     }
 
     /// [`RobotControl`](crate::RobotControl) (E-stop, reset), published by the console, CLI and
     /// any safety monitor (priority `RealTime`); read only by `robot`. Bypasses every planner.
-    pub fn cmd_control(&self) -> String {
-        self.key("cmd/control")
+    pub fn cmd_control(&self) -> Topic<RobotControl> {
+        Topic::new(self.key("cmd/control"), Qos::Safety)
     }
 
     /// [`NavGoal`](crate::NavGoal) for the CLI `goto` controller.
-    pub fn cmd_nav_goal(&self) -> String {
-        self.key("cmd/nav_goal")
+    pub fn cmd_nav_goal(&self) -> Topic<NavGoal> {
+        Topic::new(self.key("cmd/nav_goal"), Qos::Command)
     }
 
     /// [`MissionStatus`](crate::MissionStatus), published by search/approach; read by console.
-    pub fn mission_status(&self) -> String {
-        self.key("state/mission")
+    pub fn mission_status(&self) -> Topic<MissionStatus> {
+        Topic::new(self.key("state/mission"), Qos::Reliable)
     }
 
     /// [`MissionEvent`](crate::MissionEvent), published by every mission service; read by
     /// console and the mission log.
-    pub fn mission_events(&self) -> String {
-        self.key("state/events")
+    pub fn mission_events(&self) -> Topic<MissionEvent> {
+        Topic::new(self.key("state/events"), Qos::Reliable)
     }
 
     /// Queryable of the perception service: [`PerceptionRequest`](crate::PerceptionRequest) →
     /// [`PerceptionReply`](crate::PerceptionReply). Perception is shared by all robots on a
     /// network, but it is addressed per robot so a workstation can serve several.
-    pub fn svc_perception(&self) -> String {
-        self.key("svc/perception")
+    pub fn svc_perception(&self) -> Rpc<PerceptionRequest, PerceptionReply> {
+        Rpc::new(self.key("svc/perception"))
     }
 
     /// Queryable of the mission service: [`MissionCommand`](crate::MissionCommand) →
     /// [`MissionReply`](crate::MissionReply).
-    pub fn svc_mission(&self) -> String {
-        self.key("svc/mission")
+    pub fn svc_mission(&self) -> Rpc<MissionCommand, MissionReply> {
+        Rpc::new(self.key("svc/mission"))
     }
 
     /// Queryable of the approach service: [`ApproachCommand`](crate::ApproachCommand) →
     /// [`ApproachReply`](crate::ApproachReply). `Start` is answered when the approach ends
     /// (an action: the caller waits with a long timeout and may `Cancel` meanwhile).
-    pub fn svc_approach(&self) -> String {
-        self.key("svc/approach")
+    pub fn svc_approach(&self) -> Rpc<ApproachCommand, ApproachReply> {
+        Rpc::new(self.key("svc/approach"))
     }
 
     /// Queryable answered by operators (console, CLI prompt, sim operator):
     /// [`OperatorQuestion`](crate::OperatorQuestion) → [`OperatorAnswer`](crate::OperatorAnswer).
     /// Several consoles may be declared; the asker takes the first reply only.
-    pub fn svc_operator(&self) -> String {
-        self.key("svc/operator")
+    pub fn svc_operator(&self) -> Rpc<OperatorQuestion, OperatorAnswer> {
+        Rpc::new(self.key("svc/operator"))
     }
 
     /// Liveliness token of `service`.
@@ -180,13 +292,13 @@ impl Keys {
     }
 
     /// [`ServiceHealth`](crate::ServiceHealth) of `service`.
-    pub fn health(&self, service: Service) -> String {
-        self.key(&format!("health/{}", service.name()))
+    pub fn health(&self, service: Service) -> Topic<ServiceHealth> {
+        Topic::new(self.key(&format!("health/{}", service.name())), Qos::Reliable)
     }
 
     /// Key expression matching every health topic of this robot.
-    pub fn health_all(&self) -> String {
-        self.key("health/*")
+    pub fn health_all(&self) -> Topic<ServiceHealth> {
+        Topic::new(self.key("health/*"), Qos::Reliable)
     }
 
     /// Key expression matching every key of this robot (for monitors and fault injection).

@@ -15,7 +15,7 @@ pub mod keys;
 pub mod messages;
 
 pub use codec::{decode, encode, DecodeError, EncodeError, Encoded, Message, Meta, WIRE_VERSION};
-pub use keys::{Keys, Service};
+pub use keys::{Keys, Qos, Rpc, Service, Topic};
 pub use messages::*;
 
 /// Wall-clock time, nanoseconds since the Unix epoch (0 if the clock is before 1970).

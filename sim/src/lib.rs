@@ -3,16 +3,19 @@
 //!   RGB-D camera, a planar laser), a [`socrates_robot::RobotBackend`] the robot service drives;
 //! - [`oracle`]: the simulator-oracle perception backend (ground truth through a noise model);
 //! - [`fast`]: the fast-forward mission platform (planned motion that takes no time);
-//! - [`eval`]: the paper's search benchmark (SR, SPL, SPF, #FD) over it.
+//! - [`eval`]: the paper's search benchmark (SR, SPL, SPF, #FD) over it;
+//! - [`launch`]: services in one process, started and stopped together (`socrates run`, tests).
 //!
 //! The services do not depend on this crate; the `socrates` binary and the tests put the two
 //! together.
 
 pub mod eval;
 pub mod fast;
+pub mod launch;
 pub mod oracle;
 pub mod world;
 
 pub use fast::{people_planner, FastSim};
+pub use launch::{Launch, LaunchError};
 pub use oracle::{OracleNoise, SimOracle, SIM_HALF_FOV_RAD};
 pub use world::{SimConfig, SimPerson, SimRobot, SimWorld, PERSON_RADIUS_M};

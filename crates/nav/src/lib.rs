@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use socrates_map::{path_length, AnnotatedMap, GridPlanner, PlanError, ROBOT_RADIUS_M};
 use socrates_proto::{CommandSource, Keys, LaserScan, Pose2D, RobotState, Twist2D, VelocityCommand};
-use socrates_runtime::{CancellationToken, Latest, Node, Publisher, Qos, RuntimeError};
+use socrates_runtime::{CancellationToken, Latest, Node, Publisher, RuntimeError};
 
 /// Follower gains and limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -219,7 +219,7 @@ impl Navigator {
     pub async fn new(node: &Node, keys: &Keys, map: std::sync::Arc<AnnotatedMap>) -> Result<Self, NavError> {
         let state = node.latest::<RobotState>(keys.robot_state()).await?;
         let scan = node.latest::<LaserScan>(keys.scan()).await?;
-        let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await?;
+        let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity()).await?;
         Ok(Self { state, scan, cmd, map, follower: FollowerConfig::default(), plan_radius_m: PLAN_RADIUS_M })
     }
 

@@ -36,45 +36,45 @@ impl std::fmt::Debug for Secret {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct CommonArgs {
     /// A Zenoh configuration file (JSON5), e.g. one of `deploy/zenoh/*.json5`.
-    #[arg(short, long, env = "SOCRATES_ZENOH_CONFIG", global = true)]
+    #[arg(short, long, env = "SOCRATES_ZENOH_CONFIG")]
     pub config: Option<PathBuf>,
     /// Zenoh mode.
-    #[arg(short, long, value_enum, env = "SOCRATES_ZENOH_MODE", global = true)]
+    #[arg(short, long, value_enum, env = "SOCRATES_ZENOH_MODE")]
     pub mode: Option<Mode>,
     /// Endpoints to connect to, e.g. `tcp/192.168.1.10:7447` (repeat, or comma-separate in the
     /// environment variable).
-    #[arg(short = 'e', long, env = "SOCRATES_CONNECT", value_delimiter = ',', global = true)]
+    #[arg(short = 'e', long, env = "SOCRATES_CONNECT", value_delimiter = ',')]
     pub connect: Vec<String>,
     /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
-    #[arg(short, long, env = "SOCRATES_LISTEN", value_delimiter = ',', global = true)]
+    #[arg(short, long, env = "SOCRATES_LISTEN", value_delimiter = ',')]
     pub listen: Vec<String>,
     /// Turn Zenoh multicast scouting on. Off by default: it does not cross Docker bridges or
     /// routed networks, and a stray session should not join a live robot's network by accident.
-    #[arg(long, global = true)]
+    #[arg(long)]
     pub multicast_scouting: bool,
     /// Any other Zenoh setting as `KEY:VALUE` with a JSON5 value, e.g.
     /// `--cfg 'transport/link/tx/lease:3000'` (repeatable; applied last).
-    #[arg(long = "cfg", value_name = "KEY:VALUE", global = true)]
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
     pub cfg: Vec<String>,
     /// User name for Zenoh authentication (a role of `deploy/make-secrets.sh`: robot,
     /// perception, search, approach, console, cli). The password comes from
     /// `SOCRATES_ZENOH_PASSWORD` or `--zenoh-password-file`, never the command line.
-    #[arg(long, env = "SOCRATES_ZENOH_USER", global = true)]
+    #[arg(long, env = "SOCRATES_ZENOH_USER")]
     pub zenoh_user: Option<String>,
     /// A file holding the Zenoh password (first line).
-    #[arg(long, env = "SOCRATES_ZENOH_PASSWORD_FILE", global = true)]
+    #[arg(long, env = "SOCRATES_ZENOH_PASSWORD_FILE")]
     pub zenoh_password_file: Option<PathBuf>,
     /// The Zenoh password (environment only, so it never shows in a process list).
     #[arg(skip = std::env::var("SOCRATES_ZENOH_PASSWORD").ok().map(Secret))]
     pub zenoh_password: Option<Secret>,
     /// CA certificate that signed the router's TLS certificate (for `tls/` endpoints).
-    #[arg(long, env = "SOCRATES_ZENOH_TLS_CA", global = true)]
+    #[arg(long, env = "SOCRATES_ZENOH_TLS_CA")]
     pub tls_ca: Option<PathBuf>,
     /// Name of the robot whose keys to use (`socrates/<robot>/...`).
-    #[arg(long, env = "SOCRATES_ROBOT", default_value = "sim", global = true)]
+    #[arg(long, env = "SOCRATES_ROBOT", default_value = "sim")]
     pub robot: String,
     /// Export traces over OTLP/HTTP to this collector, e.g. `http://127.0.0.1:4318`.
-    #[arg(long, env = "OTEL_EXPORTER_OTLP_ENDPOINT", global = true)]
+    #[arg(long, env = "OTEL_EXPORTER_OTLP_ENDPOINT")]
     pub otlp_endpoint: Option<String>,
 }
 

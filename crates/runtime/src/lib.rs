@@ -5,20 +5,24 @@
 //! - [`Node`]: typed publishers, subscribers, queryables and queries that apply the codec and
 //!   the metadata attachment (trace context included); liveliness and health.
 //! - [`telemetry`]: `tracing` set-up with optional OTLP export.
+//! - [`SingleGoalServer`]: one goal (a mission, an approach) at a time, cancel by id.
 //! - [`shutdown_signal`]: a cancellation token cancelled by Ctrl-C or SIGTERM.
 //!
 //! A service is a library function `run(session, config, shutdown)`; binaries only parse
 //! arguments and call it, so tests and `socrates run` can start services in one process.
 
 mod args;
+pub mod goal;
 mod node;
 pub mod telemetry;
 
 pub use args::{CommonArgs, Mode, Secret};
+pub use goal::{GoalError, GoalHandle, SingleGoalServer};
 pub use node::{
-    AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, Qos, QueryError, Queryable, Received,
+    AliveWatcher, HealthReporter, IncomingQuery, Latest, Node, Publisher, QueryError, Queryable, Received,
     ServiceLifecycle, Subscriber, HEALTH_PERIOD,
 };
+pub use socrates_proto::{Qos, Rpc, Topic};
 pub use tokio_util::sync::CancellationToken;
 
 /// Failures of the shared runtime.

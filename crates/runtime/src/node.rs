@@ -7,7 +7,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use socrates_proto::{decode, encode, DecodeError, HealthState, Keys, Message, Meta, Service, ServiceHealth};
+use socrates_proto::{
+    decode, encode, DecodeError, HealthState, Keys, Message, Meta, Qos, Rpc, Service, ServiceHealth, Topic,
+};
 use tokio::sync::{mpsc, watch};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::{ConsolidationMode, QueryTarget};
@@ -22,19 +24,6 @@ pub const ALIVE_POLL: Duration = Duration::from_secs(1);
 
 fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> RuntimeError + '_ {
     move |e| RuntimeError::Zenoh(format!("{what}: {e}"))
-}
-
-/// Quality of service for a publisher.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Qos {
-    /// Block when congested (default): state and events.
-    Reliable,
-    /// Drop when congested, latest wins: camera frames and scans.
-    Sensor,
-    /// Block, high priority, express (no batching): velocity commands.
-    Command,
-    /// Block, real-time priority, express: E-stop.
-    Safety,
 }
 
 /// One service's handle on the Zenoh network.
@@ -95,10 +84,10 @@ impl Node {
         self.rejected.load(Ordering::Relaxed)
     }
 
-    /// A typed publisher on `key`.
-    pub async fn publisher<M: Message>(&self, key: String, qos: Qos) -> Result<Publisher<M>, RuntimeError> {
-        let builder = self.session.declare_publisher(key.clone());
-        let builder = match qos {
+    /// A typed publisher on `topic`, with the topic's [`Qos`].
+    pub async fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Publisher<M>, RuntimeError> {
+        let builder = self.session.declare_publisher(topic.key().to_owned());
+        let builder = match topic.qos() {
             Qos::Reliable => builder.congestion_control(CongestionControl::Block),
             Qos::Sensor => builder.congestion_control(CongestionControl::Drop).priority(Priority::DataLow),
             Qos::Command => {
@@ -112,19 +101,19 @@ impl Node {
         Ok(Publisher { inner, source_id: self.source_id.clone(), seq: AtomicU64::new(0), _m: PhantomData })
     }
 
-    /// A typed subscriber on `key` that queues up to `capacity` messages (older ones are kept,
+    /// A typed subscriber on `topic` that queues up to `capacity` messages (older ones are kept,
     /// newer ones dropped and counted when the queue is full). Invalid messages are rejected,
     /// logged and counted, never delivered.
     pub async fn subscriber<M: Message + Send + 'static>(
         &self,
-        key: String,
+        topic: Topic<M>,
         capacity: usize,
     ) -> Result<Subscriber<M>, RuntimeError> {
         let (tx, rx) = mpsc::channel(capacity.max(1));
         let rejected = self.rejected.clone();
         let inner = self
             .session
-            .declare_subscriber(key)
+            .declare_subscriber(topic.key().to_owned())
             .callback(move |sample| {
                 if let Some(r) = decode_sample::<M>(&sample, &rejected) {
                     if tx.try_send(r).is_err() {
@@ -138,12 +127,12 @@ impl Node {
     }
 
     /// A subscriber that keeps only the latest message (camera frames, robot state).
-    pub async fn latest<M: Message + Send + Sync + 'static>(&self, key: String) -> Result<Latest<M>, RuntimeError> {
+    pub async fn latest<M: Message + Send + Sync + 'static>(&self, topic: Topic<M>) -> Result<Latest<M>, RuntimeError> {
         let (tx, rx) = watch::channel(None);
         let rejected = self.rejected.clone();
         let inner = self
             .session
-            .declare_subscriber(key)
+            .declare_subscriber(topic.key().to_owned())
             .callback(move |sample| {
                 if let Some(r) = decode_sample::<M>(&sample, &rejected) {
                     tx.send_replace(Some(Arc::new(r)));
@@ -156,7 +145,11 @@ impl Node {
 
     /// A typed queryable: requests of kind `Req`, replies of kind `Rep`. Malformed requests are
     /// answered with an error reply (and counted) and never delivered.
-    pub async fn queryable<Req, Rep>(&self, key: String, capacity: usize) -> Result<Queryable<Req, Rep>, RuntimeError>
+    pub async fn queryable<Req, Rep>(
+        &self,
+        rpc: Rpc<Req, Rep>,
+        capacity: usize,
+    ) -> Result<Queryable<Req, Rep>, RuntimeError>
     where
         Req: Message + Send + 'static,
         Rep: Message + 'static,
@@ -166,7 +159,7 @@ impl Node {
         let source_id = self.source_id.clone();
         let inner = self
             .session
-            .declare_queryable(key)
+            .declare_queryable(rpc.key().to_owned())
             .callback(move |mut query| {
                 let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
                 let attachment = query.attachment().map(|a| a.to_bytes().into_owned());
@@ -196,21 +189,21 @@ impl Node {
         Ok(Queryable { rx, _inner: inner })
     }
 
-    /// Sends `req` to the queryable(s) on `key` and returns the first valid reply.
+    /// Sends `req` to the queryable(s) of `rpc` and returns the first valid reply.
     pub async fn query<Req: Message, Rep: Message>(
         &self,
-        key: String,
+        rpc: Rpc<Req, Rep>,
         req: &Req,
         timeout: Duration,
     ) -> Result<Received<Rep>, QueryError> {
-        self.query_with_target(key, req, timeout, QueryTarget::BestMatching).await
+        self.query_with_target(rpc, req, timeout, QueryTarget::BestMatching).await
     }
 
     /// As [`Node::query`], sending to every matching queryable (operator questions go to every
     /// console; the first answer counts).
     pub async fn query_with_target<Req: Message, Rep: Message>(
         &self,
-        key: String,
+        rpc: Rpc<Req, Rep>,
         req: &Req,
         timeout: Duration,
         target: QueryTarget,
@@ -220,7 +213,7 @@ impl Node {
         let wire = encode(req, &meta).map_err(|e| QueryError::Encode(e.to_string()))?;
         let replies = self
             .session
-            .get(key)
+            .get(rpc.key().to_owned())
             .payload(wire.payload)
             .attachment(wire.attachment)
             .target(target)
@@ -342,7 +335,7 @@ impl Node {
         period: Duration,
         shutdown: tokio_util::sync::CancellationToken,
     ) -> Result<HealthReporter, RuntimeError> {
-        let publisher = self.publisher::<ServiceHealth>(self.keys.health(self.service), Qos::Reliable).await?;
+        let publisher = self.publisher::<ServiceHealth>(self.keys.health(self.service)).await?;
         let (tx, mut rx) = watch::channel((HealthState::Starting, String::new()));
         let node = self.clone();
         tokio::spawn(async move {

@@ -13,7 +13,7 @@ use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, ApproachResult, CommandSource, Keys, MissionEvent,
     Pose2D, RobotState, Service, Severity, VelocityCommand,
 };
-use socrates_runtime::{CancellationToken, IncomingQuery, Node, Qos, RuntimeError};
+use socrates_runtime::{CancellationToken, GoalError, GoalHandle, IncomingQuery, Node, RuntimeError, SingleGoalServer};
 use tokio::sync::watch;
 
 use crate::eval::Side;
@@ -42,16 +42,6 @@ impl ApproachServiceConfig {
     }
 }
 
-struct Running {
-    mission_id: String,
-    cancel: CancellationToken,
-    person: watch::Sender<Pose2D>,
-    done: tokio::task::JoinHandle<()>,
-    /// Cancelled by the task just before it replies to its start: from then on the service is
-    /// free (a start that follows the reply must not find it "busy" while the task winds down).
-    ended: CancellationToken,
-}
-
 /// Runs the approach service until `shutdown`. `llm` gives the knowledge-distillation advice;
 /// without it the approach plans on the learned reward alone and says so in its result.
 pub async fn run(
@@ -69,74 +59,67 @@ pub async fn run(
         .ready(if llm.is_some() { "learned reward + LLM advice" } else { "learned reward alone (no LLM configured)" })
         .await?;
     let llm = Arc::new(llm);
-    let mut running: Option<Running> = None;
+    // The control of a running approach: where the person is now.
+    let mut goals = SingleGoalServer::<watch::Sender<Pose2D>>::new();
     loop {
         let q = tokio::select! {
             _ = shutdown.cancelled() => break,
             q = queries.recv() => match q { Some(q) => q, None => break },
         };
-        if running.as_ref().is_some_and(|r| r.done.is_finished() || r.ended.is_cancelled()) {
-            running = None;
-        }
         let span = tracing::info_span!("approach_command");
         q.follow(&span);
         let _g = span.enter();
+        let refused = |e: GoalError| ApproachReply::Rejected { reason: refusal(e) };
         let reply = match q.msg.clone() {
-            ApproachCommand::Start(req) => {
-                if let Some(r) = &running {
-                    ApproachReply::Rejected { reason: format!("busy with mission {}", r.mission_id) }
-                } else {
-                    match load_map(&config, &req.map) {
-                        Err(reason) => ApproachReply::Rejected { reason },
-                        Ok(map) => {
-                            let cancel = shutdown.child_token();
-                            let (person_tx, person_rx) = watch::channel(req.person);
-                            let mission_id = req.mission_id.clone();
-                            let ended = CancellationToken::new();
-                            let task = approach_task(
-                                node.clone(),
-                                keys.clone(),
-                                config.clone(),
-                                map,
-                                learned.clone(),
-                                llm.clone(),
-                                req,
-                                person_rx,
-                                cancel.clone(),
-                                ended.clone(),
-                                q,
-                            );
-                            let done = tokio::spawn(tracing::Instrument::instrument(task, tracing::Span::current()));
-                            running = Some(Running { mission_id, cancel, person: person_tx, done, ended });
-                            continue;
+            ApproachCommand::Start(req) => match goals.check_free().map_err(refused) {
+                Err(busy) => busy,
+                Ok(()) => match load_map(&config, &req.map) {
+                    Err(reason) => ApproachReply::Rejected { reason },
+                    Ok(map) => {
+                        let (person_tx, person_rx) = watch::channel(req.person);
+                        let mission_id = req.mission_id.clone();
+                        let (node, keys, config, learned, llm) =
+                            (node.clone(), keys.clone(), config.clone(), learned.clone(), llm.clone());
+                        // The task answers the start when the approach ends.
+                        let started = goals.start(mission_id, person_tx, move |goal| {
+                            approach_task(node, keys, config, map, learned, llm, req, person_rx, goal, q)
+                        });
+                        match started {
+                            Ok(()) => continue,
+                            Err(e) => {
+                                tracing::warn!("approach start refused after the check: {e}");
+                                continue;
+                            }
                         }
                     }
-                }
-            }
-            ApproachCommand::UpdatePerson { mission_id, person } => match &running {
-                Some(r) if r.mission_id == mission_id => {
-                    r.person.send_replace(person);
-                    ApproachReply::Ok
-                }
-                _ => ApproachReply::Rejected { reason: format!("no approach running for mission {mission_id}") },
+                },
             },
-            ApproachCommand::Cancel { mission_id } => match &running {
-                Some(r) if r.mission_id == mission_id => {
-                    r.cancel.cancel();
+            ApproachCommand::UpdatePerson { mission_id, person } => match goals.get(&mission_id) {
+                Ok(g) => {
+                    g.control.send_replace(person);
                     ApproachReply::Ok
                 }
-                _ => ApproachReply::Rejected { reason: format!("no approach running for mission {mission_id}") },
+                Err(e) => refused(e),
+            },
+            ApproachCommand::Cancel { mission_id } => match goals.cancel(&mission_id) {
+                Ok(()) => ApproachReply::Ok,
+                Err(e) => refused(e),
             },
         };
         if let Err(e) = q.reply(&reply).await {
             tracing::warn!("replying to an approach command: {e}");
         }
     }
-    if let Some(r) = running {
-        r.cancel.cancel();
-        let _ = r.done.await;
-    }
+    goals.shutdown().await;
     Ok(())
+}
+
+/// A refusal in the approach's words: the goals are missions.
+fn refusal(e: GoalError) -> String {
+    match e {
+        GoalError::Busy(id) => format!("busy with mission {id}"),
+        GoalError::NotRunning(id) => format!("no approach running for mission {id}"),
+    }
 }
 
 fn load_map(config: &ApproachServiceConfig, name: &str) -> Result<Arc<AnnotatedMap>, String> {
@@ -195,16 +178,16 @@ async fn approach_task(
     llm: Arc<Option<ChatClient>>,
     req: ApproachRequest,
     person: watch::Receiver<Pose2D>,
-    cancel: CancellationToken,
-    ended: CancellationToken,
+    goal: GoalHandle,
     query: IncomingQuery<ApproachCommand, ApproachReply>,
 ) {
-    let reply = match drive(&node, &keys, &config, &map, &learned, llm.as_ref().as_ref(), &req, person, &cancel).await {
+    let cancel = goal.cancel_token();
+    let reply = match drive(&node, &keys, &config, &map, &learned, llm.as_ref().as_ref(), &req, person, cancel).await {
         Ok(r) => ApproachReply::Arrived(r),
         Err(reason) => ApproachReply::Failed { reason },
     };
     tracing::info!(?reply, "approach ended");
-    ended.cancel();
+    goal.end();
     if let Err(e) = query.reply(&reply).await {
         tracing::warn!("replying to the approach start: {e}");
     }
@@ -224,8 +207,8 @@ async fn drive(
 ) -> Result<ApproachResult, String> {
     let e = |e: RuntimeError| e.to_string();
     let state = node.latest::<RobotState>(keys.robot_state()).await.map_err(e)?;
-    let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.map_err(e)?;
-    let events = node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.map_err(e)?;
+    let cmd = node.publisher::<VelocityCommand>(keys.cmd_velocity()).await.map_err(e)?;
+    let events = node.publisher::<MissionEvent>(keys.mission_events()).await.map_err(e)?;
     let event = |severity, kind: EventKind, message: String, pose: Option<Pose2D>| MissionEvent {
         mission_id: req.mission_id.clone(),
         severity,

@@ -22,7 +22,7 @@ use socrates_proto::{
     ApproachMethod, CommandSource, Keys, MissionCommand, MissionReply, MissionRequest, Pose2D, RobotControl,
     SearchMethod, Service, Twist2D, VelocityCommand, MAX_TEXT_BYTES,
 };
-use socrates_runtime::{Node, Publisher, Qos, QueryError, RuntimeError};
+use socrates_runtime::{Node, Publisher, QueryError, RuntimeError};
 use tracing::Instrument;
 
 use crate::auth::{self, Auth, CrossSite, LoginError, SessionInfo};
@@ -62,8 +62,8 @@ impl App {
         auth: Auth,
         cfg: ConsoleConfig,
     ) -> Result<Arc<Self>, RuntimeError> {
-        let velocity = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await?;
-        let control = node.publisher::<RobotControl>(keys.cmd_control(), Qos::Safety).await?;
+        let velocity = node.publisher::<VelocityCommand>(keys.cmd_velocity()).await?;
+        let control = node.publisher::<RobotControl>(keys.cmd_control()).await?;
         Ok(Arc::new(Self {
             hub,
             auth,

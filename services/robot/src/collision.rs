@@ -15,14 +15,22 @@
 //!
 //! Points are kept in the map frame (each scan carries the pose it was taken from) and seen
 //! from the robot's current pose, so a 10 Hz scan serves a 50 Hz control loop. A scan older
-//! than `max_scan_age` counts as no scan: with no scan nothing is checked, and the state says
-//! the monitor is off (a Spot has its own obstacle avoidance; the simulator always scans).
+//! than `max_scan_age` counts as no scan.
+//!
+//! **Depth where there is no scanner**: a robot without a laser (or whose laser went quiet)
+//! is checked against its camera's depth image instead. Each depth pixel is lifted to 3-D with
+//! the frame's intrinsics and the camera's mount height; pixels on the floor or above the
+//! robot (`DepthConfig`) are dropped, and each image column keeps its nearest remaining point,
+//! so a 640-column frame is 640 points, checked exactly as scan returns are. A camera sees only
+//! ahead: a translation outside its field of view is not checked. The laser wins whenever a
+//! fresh scan is there; with neither, nothing is checked, and the state says the monitor is off
+//! (a Spot has its own obstacle avoidance; the simulator always scans).
 //!
 //! Pure and clock-injected, tested without a network like the gate.
 
 use std::time::Duration;
 
-use socrates_proto::{LaserScan, Pose2D, Twist2D};
+use socrates_proto::{CameraFrame, LaserScan, Pose2D, Twist2D};
 
 /// Monitor settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,8 +46,35 @@ pub struct CollisionConfig {
     pub min_speed_mps: f64,
     /// Only returns this near count, metres (far returns cannot matter within the horizon).
     pub range_m: f64,
-    /// A scan older than this is no scan.
+    /// A scan (or depth frame) older than this is no scan.
     pub max_scan_age: Duration,
+    /// How depth images become obstacle points when there is no scan.
+    pub depth: DepthConfig,
+}
+
+/// The camera geometry the depth fallback needs, and what counts as an obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthConfig {
+    /// Height of the camera's optical centre above the floor, metres (the simulator's: 1.0).
+    pub mount_height_m: f64,
+    /// Points lower than this are the floor, metres.
+    pub min_obstacle_height_m: f64,
+    /// Points higher than this pass over the robot, metres.
+    pub max_obstacle_height_m: f64,
+}
+
+impl Default for DepthConfig {
+    fn default() -> Self {
+        Self { mount_height_m: 1.0, min_obstacle_height_m: 0.1, max_obstacle_height_m: 1.2 }
+    }
+}
+
+/// What the monitor checks against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    Laser,
+    /// The camera's depth image (no fresh scan).
+    Depth,
 }
 
 impl Default for CollisionConfig {
@@ -51,6 +86,7 @@ impl Default for CollisionConfig {
             min_speed_mps: 0.02,
             range_m: 3.0,
             max_scan_age: Duration::from_millis(500),
+            depth: DepthConfig::default(),
         }
     }
 }
@@ -73,17 +109,20 @@ pub struct Filtered {
     pub verdict: Verdict,
 }
 
-/// The monitor's state: the latest scan's returns, in the map frame.
+/// The monitor's state: the latest scan's returns and the latest depth frame's points, in
+/// the map frame.
 #[derive(Debug, Clone)]
 pub struct CollisionMonitor {
     config: CollisionConfig,
     points: Vec<(f64, f64)>,
     scanned_at: Option<Duration>,
+    depth_points: Vec<(f64, f64)>,
+    depth_at: Option<Duration>,
 }
 
 impl CollisionMonitor {
     pub fn new(config: CollisionConfig) -> Self {
-        Self { config, points: Vec::new(), scanned_at: None }
+        Self { config, points: Vec::new(), scanned_at: None, depth_points: Vec::new(), depth_at: None }
     }
 
     pub fn config(&self) -> &CollisionConfig {
@@ -108,9 +147,54 @@ impl CollisionMonitor {
         self.scanned_at = Some(now);
     }
 
-    /// Whether a fresh scan is there to check against at `now`.
+    /// Takes a camera frame's depth image received at `now` (a frame without depth, with a
+    /// non-finite pose or with bad intrinsics is ignored).
+    pub fn depth(&mut self, frame: &CameraFrame, now: Duration) {
+        let (Some(depth), k) = (&frame.depth, frame.intrinsics) else { return };
+        let (w, h) = (depth.width as usize, depth.height as usize);
+        let good = |v: f64| v.is_finite() && v > 0.0;
+        if !frame.pose.is_finite() || !good(k.fx) || !good(k.fy) || depth.millimetres.len() != w * h {
+            return;
+        }
+        let d = &self.config.depth;
+        let p = frame.pose;
+        let (sin, cos) = p.theta.sin_cos();
+        self.depth_points.clear();
+        for u in 0..w {
+            // Body frame: x forward (the optical axis), y left (image u grows to the right).
+            let nearest = (0..h)
+                .filter_map(|v| {
+                    let z = f64::from(depth.millimetres[v * w + u]) / 1000.0;
+                    if z <= 0.0 || z > self.config.range_m {
+                        return None;
+                    }
+                    let height = d.mount_height_m - (v as f64 + 0.5 - k.cy) / k.fy * z;
+                    (height >= d.min_obstacle_height_m && height <= d.max_obstacle_height_m).then_some(z)
+                })
+                .min_by(f64::total_cmp);
+            if let Some(x) = nearest {
+                let y = -(u as f64 + 0.5 - k.cx) / k.fx * x;
+                self.depth_points.push((p.x + cos * x - sin * y, p.y + sin * x + cos * y));
+            }
+        }
+        self.depth_at = Some(now);
+    }
+
+    /// What is checked at `now`: a fresh scan, else a fresh depth frame, else nothing.
+    pub fn source(&self, now: Duration) -> Option<Source> {
+        let fresh = |t: Option<Duration>| t.is_some_and(|t| now.saturating_sub(t) <= self.config.max_scan_age);
+        if fresh(self.scanned_at) {
+            Some(Source::Laser)
+        } else if fresh(self.depth_at) {
+            Some(Source::Depth)
+        } else {
+            None
+        }
+    }
+
+    /// Whether a fresh scan or depth frame is there to check against at `now`.
     pub fn active(&self, now: Duration) -> bool {
-        self.scanned_at.is_some_and(|t| now.saturating_sub(t) <= self.config.max_scan_age)
+        self.source(now).is_some()
     }
 
     /// Filters `twist` (body frame) for a robot at `pose` at `now`.
@@ -119,7 +203,12 @@ impl CollisionMonitor {
         if speed < 1e-9 || !self.active(now) || !pose.is_finite() {
             return Filtered { twist, verdict: Verdict::Clear };
         }
-        let Some(gap) = self.gap(twist, pose) else { return Filtered { twist, verdict: Verdict::Clear } };
+        let points = match self.source(now) {
+            Some(Source::Laser) => &self.points,
+            Some(Source::Depth) => &self.depth_points,
+            None => return Filtered { twist, verdict: Verdict::Clear },
+        };
+        let Some(gap) = self.gap(points, twist, pose) else { return Filtered { twist, verdict: Verdict::Clear } };
         let c = &self.config;
         let allowed = (gap - c.stop_margin_m) / c.time_to_collision_s.max(1e-3);
         if gap <= c.stop_margin_m || allowed < c.min_speed_mps {
@@ -138,13 +227,13 @@ impl CollisionMonitor {
 
     /// The travel before the footprint, moving along the twist's translation, touches a
     /// return; `None` when nothing is in the way.
-    fn gap(&self, twist: Twist2D, pose: Pose2D) -> Option<f64> {
+    fn gap(&self, points: &[(f64, f64)], twist: Twist2D, pose: Pose2D) -> Option<f64> {
         let speed = twist.vx.hypot(twist.vy);
         // Direction of travel in the map frame.
         let (s, c) = pose.theta.sin_cos();
         let (ux, uy) = ((c * twist.vx - s * twist.vy) / speed, (s * twist.vx + c * twist.vy) / speed);
         let r = self.config.footprint_radius_m;
-        self.points
+        points
             .iter()
             .filter_map(|&(x, y)| {
                 let (dx, dy) = (x - pose.x, y - pose.y);
@@ -292,5 +381,117 @@ mod tests {
         let f = m.filter(fwd(0.5), Pose2D::new(1.0, 0.0, 0.0), MS(100));
         // 0.5 m from the centre: gap 0.2 m, at most (0.2 - 0.03) / 0.5 = 0.34 m/s.
         assert!((f.twist.vx - 0.34).abs() < 1e-6, "{f:?}");
+    }
+
+    /// A 64 × 48 depth frame (90° field of view) from a camera 1 m up at `pose`: the floor
+    /// below the horizon, and, when given, an upright box `z` metres ahead, `half_width`
+    /// either side of the optical axis, from `bottom` to `top` metres above the floor.
+    fn depth_frame(pose: Pose2D, obstacle: Option<(f64, f64, f64, f64)>) -> CameraFrame {
+        use socrates_proto::{CameraIntrinsics, DepthImage, Image, ImageEncoding};
+        let (w, h) = (64usize, 48usize);
+        let k = CameraIntrinsics { fx: 32.0, fy: 32.0, cx: 32.0, cy: 24.0 };
+        let mut mm = vec![0u16; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let (du, dv) = ((u as f64 + 0.5 - k.cx) / k.fx, (v as f64 + 0.5 - k.cy) / k.fy);
+                let mut z = if dv > 0.0 { 1.0 / dv } else { f64::INFINITY };
+                if let Some((oz, half, bottom, top)) = obstacle {
+                    let height = 1.0 - dv * oz;
+                    if (du * oz).abs() < half && height >= bottom && height <= top && oz < z {
+                        z = oz;
+                    }
+                }
+                if z.is_finite() && z < 60.0 {
+                    mm[v * w + u] = (z * 1000.0) as u16;
+                }
+            }
+        }
+        CameraFrame {
+            image: Image { encoding: ImageEncoding::Rgb8, width: 1, height: 1, data: vec![0; 3] },
+            depth: Some(DepthImage { width: w as u32, height: h as u32, millimetres: mm }),
+            intrinsics: k,
+            pose,
+            stamp_ns: 0,
+            sim_truth: None,
+        }
+    }
+
+    #[test]
+    fn without_a_scanner_the_depth_image_stops_the_robot_and_the_floor_and_overhangs_do_not() {
+        let pose = Pose2D::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+        // A person-sized box 0.32 m ahead: blocked, as a scan return there would be.
+        let mut m = CollisionMonitor::new(CollisionConfig::default());
+        m.depth(&depth_frame(pose, Some((0.32, 0.25, 0.0, 1.7))), MS(0));
+        assert_eq!(m.source(MS(0)), Some(Source::Depth));
+        let f = m.filter(fwd(0.5), pose, MS(10));
+        assert!(matches!(f.verdict, Verdict::Blocked { ahead_m } if (ahead_m - 0.32).abs() < 0.01), "{f:?}");
+        // 0.8 m ahead: slowed exactly as by a scan return at 0.8 m.
+        m.depth(&depth_frame(pose, Some((0.8, 0.25, 0.0, 1.7))), MS(0));
+        let by_depth = m.filter(fwd(1.0), pose, MS(0));
+        let by_scan = monitor_with(&scan_with_return_ahead(pose, 0.8)).filter(fwd(1.0), pose, MS(0));
+        assert!((by_depth.twist.vx - by_scan.twist.vx).abs() < 0.01, "{by_depth:?} vs {by_scan:?}");
+        // The floor alone, a shelf above the robot, a kerb below the obstacle height: clear.
+        for (what, obstacle) in
+            [("floor", None), ("overhang", Some((0.5, 1.0, 1.4, 2.0))), ("kerb", Some((0.5, 1.0, 0.0, 0.05)))]
+        {
+            m.depth(&depth_frame(pose, obstacle), MS(0));
+            assert_eq!(m.filter(fwd(1.0), pose, MS(0)).verdict, Verdict::Clear, "{what}");
+        }
+        // Sideways, out of the camera's view: not checked.
+        m.depth(&depth_frame(pose, Some((0.32, 0.25, 0.0, 1.7))), MS(0));
+        assert_eq!(m.filter(Twist2D { vx: 0.0, vy: 0.5, omega: 0.0 }, pose, MS(0)).verdict, Verdict::Clear);
+        // Stale depth is no depth; a frame without depth or with NaN intrinsics is ignored.
+        assert_eq!(m.source(MS(501)), None);
+        let mut bad = depth_frame(pose, Some((0.32, 0.25, 0.0, 1.7)));
+        bad.intrinsics.fx = f64::NAN;
+        m.depth(&bad, MS(1000));
+        bad.intrinsics.fx = 32.0;
+        bad.depth = None;
+        m.depth(&bad, MS(1000));
+        assert_eq!(m.source(MS(1000)), None);
+    }
+
+    #[test]
+    fn a_fresh_scan_wins_over_depth_and_depth_takes_over_when_the_scan_goes_quiet() {
+        let pose = Pose2D::new(0.0, 0.0, 0.0);
+        let mut m = monitor_with(&scan_with_return_ahead(pose, 10.0));
+        m.depth(&depth_frame(pose, Some((0.32, 0.25, 0.0, 1.7))), MS(400));
+        assert_eq!(m.source(MS(450)), Some(Source::Laser));
+        assert_eq!(m.filter(fwd(0.5), pose, MS(450)).verdict, Verdict::Clear, "the laser sees nothing there");
+        assert_eq!(m.source(MS(600)), Some(Source::Depth));
+        assert!(matches!(m.filter(fwd(0.5), pose, MS(600)).verdict, Verdict::Blocked { .. }));
+    }
+
+    /// The person steps in 1 m ahead, seen only by a 5 Hz depth camera: the robot still stops
+    /// before its stop zone at 0.5 and 1.0 m/s.
+    #[test]
+    fn a_person_stepping_in_front_of_a_robot_with_only_a_depth_camera_stops_it_before_the_stop_zone() {
+        for speed in [0.5, 1.0] {
+            let mut x = 0.0;
+            let mut person = None;
+            let mut m = CollisionMonitor::new(CollisionConfig::default());
+            let cfg = *m.config();
+            let mut stopped = false;
+            for tick in 0..500u64 {
+                let now = MS(tick * 20);
+                let pose = Pose2D::new(x, 0.0, 0.0);
+                // Between two frames: the camera sees them up to 100 ms late.
+                if tick == 15 {
+                    person = Some(x + 1.0);
+                }
+                if tick % 10 == 0 {
+                    let obstacle = person.map(|p| (p - x - 0.25, 0.25, 0.0, 1.7));
+                    m.depth(&depth_frame(pose, obstacle), now);
+                }
+                let f = m.filter(fwd(speed), pose, now);
+                x += f.twist.vx * 0.02;
+                if let Some(p) = person {
+                    let gap = p - 0.25 - x - cfg.footprint_radius_m;
+                    assert!(gap >= cfg.stop_margin_m, "entered the stop zone at {speed} m/s: gap {gap:.3} m");
+                    stopped |= matches!(f.verdict, Verdict::Blocked { .. });
+                }
+            }
+            assert!(stopped, "the robot was never stopped at {speed} m/s");
+        }
     }
 }

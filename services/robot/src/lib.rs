@@ -21,7 +21,7 @@ use std::time::Duration;
 use socrates_proto::{
     CameraFrame, HealthState, Keys, LaserScan, Pose2D, RobotControl, RobotState, Service, VelocityCommand,
 };
-use socrates_runtime::{CancellationToken, Node, Qos, RuntimeError};
+use socrates_runtime::{CancellationToken, Node, RuntimeError};
 use tokio::sync::watch;
 use tokio::time::{Instant, MissedTickBehavior};
 
@@ -31,7 +31,7 @@ pub mod mux;
 pub mod safety;
 
 pub use backend::{BackendError, RobotBackend, Sensors, StepResult};
-pub use collision::{CollisionConfig, CollisionMonitor, Verdict};
+pub use collision::{CollisionConfig, CollisionMonitor, DepthConfig, Verdict};
 pub use mux::{CommandMux, Refused};
 pub use safety::{GateOutput, SafetyGate, SpeedLimits};
 
@@ -51,7 +51,8 @@ pub struct RobotConfig {
     pub limits: SpeedLimits,
     /// How long a command source keeps the robot after its last command (the mux's lease).
     pub mux_hold: Duration,
-    /// The collision monitor (it needs the laser: with `scan_hz` 0 it is off).
+    /// The collision monitor (on the laser; on the camera's depth where there is no scan, and
+    /// off with neither).
     pub collision: CollisionConfig,
 }
 
@@ -95,29 +96,32 @@ pub async fn run<B: RobotBackend>(
     let node = Node::new(session, keys.clone(), Service::Robot);
     let mut velocity = node.subscriber::<VelocityCommand>(keys.cmd_velocity(), 64).await?;
     let mut control = node.subscriber::<RobotControl>(keys.cmd_control(), 64).await?;
-    let state_pub = node.publisher::<RobotState>(keys.robot_state(), Qos::Reliable).await?;
+    let state_pub = node.publisher::<RobotState>(keys.robot_state()).await?;
     let mut lifecycle = node.start_service(shutdown.clone()).await?;
     let health = lifecycle.health().clone();
 
     let (pose_tx, pose_rx) = watch::channel(backend.pose());
     let sensors = backend.sensors();
     let mut sensor_tasks = Vec::new();
+    // The camera loop hands each frame to the collision monitor, for its depth when no scan
+    // is there.
+    let (frame_tx, mut frame_rx) = watch::channel::<Option<CameraFrame>>(None);
     if config.camera_hz > 0.0 {
-        let publisher = node.publisher::<CameraFrame>(keys.camera(), Qos::Sensor).await?;
+        let publisher = node.publisher::<CameraFrame>(keys.camera()).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
             period(config.camera_hz),
             pose_rx.clone(),
             sensors.clone(),
             |s: &dyn Sensors, p, t| s.camera(p, t),
             publisher,
-            None,
+            Some(frame_tx),
             shutdown.clone(),
         )));
     }
     // The scan loop hands each scan to the collision monitor too.
     let (scan_tx, mut scan_rx) = watch::channel::<Option<LaserScan>>(None);
     if config.scan_hz > 0.0 {
-        let publisher = node.publisher::<LaserScan>(keys.scan(), Qos::Sensor).await?;
+        let publisher = node.publisher::<LaserScan>(keys.scan()).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
             period(config.scan_hz),
             pose_rx.clone(),
@@ -130,8 +134,10 @@ pub async fn run<B: RobotBackend>(
     }
     let ready = if config.scan_hz > 0.0 {
         format!("{} backend", backend.name())
+    } else if config.camera_hz > 0.0 {
+        format!("{} backend; collision monitor on the camera's depth (no laser scan)", backend.name())
     } else {
-        format!("{} backend; collision monitor off (no laser scan)", backend.name())
+        format!("{} backend; collision monitor off (no laser scan, no camera)", backend.name())
     };
     lifecycle.ready(ready.clone()).await?;
     tracing::info!(backend = backend.name(), pose = ?backend.pose(), "robot ready");
@@ -199,6 +205,13 @@ pub async fn run<B: RobotBackend>(
         if scan_rx.has_changed().unwrap_or(false) {
             if let Some(scan) = scan_rx.borrow_and_update().as_ref() {
                 monitor.scan(scan, now - start);
+            }
+        }
+        // Depth only stands in for a missing scan: lifting a frame costs a millisecond.
+        if frame_rx.has_changed().unwrap_or(false) {
+            let frame = frame_rx.borrow_and_update();
+            if let (Some(f), false) = (frame.as_ref(), monitor.source(now - start) == Some(collision::Source::Laser)) {
+                monitor.depth(f, now - start);
             }
         }
         let out = gate.output(now - start);

@@ -69,8 +69,9 @@ pub trait Platform {
 pub const CAMERA_HEIGHT_M: f64 = 1.0;
 
 /// Where the person in `bbox` stands (map frame): depth from the depth image (median over the
-/// box's centre), else from where the box meets the floor (pinhole, camera at
-/// [`CAMERA_HEIGHT_M`]), else from the box height (a 1.7 m person); bearing from the box centre.
+/// box's centre: their front surface, plus a radius), else from where the box meets the floor
+/// (pinhole, camera at [`CAMERA_HEIGHT_M`]), else from the box height (a 1.7 m person), plus
+/// half a radius; bearing from the box centre.
 pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
     let k = &frame.intrinsics;
     let (u, v_bottom) = (f64::from(bbox.x1 + bbox.x2) / 2.0, f64::from(bbox.y2));
@@ -94,6 +95,9 @@ pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
         Some(f64::from(*m) / 1000.0)
     });
     let image_bottom = 2.0 * k.cy;
+    // Depth is the person's front surface, a radius before their centre; the box's foot line
+    // and height say roughly where they stand, half a radius ahead of the centre.
+    let from_depth = from_depth.map(|z| z + PERSON_RADIUS_M * 0.5);
     let z = from_depth
         .or_else(|| {
             (v_bottom < image_bottom - 2.0 && v_bottom > k.cy + 1.0).then(|| k.fy * CAMERA_HEIGHT_M / (v_bottom - k.cy))
@@ -102,7 +106,6 @@ pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
     if !z.is_finite() || z <= 0.0 {
         return None;
     }
-    // A little beyond the visible surface: the person's centre.
     let z = z + PERSON_RADIUS_M * 0.5;
     let lateral = z * (k.cx - u) / k.fx;
     let p = frame.pose;
@@ -181,14 +184,8 @@ impl ZenohPlatform {
         let robot = |e: &dyn std::fmt::Display| PlatformError::Robot(e.to_string());
         let nav = Navigator::new(node, keys, map).await.map_err(|e| robot(&e))?;
         let camera = node.latest::<CameraFrame>(keys.camera()).await.map_err(|e| robot(&e))?;
-        let status_pub = node
-            .publisher::<MissionStatus>(keys.mission_status(), socrates_runtime::Qos::Reliable)
-            .await
-            .map_err(|e| robot(&e))?;
-        let event_pub = node
-            .publisher::<MissionEvent>(keys.mission_events(), socrates_runtime::Qos::Reliable)
-            .await
-            .map_err(|e| robot(&e))?;
+        let status_pub = node.publisher::<MissionStatus>(keys.mission_status()).await.map_err(|e| robot(&e))?;
+        let event_pub = node.publisher::<MissionEvent>(keys.mission_events()).await.map_err(|e| robot(&e))?;
         Ok(Self {
             node: node.clone(),
             keys: keys.clone(),

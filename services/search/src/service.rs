@@ -13,7 +13,9 @@ use socrates_proto::{
     now_ns, HealthState, Keys, MissionCommand, MissionEvent, MissionPhase, MissionReply, MissionRequest, MissionStatus,
     Severity,
 };
-use socrates_runtime::{CancellationToken, HealthReporter, Node, Qos, RuntimeError};
+use socrates_runtime::{
+    CancellationToken, GoalError, GoalHandle, HealthReporter, Node, RuntimeError, SingleGoalServer,
+};
 use tokio::sync::watch;
 
 use crate::embed::SentenceEmbedder;
@@ -149,21 +151,12 @@ impl SearchServiceConfig {
 pub enum StartError {
     #[error("mission {0} is running: cancel it first")]
     Busy(String),
+    #[error("no running mission {0}")]
+    NotRunning(String),
     #[error("bad map name {0:?}: give a folder name under the maps directory")]
     BadMapName(String),
     #[error("map {name}: {message}")]
     Map { name: String, message: String },
-}
-
-struct Running {
-    mission_id: String,
-    cancel: CancellationToken,
-    control: watch::Sender<Control>,
-    done: tokio::task::JoinHandle<()>,
-    /// Cancelled just before the mission's last status goes out: from then the service is
-    /// free for a new start while the task winds down (a client that saw the end may start
-    /// the next mission at once).
-    ended: CancellationToken,
 }
 
 /// Runs the search service until `shutdown`.
@@ -181,7 +174,8 @@ pub async fn run(
     lifecycle
         .ready(if priors.llm.is_some() { "LLM prior configured" } else { "embedding prior (no LLM configured)" })
         .await?;
-    let mut running: Option<Running> = None;
+    // The control of a running mission: run or pause.
+    let mut goals = SingleGoalServer::<watch::Sender<Control>>::new();
     // Which start is the latest: a mission that ended only reports the service idle while no
     // newer one has started.
     let starts = Arc::new(std::sync::atomic::AtomicU64::new(0));
@@ -190,55 +184,51 @@ pub async fn run(
             _ = shutdown.cancelled() => break,
             q = queries.recv() => match q { Some(q) => q, None => break },
         };
-        if running.as_ref().is_some_and(|r| r.done.is_finished() || r.ended.is_cancelled()) {
-            running = None;
-        }
         let span = tracing::info_span!("mission_command");
         q.follow(&span);
         let reply = {
             let _g = span.enter();
+            let rejected = |e: StartError| MissionReply::Rejected { reason: e.to_string() };
+            let steer = |goals: &mut SingleGoalServer<watch::Sender<Control>>, id: String, control: Control| match goals
+                .get(&id)
+            {
+                Ok(g) => {
+                    g.control.send_replace(control);
+                    MissionReply::Accepted { mission_id: id }
+                }
+                Err(e) => rejected(e.into()),
+            };
             match q.msg.clone() {
                 MissionCommand::Start(req) => {
-                    match start(&node, &keys, &config, &priors, &running, req, (&health, &starts)) {
-                        Ok(r) => {
-                            let id = r.mission_id.clone();
-                            running = Some(r);
-                            MissionReply::Accepted { mission_id: id }
-                        }
-                        Err(e) => MissionReply::Rejected { reason: e.to_string() },
+                    let id = req.mission_id.clone();
+                    match start(&node, &keys, &config, &priors, &mut goals, req, (&health, &starts)) {
+                        Ok(()) => MissionReply::Accepted { mission_id: id },
+                        Err(e) => rejected(e),
                     }
                 }
-                MissionCommand::Cancel { mission_id } => match &running {
-                    Some(r) if r.mission_id == mission_id => {
-                        r.cancel.cancel();
-                        MissionReply::Accepted { mission_id }
-                    }
-                    _ => MissionReply::Rejected { reason: format!("no running mission {mission_id}") },
+                MissionCommand::Cancel { mission_id } => match goals.cancel(&mission_id) {
+                    Ok(()) => MissionReply::Accepted { mission_id },
+                    Err(e) => rejected(e.into()),
                 },
-                MissionCommand::Pause { mission_id } | MissionCommand::Resume { mission_id }
-                    if running.as_ref().is_none_or(|r| r.mission_id != mission_id) =>
-                {
-                    MissionReply::Rejected { reason: format!("no running mission {mission_id}") }
-                }
-                MissionCommand::Pause { mission_id } => {
-                    running.as_ref().map(|r| r.control.send_replace(Control::Pause));
-                    MissionReply::Accepted { mission_id }
-                }
-                MissionCommand::Resume { mission_id } => {
-                    running.as_ref().map(|r| r.control.send_replace(Control::Run));
-                    MissionReply::Accepted { mission_id }
-                }
+                MissionCommand::Pause { mission_id } => steer(&mut goals, mission_id, Control::Pause),
+                MissionCommand::Resume { mission_id } => steer(&mut goals, mission_id, Control::Run),
             }
         };
         if let Err(e) = q.reply(&reply).await {
             tracing::warn!("replying to a mission command: {e}");
         }
     }
-    if let Some(r) = running {
-        r.cancel.cancel();
-        let _ = r.done.await;
-    }
+    goals.shutdown().await;
     Ok(())
+}
+
+impl From<GoalError> for StartError {
+    fn from(e: GoalError) -> Self {
+        match e {
+            GoalError::Busy(id) => Self::Busy(id),
+            GoalError::NotRunning(id) => Self::NotRunning(id),
+        }
+    }
 }
 
 fn start(
@@ -246,13 +236,11 @@ fn start(
     keys: &Keys,
     config: &SearchServiceConfig,
     priors: &PriorEngine,
-    running: &Option<Running>,
+    goals: &mut SingleGoalServer<watch::Sender<Control>>,
     req: MissionRequest,
     (health, starts): (&HealthReporter, &Arc<std::sync::atomic::AtomicU64>),
-) -> Result<Running, StartError> {
-    if let Some(r) = running {
-        return Err(StartError::Busy(r.mission_id.clone()));
-    }
+) -> Result<(), StartError> {
+    goals.check_free()?;
     let name = req.map.trim();
     if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
         return Err(StartError::BadMapName(req.map.clone()));
@@ -260,37 +248,23 @@ fn start(
     let map = AnnotatedMap::load(config.maps_dir.join(name))
         .map_err(|e| StartError::Map { name: name.to_owned(), message: e.to_string() })?;
     let map = Arc::new(map);
-    let cancel = CancellationToken::new();
-    let ended = CancellationToken::new();
     let (control, control_rx) = watch::channel(Control::Run);
     let mut cfg = SearchConfig::new(req.search, config.budget.unwrap_or(map.scenario.budget));
     cfg.operator_timeout = config.operator_timeout;
-    let (node, keys, priors, timeouts, token) =
-        (node.clone(), keys.clone(), priors.clone(), config.timeouts, cancel.clone());
+    let (node, keys, priors, timeouts) = (node.clone(), keys.clone(), priors.clone(), config.timeouts);
     let health = health.clone();
     let mission_id = req.mission_id.clone();
     let this_start = starts.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-    let (starts, task_ended) = (starts.clone(), ended.clone());
+    let starts = starts.clone();
     // A child of the start command's span (which follows the caller's trace), entered for the
     // whole mission: every perception and operator query carries it on.
     let span = tracing::info_span!("mission", id = %req.mission_id, map = %req.map, method = ?req.search);
-    let mission = async move {
+    let mission = move |goal: GoalHandle| async move {
         health.set(HealthState::Ready, format!("mission {} running", req.mission_id));
         let llm_failed = std::sync::atomic::AtomicBool::new(false);
-        let outcome = run_one(
-            &node,
-            &keys,
-            map,
-            &req,
-            &priors,
-            &cfg,
-            control_rx,
-            (token, task_ended.clone()),
-            timeouts,
-            (&health, &llm_failed),
-        )
-        .await;
-        task_ended.cancel();
+        let outcome =
+            run_one(&node, &keys, map, &req, &priors, &cfg, control_rx, &goal, timeouts, (&health, &llm_failed)).await;
+        goal.end();
         match outcome {
             Ok(o) => {
                 tracing::info!(result = ?o.result.as_ref().map(|_| ()), path = o.path_length_m, fd = o.false_detections, "mission ended");
@@ -306,8 +280,9 @@ fn start(
             health.set(HealthState::Ready, "idle");
         }
     };
-    let done = tokio::spawn(tracing::Instrument::instrument(mission, span));
-    Ok(Running { mission_id, cancel, control, done, ended })
+    let _g = span.enter();
+    goals.start(mission_id, control, mission)?;
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -319,14 +294,12 @@ async fn run_one(
     priors: &PriorEngine,
     cfg: &SearchConfig,
     control: watch::Receiver<Control>,
-    (cancel, ended): (CancellationToken, CancellationToken),
+    goal: &GoalHandle,
     timeouts: ZenohTimeouts,
     (health, llm_failed): (&socrates_runtime::HealthReporter, &std::sync::atomic::AtomicBool),
 ) -> Result<mission::MissionOutcome, String> {
-    let status_pub =
-        node.publisher::<MissionStatus>(keys.mission_status(), Qos::Reliable).await.map_err(|e| e.to_string())?;
-    let event_pub =
-        node.publisher::<MissionEvent>(keys.mission_events(), Qos::Reliable).await.map_err(|e| e.to_string())?;
+    let status_pub = node.publisher::<MissionStatus>(keys.mission_status()).await.map_err(|e| e.to_string())?;
+    let event_pub = node.publisher::<MissionEvent>(keys.mission_events()).await.map_err(|e| e.to_string())?;
     let planning = MissionStatus {
         mission_id: req.mission_id.clone(),
         phase: MissionPhase::Planning,
@@ -371,13 +344,14 @@ async fn run_one(
         tracing::warn!("{w}");
         let _ = event_pub.put(&event(Severity::Warning, EventKind::PriorFallback, w.clone())).await;
     }
+    let cancel = goal.cancel_token().clone();
     let mut platform =
         match ZenohPlatform::new(node, keys, map.clone(), req.mission_id.clone(), control, cancel, timeouts).await {
-            Ok(p) => p.ends(ended.clone()),
+            Ok(p) => p.ends(goal.ended_token()),
             Err(e) => {
                 let mut s = planning.clone();
                 s.phase = MissionPhase::Failed { reason: e.to_string() };
-                ended.cancel();
+                goal.end();
                 let _ = status_pub.put(&s).await;
                 return Err(e.to_string());
             }
@@ -417,7 +391,7 @@ async fn run_one(
     };
     let _ = event_pub.put(&event(severity, kind, message)).await;
     status.stamp_ns = now_ns();
-    ended.cancel();
+    goal.end();
     let _ = status_pub.put(&status).await;
     if let Err(f) = approached {
         outcome.result = Err(f);

@@ -12,8 +12,10 @@ use socrates_approach::kdmrl::{learn, KdmrlParams, LearnedReward};
 use socrates_approach::service::ApproachServiceConfig;
 use socrates_approach::{expert, DemoSet, Method, StateGrid};
 use socrates_llm::{ChatClient, LlmConfig};
-use socrates_proto::{ApproachMethod, Keys};
-use socrates_runtime::{CancellationToken, RuntimeError};
+use socrates_proto::{ApproachMethod, Keys, Service};
+use socrates_runtime::CancellationToken;
+
+use crate::cli::{ApproachEvalArgs, ApproachRecordArgs, ApproachServeArgs};
 use std::sync::Arc;
 
 /// The shipped demonstrations, relative to the repository root (or `$SOCRATES_DEMOS`).
@@ -39,41 +41,49 @@ fn advice_client() -> Result<Option<ChatClient>> {
     Ok(Some(ChatClient::new(cfg)?))
 }
 
-/// Starts the approach service in this process.
-pub fn spawn(
-    session: &zenoh::Session,
-    keys: &Keys,
-    maps_dir: PathBuf,
-    learned: LearnedReward,
-    shutdown: &CancellationToken,
-) -> Result<tokio::task::JoinHandle<Result<(), RuntimeError>>> {
+/// Adds the approach service to `launch`.
+pub fn launch(launch: &mut socrates_sim::Launch, maps_dir: PathBuf, learned: LearnedReward) -> Result<()> {
     let llm = advice_client()?;
     if llm.is_none() {
         println!("approach: learned reward alone (no LLM configured for the advice)");
     }
     let cfg = ApproachServiceConfig::new(maps_dir);
-    Ok(tokio::spawn(socrates_approach::service::run(
-        session.clone(),
-        keys.clone(),
-        cfg,
-        Arc::new(learned),
-        llm,
-        shutdown.clone(),
-    )))
+    let learned = Arc::new(learned);
+    launch.spawn(Service::Approach, move |s, k, stop| socrates_approach::service::run(s, k, cfg, learned, llm, stop));
+    Ok(())
 }
 
 /// `socrates approach serve`.
-pub async fn serve(
-    session: zenoh::Session,
-    keys: Keys,
-    maps: PathBuf,
-    demos: &Path,
-    shutdown: CancellationToken,
-) -> Result<()> {
-    let learned = learn_from(demos)?;
-    let cfg = ApproachServiceConfig::new(maps);
+pub async fn serve_cmd(args: ApproachServeArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let learned = learn_from(&args.demos)?;
+    let cfg = ApproachServiceConfig::new(args.maps);
+    let session = args.net.open_session().await?;
+    let shutdown = socrates_runtime::shutdown_signal();
     socrates_approach::service::run(session, keys, cfg, Arc::new(learned), advice_client()?, shutdown).await?;
     Ok(())
+}
+
+/// `socrates approach record`.
+pub async fn record_cmd(args: ApproachRecordArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let session = args.net.open_session().await?;
+    let opts = RecordOptions {
+        person: args.person,
+        gaze: args.gaze,
+        out: args.out,
+        demonstrator: args.demonstrator,
+        teleop: args.teleop,
+    };
+    record(session, keys, opts, socrates_runtime::shutdown_signal()).await
+}
+
+/// `socrates approach eval`.
+pub async fn eval_args(args: ApproachEvalArgs) -> Result<()> {
+    // Every method must be one: `none` compares nothing.
+    let methods: Option<Vec<ApproachMethod>> = args.methods.iter().map(|m| m.method()).collect();
+    let methods = methods.context("approach eval needs a method other than none in --methods")?;
+    eval_cmd(&args.demos, &methods, &args.advice, &args.world, &args.out, !args.no_plots).await
 }
 
 pub fn write_demos(out: &Path, per_gaze: usize, seed: u64) -> Result<()> {
@@ -290,7 +300,7 @@ pub async fn record(
     let cmd = if opts.teleop {
         teleop_keys(twist_tx);
         println!("teleop: w/s forward/back, a/d left/right, q/e turn, x stop; Enter sends");
-        Some(node.publisher::<VelocityCommand>(keys.cmd_velocity(), socrates_runtime::Qos::Command).await?)
+        Some(node.publisher::<VelocityCommand>(keys.cmd_velocity()).await?)
     } else {
         drop(twist_tx);
         None

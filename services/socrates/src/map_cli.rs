@@ -152,3 +152,36 @@ pub fn report_generated(methods: &[SearchMethod], episodes: &[eval::Episode], ma
     println!("{s}");
     Ok(())
 }
+
+/// `socrates map generate`.
+pub fn generate_cmd(args: crate::cli::MapGenerateArgs) -> Result<()> {
+    generate_one(&args.venues, &args.venue, args.seed, args.targets, args.areas, &args.out, args.render.as_deref())
+}
+
+/// `socrates map clue-cases`.
+pub fn clue_cases(args: crate::cli::MapClueCasesArgs) -> Result<()> {
+    let cases = crate::prior_cli::cases(None, Some(&args.venues), args.split)?;
+    let out = &args.out;
+    std::fs::write(out, socrates_map::venue::write_cases(&cases))
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!("{} clue cases -> {}", cases.len(), out.display());
+    Ok(())
+}
+
+/// `socrates map render`: check a map folder and draw it.
+pub fn render_cmd(args: crate::cli::MapRenderArgs) -> Result<()> {
+    let map = AnnotatedMap::load(crate::cli::resolve_map(&args.map)?)?;
+    let overlay =
+        render::Overlay { title: Some(format!("{}: {}", map.name, map.scenario.description)), ..Default::default() };
+    let out = &args.out;
+    render::render(&map, &overlay, args.scale).save(out).with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "{}: {} areas, {} people, {} distractors -> {}",
+        map.name,
+        map.areas.len(),
+        map.scenario.people.len(),
+        map.scenario.distractors.len(),
+        out.display()
+    );
+    Ok(())
+}

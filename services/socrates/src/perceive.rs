@@ -459,3 +459,36 @@ pub fn detection_range(sim: socrates_sim::SimConfig, models: Option<&Path>) -> R
     }
     Ok(())
 }
+
+/// `socrates perceive`.
+pub fn perceive_cmd(args: crate::cli::PerceiveArgs) -> Result<()> {
+    perceive(&args.image, &args.appearance, args.out.as_deref(), args.models.as_deref())
+}
+
+/// `socrates appearance-eval`.
+pub fn appearance_eval_cmd(args: crate::cli::AppearanceEvalArgs) -> Result<()> {
+    appearance_eval(&args.cases, args.json, args.per_case.as_ref(), args.models.as_deref())
+}
+
+/// `socrates bench-perception`.
+pub fn bench_cmd(args: crate::cli::BenchPerceptionArgs) -> Result<()> {
+    bench(&BenchOptions {
+        photos: args.photos,
+        iterations: args.iterations.max(1),
+        script: args.python,
+        python: args.python_bin,
+        models: args.models,
+        threads: args.threads,
+        in_flight: args.in_flight.max(1),
+        sessions: args.sessions.max(1),
+    })
+}
+
+/// `socrates perception`: the perception service alone.
+pub async fn serve(args: crate::cli::PerceptionServiceArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let backend = args.perception_args.backend(args.backend)?;
+    let session = args.net.open_session().await?;
+    socrates_perception::service::run(session, keys, backend, socrates_runtime::shutdown_signal()).await?;
+    Ok(())
+}

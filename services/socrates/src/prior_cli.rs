@@ -141,3 +141,15 @@ fn progress(n: usize, what: &str) -> ProgressBar {
     );
     pb
 }
+
+/// `socrates prior`.
+pub async fn show_cmd(args: crate::cli::PriorArgs) -> Result<()> {
+    let map = AnnotatedMap::load(crate::cli::resolve_map(&args.map)?)?;
+    show(&map, &args.clue, args.json).await
+}
+
+/// `socrates prior-eval`.
+pub async fn eval_cmd(args: crate::cli::PriorEvalArgs) -> Result<()> {
+    let cases = cases(args.cases.as_deref(), args.venues.as_deref(), args.split)?;
+    eval(&cases, args.json, args.calibrate, args.out.as_ref()).await
+}

@@ -15,6 +15,8 @@ use socrates_proto::{
     MissionStatus, RobotState, SearchMethod, Service, Severity,
 };
 use socrates_runtime::{CancellationToken, Node};
+
+use crate::cli::{EvalArgs, MissionArgs, OperatorArgs, SearchArgs};
 use socrates_search::operator::{self, Answerer, SimOperator, TerminalOperator};
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
 use socrates_sim::eval::{self, EvalMap};
@@ -211,26 +213,73 @@ pub fn conclude(f: &Followed, plot_path: &Path) -> Result<()> {
 }
 
 /// Starts the search service and, when asked, an operator, in this process.
-pub fn spawn_search(
-    session: &zenoh::Session,
-    keys: &Keys,
-    maps_dir: PathBuf,
-    operator_timeout: Duration,
-    shutdown: &CancellationToken,
-) -> tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>> {
-    let priors = PriorEngine::from_env();
-    let mut cfg = SearchServiceConfig::new(maps_dir);
-    cfg.operator_timeout = operator_timeout;
-    tokio::spawn(socrates_search::service::run(session.clone(), keys.clone(), cfg, priors, shutdown.clone()))
+/// `socrates search`: the search service alone.
+pub async fn serve(args: SearchArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let session = args.net.open_session().await?;
+    let mut cfg = SearchServiceConfig::new(args.maps);
+    cfg.operator_timeout = Duration::from_secs(args.operator_timeout_s);
+    socrates_search::service::run(session, keys, cfg, PriorEngine::from_env(), socrates_runtime::shutdown_signal())
+        .await?;
+    Ok(())
 }
 
-pub fn spawn_operator(
-    session: &zenoh::Session,
-    keys: &Keys,
-    answerer: Arc<dyn Answerer>,
-    shutdown: &CancellationToken,
-) -> tokio::task::JoinHandle<Result<(), socrates_runtime::RuntimeError>> {
-    tokio::spawn(operator::serve(session.clone(), keys.clone(), answerer, shutdown.clone()))
+/// `socrates operator`: answer "is this the person?" from the sim's ground truth or a terminal.
+pub async fn operator(args: OperatorArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let answerer: Arc<dyn Answerer> = match (args.sim, args.cli) {
+        (Some(map), false) => {
+            let map = AnnotatedMap::load(crate::cli::resolve_map(&map)?)?;
+            println!("operator: sim (answers from the {} scenario's ground truth)", map.name);
+            Arc::new(SimOperator::new(&map, args.target))
+        }
+        (None, true) => Arc::new(TerminalOperator),
+        _ => bail!("give --sim MAP or --cli"),
+    };
+    let session = args.net.open_session().await?;
+    operator::serve(session, keys, answerer, socrates_runtime::shutdown_signal()).await?;
+    Ok(())
+}
+
+/// `socrates mission`: start a mission on a running system and follow it.
+pub async fn mission(args: MissionArgs) -> Result<()> {
+    let keys = crate::cli::keys(&args.net)?;
+    let map = AnnotatedMap::load(crate::cli::resolve_map(&args.map)?)?;
+    let who = args.who;
+    let target = target(&map, who.person.as_deref(), who.appearance, who.clue)?;
+    let method = SearchMethod::from(args.method);
+    let session = args.net.open_session().await?;
+    let node = Node::new(session, keys.clone(), Service::Cli);
+    wait_for_services(&node, &[Service::Search]).await?;
+    let shutdown = socrates_runtime::shutdown_signal();
+    let request = new_request(&target, &map, method, ApproachMethod::Hybrid);
+    let followed = start_and_follow(&node, &keys, request, Duration::from_secs(args.timeout_s), &shutdown).await?;
+    let plot = args.out.join("mission.png");
+    self::plot(&map, &followed, &plot)?;
+    conclude(&followed, &plot)
+}
+
+/// `socrates eval`: on the given maps, or on generated buildings.
+pub async fn eval_cmd(args: EvalArgs) -> Result<()> {
+    let methods: Vec<SearchMethod> = args.methods.into_iter().map(Into::into).collect();
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+    let seeds: Vec<u64> = (args.seed..args.seed.saturating_add(args.seeds)).collect();
+    let out = &args.out;
+    match args.generated {
+        Some(n) => {
+            let made = crate::map_cli::generate_set(&args.venue_dir, n, &args.venues, args.split, &out.join("maps"))?;
+            let dirs: Vec<PathBuf> = made.iter().map(|m| m.dir.clone()).collect();
+            // Hundreds of trajectory plots help nobody: only with --no-plots unset and few maps.
+            let plots = !args.no_plots && dirs.len() <= 4;
+            let (_, episodes) = eval(&dirs, &methods, out, &seeds, threads, plots, args.oracle_llm).await?;
+            crate::map_cli::report_generated(&methods, &episodes, &made, out)?;
+        }
+        None => {
+            let maps: Vec<PathBuf> = args.maps.iter().map(|m| crate::cli::resolve_map(m)).collect::<Result<_>>()?;
+            eval(&maps, &methods, out, &seeds, threads, !args.no_plots, args.oracle_llm).await?;
+        }
+    }
+    Ok(())
 }
 
 /// Waits for the services a mission needs.

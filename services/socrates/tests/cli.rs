@@ -287,10 +287,7 @@ fn bad_arguments_fail_with_a_clear_message() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not free for the robot"));
 
-    let o = socrates()
-        .args(["--robot", "bad/name", "map", "render", "maps/house", "--out", "/tmp/x.png"])
-        .output()
-        .unwrap();
+    let o = socrates().args(["estop", "--robot", "bad/name"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a valid name"));
 
@@ -305,6 +302,65 @@ fn bad_arguments_fail_with_a_clear_message() {
     let o = socrates().args(["perception", "--backend", "vlm"]).env_remove("SOCRATES_VLM_URL").output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("needs --vlm-url"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Only commands that open a Zenoh session take (and list) the Zenoh options; an offline
+/// command refuses them rather than ignoring them.
+#[test]
+fn only_networked_commands_take_the_zenoh_options() {
+    let help = |args: &[&str]| {
+        let o = socrates().args(args).arg("--help").output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    for networked in [
+        &["run"][..],
+        &["robot"],
+        &["search"],
+        &["perception"],
+        &["console"],
+        &["goto"],
+        &["estop"],
+        &["alive"],
+        &["router"],
+        &["mission"],
+        &["approach", "serve"],
+        &["approach", "record"],
+    ] {
+        let text = help(networked);
+        // With a space after it: `--models` is not `--mode`.
+        for option in ["--connect ", "--mode ", "--zenoh-user ", "--robot ", "--otlp-endpoint "] {
+            assert!(text.contains(option), "{networked:?} --help lacks {option}");
+        }
+    }
+    for offline in [
+        &["eval"][..],
+        &["prior"],
+        &["prior-eval"],
+        &["perceive"],
+        &["appearance-eval"],
+        &["bench-perception"],
+        &["map", "generate"],
+        &["map", "render"],
+        &["approach", "eval"],
+        &["approach", "demos"],
+        &["sim", "snapshot"],
+    ] {
+        let text = help(offline);
+        for option in ["--connect ", "--mode ", "--zenoh-user ", "--cfg ", "--tls-ca "] {
+            assert!(!text.contains(option), "{offline:?} --help lists {option}:\n{text}");
+        }
+    }
+    let o = socrates()
+        .args(["map", "render", "maps/house", "--out", "/tmp/x.png", "--connect", "tcp/1.2.3.4:7447"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("unexpected argument '--connect'"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 /// The console's command line parses (its HTTP address must not collide with Zenoh's global

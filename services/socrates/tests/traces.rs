@@ -109,7 +109,8 @@ async fn one_mission_is_one_trace_from_the_console_to_the_robot() {
     let console_addr = format!("127.0.0.1:{}", socrates_tests::free_port());
     let hash = socrates_console::hash_password(PASSWORD).unwrap();
     let client = ["--mode", "client", "--connect", router.as_str(), "--otlp-endpoint", endpoint.as_str()];
-    let with = |args: &[&str]| -> Vec<String> { client.iter().chain(args).map(|s| (*s).to_owned()).collect() };
+    // The Zenoh options follow the command, as only networked commands take them.
+    let with = |args: &[&str]| -> Vec<String> { args.iter().chain(&client).map(|s| (*s).to_owned()).collect() };
 
     let mut fleet = Fleet(Vec::new());
     fleet.spawn("router", &["router".to_owned(), "--listen".to_owned(), router.clone()], &[]);
@@ -304,7 +305,7 @@ fn a_dead_or_hanging_collector_neither_slows_nor_breaks_a_service() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() {
     use socrates_proto::{CommandSource, Keys, RobotState, Service, Twist2D, VelocityCommand};
-    use socrates_runtime::{Node, Qos};
+    use socrates_runtime::Node;
     let port = socrates_tests::free_port();
     let listen = format!("tcp/127.0.0.1:{port}");
     let mut fleet = Fleet(Vec::new());
@@ -336,7 +337,7 @@ async fn the_estop_and_reset_commands_latch_and_clear_a_running_robots_e_stop() 
     })
     .await;
     // Latched: a teleop command a second long does not move it.
-    let drive = node.publisher::<VelocityCommand>(keys.cmd_velocity(), Qos::Command).await.unwrap();
+    let drive = node.publisher::<VelocityCommand>(keys.cmd_velocity()).await.unwrap();
     let before = state.get().unwrap().msg.odometer_m;
     for _ in 0..20 {
         let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: 0.0, omega: 0.0 }, 300);
@@ -372,7 +373,8 @@ fn the_mission_command_follows_a_mission_answered_at_the_operator_terminal() {
     let port = socrates_tests::free_port();
     let router = format!("tcp/127.0.0.1:{port}");
     let client = ["--mode", "client", "--connect", router.as_str()];
-    let with = |args: &[&str]| -> Vec<String> { client.iter().chain(args).map(|s| (*s).to_owned()).collect() };
+    // The Zenoh options follow the command, as only networked commands take them.
+    let with = |args: &[&str]| -> Vec<String> { args.iter().chain(&client).map(|s| (*s).to_owned()).collect() };
     let mut fleet = Fleet(Vec::new());
     fleet.spawn("router", &["router".to_owned(), "--listen".to_owned(), router.clone()], &[]);
     let deadline = Instant::now() + Duration::from_secs(20);

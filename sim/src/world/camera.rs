@@ -171,6 +171,22 @@ pub fn observe(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     }
 }
 
+/// The depth (along the optical axis) at which the ray of lateral slope `t` (left per metre
+/// ahead) first meets the person's disc; the billboard's plane where it misses the disc (a
+/// sprite is wider than the disc at the arms).
+fn front_depth(p: &Projected, t: f64) -> f64 {
+    // |(s, s t) - (z, lateral)| = r, the nearer root.
+    let r = super::PERSON_RADIUS_M;
+    let a = 1.0 + t * t;
+    let b = p.z + t * p.lateral;
+    let c = p.z * p.z + p.lateral * p.lateral - r * r;
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return p.z;
+    }
+    ((b - disc.sqrt()) / a).max(0.05)
+}
+
 /// Renders one frame from camera pose `pose`.
 pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
     let cfg = &world.camera;
@@ -218,6 +234,8 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
                 continue;
             }
             let sx = (u as f64 + 0.5 - p.u_centre) / p.half_width;
+            // A depth camera sees the front of the person's disc, not the billboard's plane.
+            let surface_mm = (front_depth(p, (k.cx - (u as f64 + 0.5)) / k.fx) * 1000.0).min(65535.0) as u16;
             let v0 = (p.v_top - p.hat_px).max(0.0) as usize;
             let v1 = (p.v_floor.ceil().max(0.0) as usize).min(h);
             for v in v0..v1 {
@@ -229,7 +247,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
                 if let Some(col) = colour {
                     let i = v * w + u;
                     rgb[i * 3..i * 3 + 3].copy_from_slice(&col);
-                    depth[i] = (p.z * 1000.0).min(65535.0) as u16;
+                    depth[i] = surface_mm;
                 }
             }
         }

@@ -90,9 +90,10 @@ fn camera_sees_a_person_in_front_and_not_one_behind_a_wall() {
     let i = (v * 640 + u) * 3;
     let white = socrates_map::palette::rgb("white").unwrap();
     assert_eq!(&frame.image.data[i..i + 3], &white, "torso pixel");
-    // Depth at that pixel is his distance along the optical axis.
+    // Depth at that pixel is his front surface along the optical axis: a radius before his
+    // centre.
     let d = frame.depth.as_ref().unwrap().millimetres[v * 640 + u];
-    assert!((f64::from(d) / 1000.0 - dad.distance_m).abs() < 0.05, "depth {d}");
+    assert!((f64::from(d) / 1000.0 - (dad.distance_m - PERSON_RADIUS_M)).abs() < 0.02, "depth {d}");
     // Nobody in the bedrooms behind the kitchen's north wall is reported.
     assert!(truth.iter().all(|p| p.person_id != "kid" && p.person_id != "aunt"), "{truth:?}");
 }
