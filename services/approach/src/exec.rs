@@ -258,6 +258,48 @@ fn plan_widening<P: fmt::Problem>(problem: &P, start: Se2, config: &ApproachConf
     result
 }
 
+/// The cost of the straight edge `a` → `b`, integrated in steps of about 0.25 m (headings
+/// interpolated the short way): an edge's cost read at its end alone would let a long shortcut
+/// borrow the goal's reward for states far from it.
+fn integrated_cost<P: fmt::Problem>(problem: &P, a: &Se2, b: &Se2) -> f64 {
+    let n = ((b.x - a.x).hypot(b.y - a.y) / 0.25).ceil().max(1.0) as usize;
+    let dtheta = wrap(b.theta - a.theta);
+    let at = |k: usize| {
+        let t = k as f64 / n as f64;
+        Se2::new(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), wrap(a.theta + t * dtheta))
+    };
+    (0..n).map(|k| problem.cost(&at(k), &at(k + 1))).sum()
+}
+
+/// Cost-aware shortcutting (OMPL's `PathSimplifier::shortcutPath`, made deterministic): from
+/// each pose, jump to the farthest later pose whose straight edge is free and costs no more
+/// than the stretch of path it replaces. FMT*'s paths zigzag between random samples; a
+/// robot that follows the zigzag turns left and right by turns near a person.
+fn shortcut<P: fmt::Problem>(problem: &P, path: &[Se2]) -> Vec<Se2> {
+    if path.len() < 3 {
+        return path.to_vec();
+    }
+    // prefix[k]: the path's integrated cost from its start to pose k.
+    let mut prefix = vec![0.0];
+    for w in path.windows(2) {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + integrated_cost(problem, &w[0], &w[1]));
+    }
+    let mut out = vec![path[0]];
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let next = (i + 2..path.len())
+            .rev()
+            .find(|&j| {
+                problem.motion_valid(&path[i], &path[j])
+                    && integrated_cost(problem, &path[i], &path[j]) <= prefix[j] - prefix[i] + 1e-9
+            })
+            .unwrap_or(i + 1);
+        out.push(path[next]);
+        i = next;
+    }
+    out
+}
+
 /// Plans an approach from `robot` to `person` (both map frame). `reward` is `None` for the
 /// baseline (straight position control). `speed` is the robot's current speed.
 pub fn plan_approach(
@@ -297,7 +339,7 @@ pub fn plan_approach(
     };
     problem.goal = Some(choose_goal(reward, &start, |q| problem.valid(q), config).ok_or(FmtError::NoGoal)?);
     let plan = plan_widening(&problem, start, config)?;
-    let path: Vec<Pose2D> = plan.path.iter().map(|q| to_map_frame(person, *q)).collect();
+    let path: Vec<Pose2D> = shortcut(&problem, &plan.path).iter().map(|q| to_map_frame(person, *q)).collect();
     let poses = densify(&path, 0.1);
     let mut speeds: Vec<f64> = poses
         .iter()
@@ -431,6 +473,38 @@ mod tests {
         let front = to_map_frame(person, Se2::new(1.0, 0.0, PI));
         assert!((front.x - (2.0 + 0.7f64.cos())).abs() < 1e-12);
         assert!(facing_error(&Se2::new(1.0, 0.0, PI)) < 1e-12);
+    }
+
+    /// A zigzag path across open floor collapses to the straight line; round a wall it keeps
+    /// the corner; and no shortcut costs more than the stretch it replaces.
+    #[test]
+    fn shortcutting_straightens_zigzags_keeps_corners_and_never_costs_more() {
+        let person = Pose2D::new(0.0, 0.0, 0.0);
+        let zigzag: Vec<Se2> = (0..=8)
+            .map(|k| Se2::new(5.0 - 0.5 * k as f64, if k % 2 == 1 { 0.2 } else { -0.2 }, PI))
+            .chain([Se2::new(0.575, 0.0, PI)])
+            .collect();
+        let problem = |free: fn(f64, f64) -> bool| ApproachProblem {
+            person,
+            goal: Some(Se2::new(0.575, 0.0, PI)),
+            reward: None,
+            free,
+            config: ApproachConfig::default(),
+            metric: ApproachConfig::default().fmt.metric,
+        };
+        let cost = |p: &dyn Fn(&Se2, &Se2) -> f64, path: &[Se2]| path.windows(2).map(|w| p(&w[0], &w[1])).sum::<f64>();
+        let open = problem(|_, _| true);
+        let straight = shortcut(&open, &zigzag);
+        assert_eq!(straight, vec![zigzag[0], *zigzag.last().unwrap()]);
+        let c = |a: &Se2, b: &Se2| integrated_cost(&open, a, b);
+        assert!(cost(&c, &straight) <= cost(&c, &zigzag));
+        // A wall across y = 0 between x = 2.9 and 3.1 (a gap above y = 1): the path round it
+        // keeps its corner.
+        let walled = problem(|x, y| !((2.9..3.1).contains(&x) && y < 1.0));
+        let round = [Se2::new(5.0, 0.0, PI), Se2::new(3.0, 1.4, PI), Se2::new(2.5, 1.2, PI), Se2::new(0.575, 0.0, PI)];
+        let kept = shortcut(&walled, &round);
+        assert!(kept.contains(&round[1]), "{kept:?}");
+        assert!(kept.windows(2).all(|w| walled.motion_valid(&w[0], &w[1])), "{kept:?}");
     }
 
     #[test]

@@ -13,6 +13,12 @@ pub const W_R: f64 = 0.2;
 /// Scaled rewards below this say nothing about speed.
 pub const UNINFORMED: f64 = 0.05;
 
+/// Speeds whose scaled reward is this close to the best count as equally good, and the faster
+/// is driven: the demonstrations sample time, not distance, so their slow last metres weigh
+/// more than their cruise, and a hair's difference in reward would otherwise crawl the robot
+/// from three metres out.
+pub const SPEED_TIE: f64 = 0.05;
+
 /// Which reward the approach plans on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -137,18 +143,36 @@ impl ApproachReward {
         sum
     }
 
-    /// The speed with the best reward at the nearest grid cell, m/s. Where the reward is under
-    /// [`UNINFORMED`] nothing was learned about speed (the demonstrations' early states carry
-    /// almost no leverage), and the fastest grid speed is used.
+    /// The speed to drive at a pose, m/s: in each grid cell, of the speeds whose reward is
+    /// within [`SPEED_TIE`] of the best there, the fastest; blended between cells. Where the reward is under [`UNINFORMED`]
+    /// nothing was learned about speed (the demonstrations' early states carry almost no
+    /// leverage), and the fastest grid speed is used.
     pub fn speed(&self, x: f64, y: f64, theta: f64) -> f64 {
-        let cell =
-            self.cell(self.grid.axes[0].nearest(x), self.grid.axes[1].nearest(y), self.grid.axes[2].nearest(theta));
+        // Blended between the surrounding cells as `value` is: a nearest-cell lookup steps the
+        // speed every half metre.
+        let (i0, i1, wx) = self.grid.axes[0].bracket(x);
+        let (j0, j1, wy) = self.grid.axes[1].bracket(y);
+        let (t0, t1, wt) = self.grid.axes[2].bracket(theta);
+        let mut sum = 0.0;
+        for (i, a) in [(i0, 1.0 - wx), (i1, wx)] {
+            for (j, b) in [(j0, 1.0 - wy), (j1, wy)] {
+                for (t, c) in [(t0, 1.0 - wt), (t1, wt)] {
+                    sum += a * b * c * self.cell_speed(self.cell(i, j, t));
+                }
+            }
+        }
+        sum
+    }
+
+    fn cell_speed(&self, cell: usize) -> f64 {
         let speeds = &self.grid.axes[3].values;
-        let (value, best) = self.best[cell];
+        let (value, _) = self.best[cell];
         if value < UNINFORMED {
             return speeds.iter().cloned().fold(0.0, f64::max);
         }
-        speeds[best]
+        let nv = speeds.len();
+        let at_cell = &self.values[cell * nv..(cell + 1) * nv];
+        speeds.iter().zip(at_cell).filter(|(_, &r)| r >= value - SPEED_TIE).map(|(&v, _)| v).fold(0.0, f64::max)
     }
 
     /// Best heading and speed per (x, y) cell, for the reward plots: (x, y, θ, v, value).
@@ -180,16 +204,27 @@ mod tests {
 
     #[test]
     fn values_interpolate_and_speeds_come_from_the_best_cell() {
+        use std::f64::consts::PI;
         let grid = StateGrid::paper();
         let mut values = vec![0.0; grid.len()];
-        let k = grid.nearest(&State { x: 1.0, y: 0.0, theta: std::f64::consts::PI, v: 0.15 });
+        let k = grid.nearest(&State { x: 1.0, y: 0.0, theta: PI, v: 0.15 });
         values[k] = 1.0;
-        let r = ApproachReward::from_values(grid, values);
-        assert!((r.value(1.0, 0.0, std::f64::consts::PI) - 1.0).abs() < 1e-12);
-        assert!((r.value(1.25, 0.0, std::f64::consts::PI) - 0.5).abs() < 1e-12);
+        let r = ApproachReward::from_values(grid.clone(), values.clone());
+        assert!((r.value(1.0, 0.0, PI) - 1.0).abs() < 1e-12);
+        assert!((r.value(1.25, 0.0, PI) - 0.5).abs() < 1e-12);
         assert_eq!(r.value(3.0, 0.0, 0.0), 0.0);
-        assert_eq!(r.speed(1.1, 0.1, -3.1), 0.15);
+        assert!((r.speed(1.0, 0.0, PI) - 0.15).abs() < 1e-12, "the slow speed is the best there");
+        // Half-way to an uninformed cell (the fastest speed): half-way in speed, no step.
+        assert!((r.speed(1.25, 0.0, PI) - 0.4).abs() < 1e-12, "{}", r.speed(1.25, 0.0, PI));
         assert_eq!(r.speed(-4.0, 0.0, 0.0), 0.65, "no reward, no reason to crawl");
+        // A near tie between speeds drives the faster; a clear preference the slower.
+        let k04 = grid.nearest(&State { x: 1.0, y: 0.0, theta: PI, v: 0.4 });
+        values[k04] = 1.0 - SPEED_TIE / 2.0;
+        let tie = ApproachReward::from_values(grid.clone(), values.clone());
+        assert!((tie.speed(1.0, 0.0, PI) - 0.4).abs() < 1e-12);
+        values[k04] = 1.0 - 2.0 * SPEED_TIE;
+        let clear = ApproachReward::from_values(grid, values);
+        assert!((clear.speed(1.0, 0.0, PI) - 0.15).abs() < 1e-12);
         assert!(Method::parse("hybrid") == Some(Method::Hybrid) && Method::parse("x").is_none());
     }
 

@@ -62,6 +62,11 @@ fn hybrid_stops_within_reach_front_with_gaze_side_without_and_slows_down() {
     assert_eq!(of(Method::Baseline).arrived, 12);
     assert!(of(Method::Baseline).mean_speed_last_metre > 0.4);
     assert!(of(Method::Baseline).side_when_not.0 < of(Method::Hybrid).side_when_not.0);
+    // Smooth near a person: at most one heading reversal per run on average (it was 1.5 when
+    // the robot followed FMT*'s zigzag), and no crawl from three metres out (it was 21.6 s).
+    let hybrid = of(Method::Hybrid);
+    assert!(hybrid.mean_reversals <= 1.0, "{hybrid:?}");
+    assert!(hybrid.mean_time_s < 2.0 * of(Method::Baseline).mean_time_s, "{hybrid:?}");
 }
 
 #[test]
