@@ -129,6 +129,11 @@ impl ApproachReward {
     /// max over v of R_T at a continuous pose (trilinear in x, y, θ; the edge value holds off
     /// the grid).
     pub fn value(&self, x: f64, y: f64, theta: f64) -> f64 {
+        self.trilinear(x, y, theta, |cell| self.best[cell].0)
+    }
+
+    /// `per_cell` blended trilinearly in x, y, θ between the surrounding (x, y, θ) cells.
+    fn trilinear(&self, x: f64, y: f64, theta: f64, per_cell: impl Fn(usize) -> f64) -> f64 {
         let (i0, i1, wx) = self.grid.axes[0].bracket(x);
         let (j0, j1, wy) = self.grid.axes[1].bracket(y);
         let (t0, t1, wt) = self.grid.axes[2].bracket(theta);
@@ -136,7 +141,7 @@ impl ApproachReward {
         for (i, a) in [(i0, 1.0 - wx), (i1, wx)] {
             for (j, b) in [(j0, 1.0 - wy), (j1, wy)] {
                 for (t, c) in [(t0, 1.0 - wt), (t1, wt)] {
-                    sum += a * b * c * self.best[self.cell(i, j, t)].0;
+                    sum += a * b * c * per_cell(self.cell(i, j, t));
                 }
             }
         }
@@ -150,18 +155,7 @@ impl ApproachReward {
     pub fn speed(&self, x: f64, y: f64, theta: f64) -> f64 {
         // Blended between the surrounding cells as `value` is: a nearest-cell lookup steps the
         // speed every half metre.
-        let (i0, i1, wx) = self.grid.axes[0].bracket(x);
-        let (j0, j1, wy) = self.grid.axes[1].bracket(y);
-        let (t0, t1, wt) = self.grid.axes[2].bracket(theta);
-        let mut sum = 0.0;
-        for (i, a) in [(i0, 1.0 - wx), (i1, wx)] {
-            for (j, b) in [(j0, 1.0 - wy), (j1, wy)] {
-                for (t, c) in [(t0, 1.0 - wt), (t1, wt)] {
-                    sum += a * b * c * self.cell_speed(self.cell(i, j, t));
-                }
-            }
-        }
-        sum
+        self.trilinear(x, y, theta, |cell| self.cell_speed(cell))
     }
 
     fn cell_speed(&self, cell: usize) -> f64 {
