@@ -38,24 +38,6 @@ impl Launch {
         Self { session, keys, stop: CancellationToken::new(), tasks: Vec::new() }
     }
 
-    pub fn session(&self) -> &zenoh::Session {
-        &self.session
-    }
-
-    pub fn keys(&self) -> &Keys {
-        &self.keys
-    }
-
-    /// The token every service of this launch stops on.
-    pub fn stop_token(&self) -> &CancellationToken {
-        &self.stop
-    }
-
-    /// Which services were started, in order.
-    pub fn services(&self) -> Vec<Service> {
-        self.tasks.iter().map(|(s, _)| *s).collect()
-    }
-
     /// Runs `service` from `run(session, keys, stop)`; any service function fits.
     pub fn spawn<F, Fut, E>(&mut self, service: Service, run: F) -> &mut Self
     where

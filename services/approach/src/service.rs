@@ -84,13 +84,11 @@ pub async fn run(
                         let started = goals.start(mission_id, person_tx, move |goal| {
                             approach_task(node, keys, config, map, learned, llm, req, person_rx, goal, q)
                         });
-                        match started {
-                            Ok(()) => continue,
-                            Err(e) => {
-                                tracing::warn!("approach start refused after the check: {e}");
-                                continue;
-                            }
+                        if let Err(e) = started {
+                            // Not reached: the check above found the server free, and nothing ran since.
+                            tracing::error!("approach start refused after the check: {e}");
                         }
+                        continue;
                     }
                 },
             },

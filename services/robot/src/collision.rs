@@ -200,7 +200,7 @@ impl CollisionMonitor {
     /// Filters `twist` (body frame) for a robot at `pose` at `now`.
     pub fn filter(&self, twist: Twist2D, pose: Pose2D, now: Duration) -> Filtered {
         let speed = twist.vx.hypot(twist.vy);
-        if speed < 1e-9 || !self.active(now) || !pose.is_finite() {
+        if speed < 1e-9 || !pose.is_finite() {
             return Filtered { twist, verdict: Verdict::Clear };
         }
         let points = match self.source(now) {

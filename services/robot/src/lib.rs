@@ -105,7 +105,7 @@ pub async fn run<B: RobotBackend>(
     let mut sensor_tasks = Vec::new();
     // The camera loop hands each frame to the collision monitor, for its depth when no scan
     // is there.
-    let (frame_tx, mut frame_rx) = watch::channel::<Option<CameraFrame>>(None);
+    let (frame_tx, mut frame_rx) = watch::channel::<Option<Arc<CameraFrame>>>(None);
     if config.camera_hz > 0.0 {
         let publisher = node.publisher::<CameraFrame>(keys.camera()).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
@@ -119,7 +119,7 @@ pub async fn run<B: RobotBackend>(
         )));
     }
     // The scan loop hands each scan to the collision monitor too.
-    let (scan_tx, mut scan_rx) = watch::channel::<Option<LaserScan>>(None);
+    let (scan_tx, mut scan_rx) = watch::channel::<Option<Arc<LaserScan>>>(None);
     if config.scan_hz > 0.0 {
         let publisher = node.publisher::<LaserScan>(keys.scan()).await?;
         sensor_tasks.push(tokio::spawn(sensor_loop(
@@ -268,10 +268,10 @@ async fn sensor_loop<M, F>(
     sensors: Arc<dyn Sensors>,
     read: F,
     publisher: socrates_runtime::Publisher<M>,
-    tap: Option<watch::Sender<Option<M>>>,
+    tap: Option<watch::Sender<Option<Arc<M>>>>,
     shutdown: CancellationToken,
 ) where
-    M: socrates_proto::Message + Clone + Send + Sync + 'static,
+    M: socrates_proto::Message + Send + Sync + 'static,
     F: Fn(&dyn Sensors, Pose2D, u64) -> Option<M> + Send + Sync + Copy + 'static,
 {
     let mut tick = tokio::time::interval(every);
@@ -292,11 +292,12 @@ async fn sensor_loop<M, F>(
                 continue;
             }
         };
-        if let Some(tap) = &tap {
-            tap.send_replace(Some(msg.clone()));
-        }
         if let Err(e) = publisher.put(&msg).await {
             tracing::warn!("sensor publish failed: {e}");
+        }
+        // Handed over, not copied: a camera frame is a megabyte.
+        if let Some(tap) = &tap {
+            tap.send_replace(Some(Arc::new(msg)));
         }
     }
 }

@@ -95,18 +95,21 @@ pub fn locate(frame: &CameraFrame, bbox: &BoundingBox) -> Option<(f64, f64)> {
         Some(f64::from(*m) / 1000.0)
     });
     let image_bottom = 2.0 * k.cy;
-    // Depth is the person's front surface, a radius before their centre; the box's foot line
-    // and height say roughly where they stand, half a radius ahead of the centre.
-    let from_depth = from_depth.map(|z| z + PERSON_RADIUS_M * 0.5);
-    let z = from_depth
-        .or_else(|| {
-            (v_bottom < image_bottom - 2.0 && v_bottom > k.cy + 1.0).then(|| k.fy * CAMERA_HEIGHT_M / (v_bottom - k.cy))
-        })
-        .or_else(|| (bbox.height() > 1.0).then(|| k.fy * 1.7 / f64::from(bbox.height())))?;
+    // To the person's centre: depth sees their front surface, a radius before it; the box's
+    // foot line and height say roughly where they stand, half a radius before it.
+    let (z, to_centre) = match from_depth {
+        Some(z) => (z, PERSON_RADIUS_M),
+        None => (
+            (v_bottom < image_bottom - 2.0 && v_bottom > k.cy + 1.0)
+                .then(|| k.fy * CAMERA_HEIGHT_M / (v_bottom - k.cy))
+                .or_else(|| (bbox.height() > 1.0).then(|| k.fy * 1.7 / f64::from(bbox.height())))?,
+            PERSON_RADIUS_M * 0.5,
+        ),
+    };
     if !z.is_finite() || z <= 0.0 {
         return None;
     }
-    let z = z + PERSON_RADIUS_M * 0.5;
+    let z = z + to_centre;
     let lateral = z * (k.cx - u) / k.fx;
     let p = frame.pose;
     let (c, s) = (p.theta.cos(), p.theta.sin());
