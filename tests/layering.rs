@@ -125,6 +125,7 @@ fn the_workspace_has_the_documented_layers() {
             "socrates-map",
             "socrates-nav",
             "socrates-proto",
+            "socrates-ros2",
             "socrates-runtime",
             "socrates-vision"
         ])
@@ -136,6 +137,7 @@ fn the_workspace_has_the_documented_layers() {
             "socrates-console",
             "socrates-perception",
             "socrates-robot",
+            "socrates-ros2-bridge",
             "socrates-search"
         ])
     );

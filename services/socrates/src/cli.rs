@@ -279,6 +279,12 @@ pub enum Command {
         #[command(subcommand)]
         command: MapCommand,
     },
+    /// The ROS 2 bridge alone: the robot's map, TF, scan, camera and search prior as ROS 2
+    /// topics in rmw_zenoh's formats (RViz2, `ros2 topic echo` with `rmw_zenoh_cpp` on the same
+    /// Zenoh network), and `/cmd_vel` as teleop through the robot's safety gate.
+    Ros2(Ros2Args),
+    /// Print a mission recording's timeline (`socrates run --record FILE`) and its topics.
+    Replay(ReplayArgs),
     /// Simulator tools.
     Sim {
         #[command(subcommand)]
@@ -325,8 +331,54 @@ pub struct RunArgs {
     pub console: Option<std::net::SocketAddr>,
     #[command(flatten)]
     pub console_auth: ConsoleAuthArgs,
+    /// Run the ROS 2 bridge beside the mission (see `socrates ros2`).
+    #[arg(long)]
+    pub ros2: bool,
+    #[command(flatten)]
+    pub ros2_options: Ros2Options,
+    /// Record every message of the mission to this MCAP file (Foxglove opens it;
+    /// `socrates replay FILE` prints its timeline).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     #[command(flatten)]
     pub net: CommonArgs,
+}
+
+/// How the ROS 2 bridge shows itself.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Ros2Options {
+    /// The ROS domain (`ROS_DOMAIN_ID`).
+    #[arg(long = "ros-domain", env = "ROS_DOMAIN_ID", default_value_t = 0)]
+    pub domain: u32,
+    /// The ROS 2 distribution the tools run: `humble` (no type hashes in keys), `jazzy`, `kilted`.
+    #[arg(long = "ros-distro", default_value = "jazzy")]
+    pub distro: String,
+    /// The ROS namespace of every topic.
+    #[arg(long = "ros-namespace", default_value = "/")]
+    pub namespace: String,
+    /// Do not drive the robot from `/cmd_vel`.
+    #[arg(long)]
+    pub no_teleop: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Ros2Args {
+    #[command(flatten)]
+    pub ros2: Ros2Options,
+    /// The map to publish on `/map` (a folder, or a name under maps/).
+    #[arg(long)]
+    pub map: Option<String>,
+    #[command(flatten)]
+    pub net: CommonArgs,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// An MCAP file.
+    pub file: PathBuf,
+    /// Every message, not only the mission events.
+    #[arg(long)]
+    pub all: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -385,6 +437,10 @@ pub struct SearchArgs {
     /// Seconds to wait for the operator's answer before skipping a candidate.
     #[arg(long, default_value_t = 60)]
     pub operator_timeout_s: u64,
+    /// Record every message on the robot's keys to this MCAP file while the service runs
+    /// (completed at Ctrl-C).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     #[command(flatten)]
     pub net: CommonArgs,
 }
@@ -878,6 +934,7 @@ impl Command {
             Command::Estop(a) => Some(&a.net),
             Command::Reset(a) => Some(&a.net),
             Command::Perception(a) => Some(&a.net),
+            Command::Ros2(a) => Some(&a.net),
             Command::Approach { command: ApproachCli::Serve(a) } => Some(&a.net),
             Command::Approach { command: ApproachCli::Record(a) } => Some(&a.net),
             _ => None,

@@ -14,6 +14,7 @@ mod map_cli;
 mod perceive;
 mod prior_cli;
 mod robot_cli;
+mod ros2_cli;
 mod run_cli;
 mod search_cli;
 mod sim_cli;
@@ -134,6 +135,8 @@ async fn dispatch(command: Command) -> Result<()> {
             ApproachCli::Serve(args) => approach_cli::serve_cmd(args).await,
             ApproachCli::Eval(args) => approach_cli::eval_args(args).await,
         },
+        Command::Ros2(args) => ros2_cli::ros2(args).await,
+        Command::Replay(args) => ros2_cli::replay(args),
         Command::Map { command } => match command {
             MapCommand::Generate(args) => map_cli::generate_cmd(args),
             MapCommand::ClueCases(args) => map_cli::clue_cases(args),

@@ -14,7 +14,7 @@ use socrates_search::service::{PriorEngine, SearchServiceConfig};
 use socrates_sim::{Launch, SimRobot};
 
 use crate::cli::{keys, robot_config, sim_config, RunArgs, TourArgs};
-use crate::{approach_cli, console_cli, search_cli, tour};
+use crate::{approach_cli, console_cli, ros2_cli, search_cli, tour};
 
 /// The embedded default: nothing outside this machine can join unless asked to.
 fn local_common(common: &CommonArgs) -> CommonArgs {
@@ -90,6 +90,18 @@ pub async fn run(args: RunArgs) -> Result<()> {
         result?;
         return stopped.map_err(Into::into);
     }
+    let map = Arc::new(map);
+    let bridge = if args.ros2 {
+        let cfg = ros2_cli::bridge_config(&args.ros2_options, Some(map.clone()))?;
+        println!("ROS 2 bridge: domain {} ({}), namespace {}", cfg.domain, cfg.distro, cfg.namespace);
+        Some(ros2_cli::spawn_bridge(session.clone(), keys.clone(), cfg))
+    } else {
+        None
+    };
+    let recording = match args.record.clone() {
+        Some(path) => Some(ros2_cli::start_recorder(session.clone(), keys.clone(), path, Some(map.clone())).await?),
+        None => None,
+    };
     let node = Node::new(session.clone(), keys.clone(), Service::Cli);
     let result = async {
         let mut needed = vec![Service::Robot, Service::Perception, Service::Search];
@@ -102,9 +114,20 @@ pub async fn run(args: RunArgs) -> Result<()> {
         search_cli::start_and_follow(&node, &keys, request, timeout, &shutdown).await
     }
     .await;
+    let recorded = match recording {
+        Some(r) => Some(ros2_cli::finish_recorder(r).await),
+        None => None,
+    };
+    let bridged = match bridge {
+        Some(b) => b.stop().await,
+        None => Ok(()),
+    };
     let stopped = launch.shutdown().await;
     let followed = result?;
     stopped?;
+    bridged?;
+    recorded.transpose()?;
+    println!("{} mission events", followed.events);
     let plot = args.out.join("trajectory.png");
     search_cli::plot(&map, &followed, &plot)?;
     search_cli::conclude(&followed, &plot)

@@ -72,6 +72,8 @@ pub struct Followed {
     pub last: Option<MissionStatus>,
     pub trajectory: Vec<(f64, f64)>,
     pub elapsed: Duration,
+    /// The mission's events, as printed.
+    pub events: usize,
 }
 
 /// Starts a mission on a running search service and prints its events until it ends.
@@ -102,6 +104,7 @@ pub async fn start_and_follow(
     let deadline = tokio::time::Instant::now() + timeout;
     let mut trajectory = Vec::new();
     let mut last: Option<MissionStatus> = None;
+    let mut printed = 0;
     loop {
         tokio::select! {
             _ = shutdown.cancelled() => {
@@ -122,6 +125,7 @@ pub async fn start_and_follow(
                 if e.msg.mission_id == id {
                     let mark = match e.msg.severity { Severity::Info => " ", Severity::Warning => "!", Severity::Error => "E" };
                     println!("{mark} {:6.1}s {:<18} {}", started.elapsed().as_secs_f64(), e.msg.kind, e.msg.message);
+                    printed += 1;
                 }
             }
             s = status.recv() => {
@@ -135,6 +139,7 @@ pub async fn start_and_follow(
                     while let Ok(Some(e)) = tokio::time::timeout_at(grace, events.recv()).await {
                         if e.msg.mission_id == id {
                             println!("  {:6.1}s {:<18} {}", started.elapsed().as_secs_f64(), e.msg.kind, e.msg.message);
+                            printed += 1;
                         }
                     }
                     break;
@@ -150,7 +155,7 @@ pub async fn start_and_follow(
             }
         }
     }
-    Ok(Followed { last, trajectory, elapsed: started.elapsed() })
+    Ok(Followed { last, trajectory, elapsed: started.elapsed(), events: printed })
 }
 
 /// Draws a followed mission: trajectory, waypoints, areas shaded by the prior.
@@ -219,8 +224,18 @@ pub async fn serve(args: SearchArgs) -> Result<()> {
     let session = args.net.open_session().await?;
     let mut cfg = SearchServiceConfig::new(args.maps);
     cfg.operator_timeout = Duration::from_secs(args.operator_timeout_s);
-    socrates_search::service::run(session, keys, cfg, PriorEngine::from_env(), socrates_runtime::shutdown_signal())
-        .await?;
+    // Missions name their own maps: the recording has no /map.
+    let recording = match args.record {
+        Some(path) => Some(crate::ros2_cli::start_recorder(session.clone(), keys.clone(), path, None).await?),
+        None => None,
+    };
+    let served =
+        socrates_search::service::run(session, keys, cfg, PriorEngine::from_env(), socrates_runtime::shutdown_signal())
+            .await;
+    if let Some(r) = recording {
+        crate::ros2_cli::finish_recorder(r).await?;
+    }
+    served?;
     Ok(())
 }
 

@@ -326,6 +326,7 @@ fn only_networked_commands_take_the_zenoh_options() {
         &["mission"],
         &["approach", "serve"],
         &["approach", "record"],
+        &["ros2"],
     ] {
         let text = help(networked);
         // With a space after it: `--models` is not `--mode`.
@@ -345,6 +346,7 @@ fn only_networked_commands_take_the_zenoh_options() {
         &["approach", "eval"],
         &["approach", "demos"],
         &["sim", "snapshot"],
+        &["replay"],
     ] {
         let text = help(offline);
         for option in ["--connect ", "--mode ", "--zenoh-user ", "--cfg ", "--tls-ca "] {
