@@ -481,3 +481,159 @@ async fn every_role_may_put_ask_answer_and_claim_exactly_what_the_documented_tab
     assert!(wrong.is_empty(), "the router and docs/deploy.md disagree:\n{}", wrong.join("\n"));
     router.close().await.unwrap();
 }
+
+/// Rows of the ROS 2 table in docs/deploy.md: key → the roles that may put on it.
+fn ros2_put_table() -> Vec<(String, BTreeSet<String>)> {
+    let doc = std::fs::read_to_string(repo().join("docs/deploy.md")).unwrap();
+    let start = doc.find("<!-- ros2-acl-table").expect("docs/deploy.md has no ros2-acl-table");
+    let end = doc.find("<!-- /ros2-acl-table -->").expect("the ros2-acl-table is not closed");
+    doc[start..end]
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 4, "a ROS 2 table row needs 4 cells: {l}");
+            let key = cells[0].split('`').nth(1).unwrap().to_owned();
+            let put = if cells[1] == "—" {
+                BTreeSet::new()
+            } else {
+                cells[1].split(',').map(|r| r.trim().to_owned()).collect()
+            };
+            (key, put)
+        })
+        .collect()
+}
+
+/// The ROS 2 bridge behind the secured router, as in a deployment: the robot as `robot`, the
+/// bridge as `cli`, a ROS 2 reader as `perception` (the least privileged role).
+/// Expected → the reader, joining late, gets `/map` from the bridge's cache (`@adv` history
+/// rules) and `/tf`, and sees the bridge on the ROS 2 graph; an rmw_zenoh `/cmd_vel` twist from
+/// each role drives the robot exactly when docs/deploy.md's ROS 2 table lets the role put
+/// `/cmd_vel`; a forged `/tf` from each role reaches the reader exactly when the table lets it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn over_the_secured_router_only_drivers_drive_through_cmd_vel_and_only_the_bridge_publishes_ros2_topics() {
+    use socrates_ros2::msg::{TfMessage, Twist, Vector3};
+    use socrates_ros2::rmw::Attachment;
+    use socrates_ros2::{types, Distro, RosMessage};
+    use zenoh_ext::{AdvancedSubscriberBuilderExt, HistoryConfig};
+
+    socrates_tests::init_tracing();
+    let table = ros2_put_table();
+    let allowed = |key: &str| table.iter().find(|(k, _)| k == key).map(|(_, p)| p.clone()).unwrap();
+    let (secrets, passwords) = make_secrets();
+    let ca = Some(secrets.path().join("ca.pem"));
+    let port = free_port();
+    let _router = open_router(secrets.path(), port).await;
+    let open = |role: &'static str| {
+        let args = client(port, "tls", Some((role, passwords[role].as_str())), ca.clone());
+        async move { args.open_session().await.unwrap() }
+    };
+    let keys = Keys::new("secure").unwrap();
+    let shutdown = CancellationToken::new();
+    let mut cfg = SimConfig::new(repo().join("maps/house"));
+    cfg.start = Some(socrates_proto::Pose2D::new(4.5, 6.75, 0.0));
+    let map = Arc::new(socrates_map::AnnotatedMap::load(&cfg.map_dir).unwrap());
+    let robot_session = open("robot").await;
+    let robot = tokio::spawn(socrates_robot::run(
+        robot_session.clone(),
+        keys.clone(),
+        SimRobot::new(&cfg).unwrap(),
+        RobotConfig::default(),
+        shutdown.clone(),
+    ));
+    let bridge_session = open("cli").await;
+    let mut bridge_cfg = socrates_ros2_bridge::BridgeConfig::new(0);
+    bridge_cfg.map = Some(map.clone());
+    let stats = Arc::new(socrates_ros2_bridge::BridgeStats::default());
+    let bridge = tokio::spawn(socrates_ros2_bridge::run(
+        bridge_session.clone(),
+        keys.clone(),
+        bridge_cfg,
+        stats.clone(),
+        shutdown.clone(),
+    ));
+    let watcher = Node::new(open("console").await, keys.clone(), Service::Cli);
+    within(Duration::from_secs(10), "the robot", watcher.wait_for(Service::Robot, Duration::from_secs(10)))
+        .await
+        .unwrap();
+    let mut state = watcher.latest::<RobotState>(keys.robot_state()).await.unwrap();
+    within(Duration::from_secs(10), "a robot state", state.next()).await.unwrap();
+    // Let the bridge publish its map before the reader exists.
+    tokio::time::sleep(Duration::from_millis(800)).await;
+
+    let reader = open("perception").await;
+    let map_key = socrates_ros2::rmw::topic_key(0, "/map", &types::OCCUPANCY_GRID, Distro::Jazzy).unwrap();
+    let got_map = Arc::new(Mutex::new(None::<usize>));
+    let sink = got_map.clone();
+    let _map_sub = reader
+        .declare_subscriber(map_key.as_str())
+        .history(HistoryConfig::default().detect_late_publishers())
+        .callback(move |s| {
+            let m = socrates_ros2::msg::OccupancyGrid::from_cdr(&s.payload().to_bytes()).unwrap();
+            *sink.lock().unwrap() = Some(m.data.len());
+        })
+        .await
+        .unwrap();
+    let tf_key = socrates_ros2::rmw::topic_key(0, "/tf", &types::TF_MESSAGE, Distro::Jazzy).unwrap();
+    let children = Arc::new(Mutex::new(BTreeSet::<String>::new()));
+    let sink = children.clone();
+    let _tf_sub = reader
+        .declare_subscriber(tf_key.as_str())
+        .callback(move |s| {
+            if let Ok(m) = TfMessage::from_cdr(&s.payload().to_bytes()) {
+                sink.lock().unwrap().extend(m.transforms.into_iter().map(|t| t.child_frame_id));
+            }
+        })
+        .await
+        .unwrap();
+    within(Duration::from_secs(10), "the map from the bridge's cache, through the router", async {
+        while got_map.lock().unwrap().is_none() || !children.lock().unwrap().contains("base_link") {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    assert_eq!(*got_map.lock().unwrap(), Some(map.grid.width() * map.grid.height()));
+    let graph: Vec<String> = reader
+        .liveliness()
+        .get("@ros2_lv/0/**")
+        .timeout(Duration::from_secs(2))
+        .await
+        .unwrap()
+        .into_iter()
+        .filter_map(|r| r.into_result().ok().map(|s| s.key_expr().as_str().to_owned()))
+        .collect();
+    assert!(graph.iter().any(|k| k.ends_with("/NN/%/%/socrates")), "the bridge's node on the graph: {graph:?}");
+
+    // /cmd_vel from every role, one after the other.
+    let cmd_key = socrates_ros2::rmw::topic_key(0, "/cmd_vel", &types::TWIST, Distro::Jazzy).unwrap();
+    let twist = Twist { linear: Vector3 { x: 0.3, y: 0.0, z: 0.0 }, ..Twist::default() }.to_cdr();
+    let forged_tf = |role: &str| {
+        let mut m = socrates_ros2_bridge::tf_message(&socrates_proto::Pose2D::new(0.0, 0.0, 0.0), 1);
+        m.transforms[1].child_frame_id = format!("forged_by_{role}");
+        m.to_cdr()
+    };
+    let mut drove = BTreeSet::new();
+    for role in ROLES {
+        let session = open(role).await;
+        let before = stats.teleop_accepted.load(std::sync::atomic::Ordering::Relaxed);
+        for seq in 1..=10i64 {
+            let att = Attachment { sequence: seq, source_timestamp_ns: 0, gid: [7; 16] }.encode().to_vec();
+            session.put(cmd_key.as_str(), twist.clone()).attachment(att.clone()).await.unwrap();
+            session.put(tf_key.as_str(), forged_tf(role)).attachment(att).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(40)).await;
+        }
+        tokio::time::sleep(Duration::from_millis(400)).await;
+        if stats.teleop_accepted.load(std::sync::atomic::Ordering::Relaxed) > before {
+            drove.insert(role.to_owned());
+        }
+        session.close().await.unwrap();
+    }
+    let forged: BTreeSet<String> =
+        children.lock().unwrap().iter().filter_map(|c| c.strip_prefix("forged_by_").map(str::to_owned)).collect();
+    shutdown.cancel();
+    within(Duration::from_secs(10), "bridge stop", bridge).await.unwrap().unwrap();
+    within(Duration::from_secs(10), "robot stop", robot).await.unwrap().unwrap();
+    assert_eq!(drove, allowed("*/cmd_vel/**"), "who drove through /cmd_vel");
+    assert!(!drove.contains("perception") && drove.contains("console"), "{drove:?}");
+    assert_eq!(forged, allowed("*/tf/**"), "whose /tf reached a reader");
+}
