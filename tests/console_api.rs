@@ -250,6 +250,7 @@ async fn without_a_session_nothing_is_readable_and_foreign_writes_are_refused() 
         kind: EventKind::AreaSelected,
         message: "kitchen (sse test)".into(),
         pose: None,
+        person: None,
         stamp_ns: socrates_proto::now_ns(),
     };
     within(Duration::from_secs(10), "the event on the stream", async {
@@ -384,6 +385,7 @@ async fn two_consoles_answering_at_once_count_once() {
                     kind: EventKind::OperatorAnswer,
                     message: "console (ada): yes".into(),
                     pose: None,
+                    person: None,
                     stamp_ns: socrates_proto::now_ns(),
                 })
                 .await

@@ -1000,7 +1000,11 @@ pub struct MissionEvent {
     pub severity: Severity,
     pub kind: EventKind,
     pub message: String,
+    /// The robot's pose when it happened.
     pub pose: Option<Pose2D>,
+    /// Where the person the event is about stands (seen, ruled out, asked about, rejected,
+    /// confirmed), when it is about one; heading 0.
+    pub person: Option<Pose2D>,
     pub stamp_ns: u64,
 }
 

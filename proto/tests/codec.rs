@@ -249,34 +249,37 @@ fn a_version_1_velocity_command_is_refused_with_a_clear_error() {
     // Version 1's layout: the twist and the ttl, nothing after.
     let old_payload = &wire.payload[..wire.payload.len() - 1];
     let err = decode::<VelocityCommand>(old_payload, Some(&att)).unwrap_err();
-    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 3 });
-    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 3)");
+    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 4 });
+    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 4)");
 }
 
-/// A sender of wire version 2 (events whose kind was free text) is refused the same way: its
-/// event would otherwise be misread as some other kind.
+/// Senders of wire versions 2 (events whose kind was free text) and 3 (events without the
+/// person they are about) are refused the same way: their events would otherwise be misread.
 #[test]
-fn a_version_2_mission_event_is_refused_with_a_clear_error() {
+fn older_mission_events_are_refused_with_a_clear_error() {
     let event = MissionEvent {
         mission_id: "m".into(),
         severity: Severity::Info,
         kind: EventKind::Found,
         message: "found".into(),
         pose: None,
+        person: None,
         stamp_ns: 1,
     };
     let wire = encode(&event, &meta::<MissionEvent>()).unwrap();
-    let mut att = wire.attachment.clone();
-    att[..2].copy_from_slice(&2u16.to_le_bytes());
-    let err = decode::<MissionEvent>(&wire.payload, Some(&att)).unwrap_err();
-    assert_eq!(err.to_string(), "unsupported wire version 2 (this build speaks 3)");
+    for old in [2u16, 3] {
+        let mut att = wire.attachment.clone();
+        att[..2].copy_from_slice(&old.to_le_bytes());
+        let err = decode::<MissionEvent>(&wire.payload, Some(&att)).unwrap_err();
+        assert_eq!(err.to_string(), format!("unsupported wire version {old} (this build speaks 4)"));
+    }
 }
 
 /// The layout of the velocity command and the robot state, byte for byte: a change to either
 /// without a wire-version bump fails here.
 #[test]
 fn golden_bytes_of_the_velocity_command_and_the_robot_state() {
-    assert_eq!(WIRE_VERSION, 3, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 4, "a wire-version bump: update the golden bytes below with it");
     let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: -0.25, omega: 1.0 }, 300);
     let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
     assert_eq!(hex(&wire.payload), GOLDEN_VELOCITY);
@@ -459,6 +462,7 @@ fn golden_samples() -> Vec<(&'static str, String)> {
             kind: EventKind::ApproachFailed,
             message: "text".into(),
             pose: Some(pose),
+            person: None,
             stamp_ns: 5,
         }),
         enc(&OperatorQuestion {
@@ -484,7 +488,7 @@ fn golden_samples() -> Vec<(&'static str, String)> {
 
 #[test]
 fn golden_bytes_of_every_other_message() {
-    assert_eq!(WIRE_VERSION, 3, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 4, "a wire-version bump: update the golden bytes below with it");
     let got = golden_samples();
     let table: Vec<String> = got.iter().map(|(k, h)| format!("    (\"{k}\", \"{h}\"),")).collect();
     assert_eq!(got.len(), GOLDEN_OTHERS.len(), "the table, as encoded now:\n{}", table.join("\n"));
@@ -506,7 +510,7 @@ const GOLDEN_OTHERS: &[(&str, &str)] = &[
     ("ApproachReply", "03"),
     ("ApproachReply", "00016d000000000000e03f0100000000000000400000000000001040010172"),
     ("MissionStatus", "016d03076b69746368656e000000000000000004400101000000000000f03f00000000000000c0000000000000d03f0004"),
-    ("MissionEvent", "016d0124047465787401000000000000f03f00000000000000c0000000000000d03f05"),
+    ("MissionEvent", "016d0124047465787401000000000000f03f00000000000000c0000000000000d03f0005"),
     ("OperatorQuestion", "0171016d0a612072656420636f6174000101030102030000403f0000"),
     ("OperatorAnswer", "01710103616461"),
     ("ServiceHealth", "05726f626f7401690201640607"),
@@ -527,6 +531,7 @@ fn event_kinds_keep_their_names_in_json_and_on_the_wire() {
             kind,
             message: String::new(),
             pose: None,
+            person: None,
             stamp_ns: 1,
         };
         let wire = encode(&event, &meta::<MissionEvent>()).unwrap();

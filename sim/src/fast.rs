@@ -109,6 +109,7 @@ impl Platform for FastSim<'_> {
                 kind: EventKind::MakeWay,
                 message: format!("a person stands in the way at ({:.1}, {:.1}): asking them to make way", p.0, p.1),
                 pose: Some(self.pose),
+                person: None,
                 stamp_ns: self.stamp_ns,
             });
         }

@@ -215,7 +215,10 @@ def mcap_check(path):
                 "count": summary.statistics.channel_message_counts.get(cid, 0),
             }
         decoded = {}
+        last = {}
         for schema, channel, message in reader.iter_messages():
+            if channel.topic in ("/socrates/search_prior", "/tf"):
+                last[channel.topic] = factory.decoder_for("cdr", schema)(message.data)
             if channel.topic in decoded:
                 continue
             if channel.message_encoding == "cdr":
@@ -230,7 +233,16 @@ def mcap_check(path):
                     decoded[channel.topic] = type(ros_msg).__name__
             else:
                 decoded[channel.topic] = sorted(json.loads(message.data).keys())
-    print(json.dumps({"channels": channels, "decoded": decoded}))
+    prior = last.get("/socrates/search_prior")
+    candidates = [m for m in prior.markers if m.ns == "candidates"] if prior else []
+    tf = last.get("/tf")
+    print(json.dumps({
+        "channels": channels,
+        "decoded": decoded,
+        "last_prior_namespaces": sorted({m.ns for m in prior.markers}) if prior else [],
+        "confirmed_candidates": sum(1 for m in candidates if m.color.g > 0.8 and m.color.r < 0.2),
+        "last_tf_children": [t.child_frame_id for t in tf.transforms] if tf else [],
+    }))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@
 use std::io::Cursor;
 
 use socrates_map::{AnnotatedMap, Cell};
-use socrates_proto::{CameraFrame, ImageEncoding, MissionStatus, Pose2D, RobotState};
+use socrates_proto::{CameraFrame, EventKind, ImageEncoding, MissionEvent, MissionStatus, Pose2D, RobotState};
 
 use crate::msg::{
     ColorRgba, CompressedImage, Header, LaserScan, MapMetaData, Marker, MarkerArray, OccupancyGrid, Point, Pose,
@@ -134,14 +134,81 @@ pub fn compressed_image(frame: &CameraFrame) -> Result<CompressedImage, ImageErr
     Ok(CompressedImage { header: Header::new(frame.stamp_ns, CAMERA_FRAME), format: format.into(), data })
 }
 
+/// What the search made of a person it saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CandidateState {
+    Seen,
+    /// The operator was asked about them.
+    Asked,
+    /// Their appearance did not match, from afar.
+    RuledOut,
+    /// The operator said no.
+    Rejected,
+    Confirmed,
+}
+
+/// The people a mission's events are about, by where they stand.
+#[derive(Debug, Clone, Default)]
+pub struct Candidates {
+    pub people: Vec<(Pose2D, CandidateState)>,
+}
+
+impl Candidates {
+    /// Two sightings this close are one person.
+    pub const SAME_M: f64 = 0.6;
+
+    /// Takes in one event; true when the candidates changed.
+    pub fn observe(&mut self, e: &MissionEvent) -> bool {
+        let Some(p) = e.person.filter(Pose2D::is_finite) else { return false };
+        let state = match e.kind {
+            EventKind::PersonSeen => CandidateState::Seen,
+            EventKind::OperatorQuestion => CandidateState::Asked,
+            EventKind::RuledOut => CandidateState::RuledOut,
+            EventKind::FalseDetection => CandidateState::Rejected,
+            EventKind::Found => CandidateState::Confirmed,
+            _ => return false,
+        };
+        let nearest = self
+            .people
+            .iter()
+            .enumerate()
+            .map(|(i, (q, _))| (i, q.distance(&p)))
+            .filter(|&(_, d)| d < Self::SAME_M)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match nearest {
+            // Seeing someone again says nothing new about them.
+            Some(_) if state == CandidateState::Seen => false,
+            Some((i, _)) => {
+                self.people[i] = (p, state);
+                true
+            }
+            None => {
+                self.people.push((p, state));
+                true
+            }
+        }
+    }
+
+    /// The confirmed people, in the order they were confirmed.
+    pub fn confirmed(&self) -> Vec<Pose2D> {
+        self.people.iter().filter(|(_, s)| *s == CandidateState::Confirmed).map(|(p, _)| *p).collect()
+    }
+}
+
 fn point(x: f64, y: f64, z: f64) -> Point {
     Point { x, y, z }
 }
 
 /// `/socrates/search_prior`: each area's outline shaded from grey (prior 0) to red (the most
-/// likely area) with its label and probability, and the planned path in green. The first marker
+/// likely area) with its label and probability, the candidates (yellow seen, orange asked, grey
+/// ruled out or rejected, green confirmed) and the planned path in green. The first marker
 /// deletes the previous set.
-pub fn prior_markers(map: &AnnotatedMap, status: &MissionStatus, stamp_ns: u64) -> MarkerArray {
+pub fn prior_markers(
+    map: &AnnotatedMap,
+    status: &MissionStatus,
+    candidates: &Candidates,
+    stamp_ns: u64,
+) -> MarkerArray {
     let header = Header::new(stamp_ns, MAP_FRAME);
     let base = |id: i32, ns: &str, kind: i32| Marker {
         header: header.clone(),
@@ -178,6 +245,21 @@ pub fn prior_markers(map: &AnnotatedMap, status: &MissionStatus, stamp_ns: u64) 
             color: ColorRgba { a: 1.0, ..color },
             text: format!("{} {p:.2}", area.label),
             ..base(id, "labels", Marker::TEXT_VIEW_FACING)
+        });
+    }
+    for (p, state) in &candidates.people {
+        id += 1;
+        let (r, g, b) = match state {
+            CandidateState::Seen => (0.95, 0.85, 0.1),
+            CandidateState::Asked => (1.0, 0.55, 0.0),
+            CandidateState::RuledOut | CandidateState::Rejected => (0.5, 0.5, 0.5),
+            CandidateState::Confirmed => (0.1, 0.85, 0.2),
+        };
+        markers.push(Marker {
+            pose: Pose { position: point(p.x, p.y, 0.9), orientation: Quaternion::identity() },
+            scale: Vector3 { x: 0.4, y: 0.4, z: 0.4 },
+            color: ColorRgba { r, g, b, a: 0.9 },
+            ..base(id, "candidates", Marker::SPHERE)
         });
     }
     if status.plan.len() >= 2 {
@@ -245,6 +327,33 @@ mod tests {
         assert_eq!(compressed_image(&frame(jpeg)).unwrap().data, c.data);
         let short = Image { encoding: ImageEncoding::Rgb8, width: 16, height: 16, data: vec![0; 10] };
         assert!(compressed_image(&frame(short)).is_err());
+    }
+
+    fn event(kind: EventKind, person: Option<(f64, f64)>) -> MissionEvent {
+        MissionEvent {
+            mission_id: "m".into(),
+            severity: socrates_proto::Severity::Info,
+            kind,
+            message: String::new(),
+            pose: None,
+            person: person.map(|(x, y)| Pose2D::new(x, y, 0.0)),
+            stamp_ns: 0,
+        }
+    }
+
+    #[test]
+    fn candidates_follow_what_the_search_made_of_each_person() {
+        let mut c = Candidates::default();
+        assert!(c.observe(&event(EventKind::PersonSeen, Some((1.0, 1.0)))));
+        assert!(!c.observe(&event(EventKind::PersonSeen, Some((1.2, 1.0)))), "the same person, seen again");
+        assert!(c.observe(&event(EventKind::PersonSeen, Some((4.0, 1.0)))));
+        assert!(c.observe(&event(EventKind::FalseDetection, Some((1.1, 1.0)))));
+        assert!(c.observe(&event(EventKind::Found, Some((4.0, 1.1)))));
+        assert!(!c.observe(&event(EventKind::Frontier, Some((9.0, 9.0)))), "not about a person");
+        assert!(!c.observe(&event(EventKind::PersonSeen, None)));
+        let states: Vec<_> = c.people.iter().map(|(_, s)| *s).collect();
+        assert_eq!(states, [CandidateState::Rejected, CandidateState::Confirmed]);
+        assert_eq!(c.confirmed(), [Pose2D::new(4.0, 1.1, 0.0)]);
     }
 
     #[test]

@@ -213,6 +213,7 @@ async fn drive(
         kind,
         message,
         pose,
+        person: None,
         stamp_ns: socrates_proto::now_ns(),
     };
     let wait_state = async {

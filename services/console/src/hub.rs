@@ -527,6 +527,7 @@ mod tests {
             kind: EventKind::OperatorAnswer,
             message: "console-2: yes".into(),
             pose: None,
+            person: None,
             stamp_ns: socrates_proto::now_ns() + 1,
         });
         assert!(hub.pending_questions().is_empty());

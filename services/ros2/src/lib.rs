@@ -12,11 +12,11 @@
 pub mod record;
 
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use socrates_map::AnnotatedMap;
-use socrates_proto::{CommandSource, EventKind, Keys, Pose2D, Service, Twist2D, VelocityCommand};
+use socrates_proto::{CommandSource, Keys, Pose2D, Service, Twist2D, VelocityCommand};
 use socrates_ros2::convert;
 use socrates_ros2::msg::{OccupancyGrid, TfMessage, Twist};
 use socrates_ros2::rmw::{self, Attachment, EndpointKind, NodeIdentity, QosProfile};
@@ -281,15 +281,13 @@ pub async fn run(
         None
     };
 
-    let people: Mutex<Vec<Pose2D>> = Mutex::new(Vec::new());
+    let mut candidates = convert::Candidates::default();
+    let mut last_status = None;
     tracing::info!(domain = cfg.domain, distro = %cfg.distro, namespace = %cfg.namespace, "ROS 2 bridge up");
     loop {
         tokio::select! {
             () = shutdown.cancelled() => break,
-            Some(s) = states.next() => {
-                let known = people.lock().map(|p| p.clone()).unwrap_or_default();
-                tf.send(&convert::robot_tf(&s.msg, &known)).await;
-            }
+            Some(s) = states.next() => tf.send(&convert::robot_tf(&s.msg, &candidates.confirmed())).await,
             Some(s) = scans.next() => scan_pub.send(&convert::laser_scan(&s.msg)).await,
             Some(f) = frames.next() => {
                 let frame = f.clone();
@@ -301,13 +299,15 @@ pub async fn run(
             }
             Some(st) = statuses.next() => {
                 if let Some(map) = &cfg.map {
-                    prior_pub.send(&convert::prior_markers(map, &st.msg, st.msg.stamp_ns)).await;
+                    prior_pub.send(&convert::prior_markers(map, &st.msg, &candidates, st.msg.stamp_ns)).await;
                 }
+                last_status = Some(st);
             }
             Some(e) = events.recv() => {
-                if e.msg.kind == EventKind::Found {
-                    if let (Some(p), Ok(mut known)) = (e.msg.pose, people.lock()) {
-                        known.push(p);
+                // A new or changed candidate is shown at once, on the last status's prior.
+                if candidates.observe(&e.msg) {
+                    if let (Some(map), Some(st)) = (&cfg.map, &last_status) {
+                        prior_pub.send(&convert::prior_markers(map, &st.msg, &candidates, e.msg.stamp_ns)).await;
                     }
                 }
             }

@@ -7,7 +7,7 @@
 //! | camera | `/camera/image/compressed` (`sensor_msgs/msg/CompressedImage`) | CDR |
 //! | velocity commands | `/socrates/cmd_velocity` | JSON |
 //! | E-stop and reset | `/socrates/cmd_control` | JSON |
-//! | mission status (prior, plan) | `/socrates/mission_status`, and with a map `/socrates/search_prior` (`visualization_msgs/msg/MarkerArray`) | JSON, CDR |
+//! | mission status (prior, plan) | `/socrates/mission_status`, and with a map `/socrates/search_prior` (`visualization_msgs/msg/MarkerArray`, redrawn too when an event tells of a person) | JSON, CDR |
 //! | mission events (questions, answers, …) | `/socrates/mission_events` | JSON |
 //! | the map, once | `/map` (`nav_msgs/msg/OccupancyGrid`) and `/tf_static` | CDR |
 //!
@@ -17,15 +17,15 @@
 //! reception; the stamps inside the ROS messages are the robot's.
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
 use socrates_map::AnnotatedMap;
-use socrates_proto::{Keys, Message, Service};
+use socrates_proto::{Keys, Message, MissionStatus, Service};
 use socrates_ros2::convert;
 use socrates_ros2::recording::{Counts, McapRecorder, RecordingError};
-use socrates_ros2::types::{self, RosType};
+use socrates_ros2::types::RosType;
 use socrates_ros2::RosMessage;
 use socrates_runtime::{CancellationToken, Node, Subscriber, Topic};
 use tokio::sync::mpsc;
@@ -157,8 +157,16 @@ pub async fn start(session: zenoh::Session, keys: Keys, cfg: RecordConfig) -> Re
         .map_err(|e| RecordError::Thread(e.to_string()))?;
 
     let node = Node::new(session, keys.clone(), Service::Cli);
-    forward(&node, keys.robot_state(), tx.clone(), shutdown.clone(), |s| {
-        [Some(ros("/tf", &convert::robot_tf(s, &[]))), json("/socrates/robot_state", s)].into_iter().flatten().collect()
+    // The candidates the events have told of so far: confirmed people are TF frames, and the
+    // prior markers show them all.
+    let candidates = Arc::new(Mutex::new(convert::Candidates::default()));
+    let known = candidates.clone();
+    forward(&node, keys.robot_state(), tx.clone(), shutdown.clone(), move |s| {
+        let people = known.lock().map(|c| c.confirmed()).unwrap_or_default();
+        [Some(ros("/tf", &convert::robot_tf(s, &people))), json("/socrates/robot_state", s)]
+            .into_iter()
+            .flatten()
+            .collect()
     })
     .await?;
     forward(&node, keys.scan(), tx.clone(), shutdown.clone(), |s| vec![ros("/scan", &convert::laser_scan(s))]).await?;
@@ -178,32 +186,32 @@ pub async fn start(session: zenoh::Session, keys: Keys, cfg: RecordConfig) -> Re
         json("/socrates/cmd_control", c).into_iter().collect()
     })
     .await?;
-    let map = cfg.map.clone();
+    // The last status, for the prior markers an event about a person redraws.
+    let last_status: Arc<Mutex<Option<MissionStatus>>> = Arc::default();
+    let (map, seen, latest) = (cfg.map.clone(), candidates.clone(), last_status.clone());
     forward(&node, keys.mission_status(), tx.clone(), shutdown.clone(), move |s| {
         let mut items: Vec<Item> = json("/socrates/mission_status", s).into_iter().collect();
-        if let Some(map) = &map {
-            items.push(ros("/socrates/search_prior", &convert::prior_markers(map, s, s.stamp_ns)));
+        if let (Some(map), Ok(c)) = (&map, seen.lock()) {
+            items.push(ros("/socrates/search_prior", &convert::prior_markers(map, s, &c, s.stamp_ns)));
+        }
+        if let Ok(mut last) = latest.lock() {
+            *last = Some(s.clone());
         }
         items
     })
     .await?;
-    forward(&node, keys.mission_events(), tx.clone(), shutdown.clone(), |e| {
-        json("/socrates/mission_events", e).into_iter().collect()
+    let map = cfg.map.clone();
+    forward(&node, keys.mission_events(), tx.clone(), shutdown.clone(), move |e| {
+        let mut items: Vec<Item> = json("/socrates/mission_events", e).into_iter().collect();
+        if let (Ok(mut c), Ok(last)) = (candidates.lock(), last_status.lock()) {
+            if let (true, Some(map), Some(s)) = (c.observe(e), &map, last.as_ref()) {
+                items.push(ros("/socrates/search_prior", &convert::prior_markers(map, s, &c, e.stamp_ns)));
+            }
+        }
+        items
     })
     .await?;
     drop(tx);
     tracing::info!(path = %cfg.path.display(), "recording the mission");
     Ok(Recorder { path: cfg.path, stop: shutdown, writer })
-}
-
-/// The ROS 2 types a recording may hold, by topic (for readers that check a file).
-pub fn ros_topics() -> [(&'static str, RosType); 6] {
-    [
-        ("/tf", types::TF_MESSAGE),
-        ("/tf_static", types::TF_MESSAGE),
-        ("/map", types::OCCUPANCY_GRID),
-        ("/scan", types::LASER_SCAN),
-        ("/camera/image/compressed", types::COMPRESSED_IMAGE),
-        ("/socrates/search_prior", types::MARKER_ARRAY),
-    ]
 }

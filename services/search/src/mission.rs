@@ -350,14 +350,17 @@ pub async fn run<P: Platform>(
         Err(Failure::Cancelled) => MissionPhase::Cancelled,
         Err(f) => MissionPhase::Failed { reason: f.to_string() },
     };
-    let (severity, kind, message) = match &result {
-        Ok(f) => {
-            (Severity::Info, EventKind::Found, format!("person confirmed at ({:.1}, {:.1})", f.person.0, f.person.1))
-        }
-        Err(Failure::Cancelled) => (Severity::Info, EventKind::Cancelled, "mission cancelled".to_owned()),
-        Err(f) => (Severity::Warning, EventKind::Failed, f.to_string()),
+    let (severity, kind, message, person) = match &result {
+        Ok(f) => (
+            Severity::Info,
+            EventKind::Found,
+            format!("person confirmed at ({:.1}, {:.1})", f.person.0, f.person.1),
+            Some(Pose2D::new(f.person.0, f.person.1, 0.0)),
+        ),
+        Err(Failure::Cancelled) => (Severity::Info, EventKind::Cancelled, "mission cancelled".to_owned(), None),
+        Err(f) => (Severity::Warning, EventKind::Failed, f.to_string(), None),
     };
-    s.event(severity, kind, message).await;
+    s.event_on(severity, kind, message, person).await;
     s.status.phase = phase;
     s.publish_status().await;
     MissionOutcome {
@@ -380,6 +383,15 @@ fn platform_failure(e: PlatformError) -> Failure {
 
 impl<P: Platform> Search<'_, P> {
     async fn event(&mut self, severity: Severity, kind: EventKind, message: String) {
+        self.event_on(severity, kind, message, None).await;
+    }
+
+    /// An event about the person standing at `person`.
+    async fn event_about(&mut self, severity: Severity, kind: EventKind, message: String, person: (f64, f64)) {
+        self.event_on(severity, kind, message, Some(Pose2D::new(person.0, person.1, 0.0))).await;
+    }
+
+    async fn event_on(&mut self, severity: Severity, kind: EventKind, message: String, person: Option<Pose2D>) {
         let pose = self.platform.state().await.ok().map(|s| s.pose);
         self.platform
             .event(MissionEvent {
@@ -388,6 +400,7 @@ impl<P: Platform> Search<'_, P> {
                 kind,
                 message,
                 pose,
+                person,
                 stamp_ns: now_ns(),
             })
             .await;
@@ -836,10 +849,11 @@ impl<P: Platform> Search<'_, P> {
             if self.checked.seen_before(person, here, self.cfg.same_person_m, self.cfg.t_g) {
                 continue;
             }
-            self.event(
+            self.event_about(
                 Severity::Info,
                 EventKind::PersonSeen,
                 format!("a person at ({:.1}, {:.1})", person.0, person.1),
+                person,
             )
             .await;
             let far =
@@ -917,10 +931,11 @@ impl<P: Platform> Search<'_, P> {
             .map(|e| format!("{} {}", e.attribute, e.measured))
             .collect();
         let (x, y) = person;
-        self.event(
+        self.event_about(
             Severity::Info,
             EventKind::RuledOut,
             format!("the person at ({x:.1}, {y:.1}), from afar: {}", evidence.join(", ")),
+            person,
         )
         .await;
     }
@@ -1029,10 +1044,11 @@ impl<P: Platform> Search<'_, P> {
             evidence,
             candidate_pose: Some(Pose2D::new(person.0, person.1, 0.0)),
         };
-        self.event(
+        self.event_about(
             Severity::Info,
             EventKind::OperatorQuestion,
             format!("is the person at ({:.1}, {:.1}) the one?", person.0, person.1),
+            person,
         )
         .await;
         let answer = match self.platform.ask(question, self.cfg.operator_timeout).await {
@@ -1052,10 +1068,11 @@ impl<P: Platform> Search<'_, P> {
             Some(a) => {
                 self.status.false_detections += 1;
                 self.rejected.push(person);
-                self.event(
+                self.event_about(
                     Severity::Info,
                     EventKind::FalseDetection,
                     format!("{}: no (false detection {})", a.operator, self.status.false_detections),
+                    person,
                 )
                 .await;
                 self.publish_status().await;

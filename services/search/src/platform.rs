@@ -351,6 +351,7 @@ impl ZenohPlatform {
             kind,
             message,
             pose,
+            person: None,
             stamp_ns: socrates_proto::now_ns(),
         };
         self.event(e).await;

@@ -318,6 +318,7 @@ async fn run_one(
         kind,
         message,
         pose: None,
+        person: None,
         stamp_ns: now_ns(),
     };
     let report = if mission::uses_prior(req.search) {

@@ -348,7 +348,7 @@ pub struct RunArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct Ros2Options {
     /// The ROS domain (`ROS_DOMAIN_ID`).
-    #[arg(long = "ros-domain", env = "ROS_DOMAIN_ID", default_value_t = 0)]
+    #[arg(long = "ros-domain", visible_alias = "domain", env = "ROS_DOMAIN_ID", default_value_t = 0)]
     pub domain: u32,
     /// The ROS 2 distribution the tools run: `humble` (no type hashes in keys), `jazzy`, `kilted`.
     #[arg(long = "ros-distro", default_value = "jazzy")]

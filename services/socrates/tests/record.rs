@@ -92,10 +92,16 @@ fn a_recorded_mission_opens_in_mcap_readers_with_every_message() {
     assert!(count("/socrates/robot_state") > 100, "a mission's states at 20 Hz");
     assert!(count("/scan") > 10 && count("/camera/image/compressed") > 10);
     assert_eq!(count("/map"), 1);
-    assert!(
-        count("/socrates/search_prior") >= 1 && count("/socrates/search_prior") == count("/socrates/mission_status")
-    );
+    // One prior per status, and one more each time an event tells of a person.
+    assert!(count("/socrates/search_prior") > count("/socrates/mission_status"), "{report}");
     assert_eq!(report["decoded"]["/tf"], serde_json::json!(["odom", "base_link"]));
+    // The last prior shows the areas, the plan's candidates and the confirmed person, who is a
+    // TF frame by the end.
+    let namespaces = &report["last_prior_namespaces"];
+    assert!(namespaces.as_array().unwrap().iter().any(|n| n == "areas"), "{namespaces}");
+    assert!(namespaces.as_array().unwrap().iter().any(|n| n == "candidates"), "{namespaces}");
+    assert_eq!(report["confirmed_candidates"], 1, "{report}");
+    assert_eq!(report["last_tf_children"], serde_json::json!(["odom", "base_link", "person_1"]));
     let image = &report["decoded"]["/camera/image/compressed"];
     assert_eq!(image[0], "jpeg");
     assert!(image[1][0].as_u64().unwrap() > 0);
