@@ -20,7 +20,6 @@ use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use serde_json::Value;
 use socrates_map::AnnotatedMap;
 use socrates_proto::{CameraFrame, Keys, LaserScan, Pose2D, RobotState, Service};
 use socrates_ros2::rmw::{EndpointKind, NodeIdentity, QosProfile};
@@ -28,7 +27,7 @@ use socrates_ros2::types::{self, Distro};
 use socrates_ros2_bridge::{BridgeConfig, BridgeStats};
 use socrates_runtime::{CancellationToken, Node};
 use socrates_sim::{SimConfig, SimRobot};
-use socrates_tests::{free_port, peer_args, within};
+use socrates_tests::{free_port, peer_args, ros2, within};
 
 const T: Duration = Duration::from_secs(10);
 
@@ -36,44 +35,13 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// The Python that has rosbags and eclipse-zenoh, or `None` (with the reason printed).
-fn python() -> Option<String> {
-    match std::env::var("SOCRATES_ROS_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
-        _ => {
-            assert!(
-                std::env::var_os("SOCRATES_REQUIRE_ROS_PYTHON").is_none(),
-                "SOCRATES_REQUIRE_ROS_PYTHON is set but SOCRATES_ROS_PYTHON is not (see .ci/run)"
-            );
-            eprintln!("SOCRATES_ROS_PYTHON not set: the independent ROS 2 reader cannot run; skipped");
-            None
-        }
-    }
-}
-
-fn check_py(python: &str, args: &[&str]) -> Value {
-    let out = std::process::Command::new(python)
-        .arg(repo().join("tests/ros2/check.py"))
-        .args(args)
-        .output()
-        .expect("the ROS 2 reader runs");
-    assert!(
-        out.status.success(),
-        "check.py {args:?} failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(stdout.lines().last().unwrap_or("")).expect("check.py prints JSON last")
-}
-
 #[test]
 fn type_hashes_and_definitions_match_rosbags() {
-    let Some(py) = python() else { return };
+    let Some(py) = ros2::python() else { return };
     let names: Vec<&str> = types::ALL.iter().map(|t| t.name).collect();
     let mut args = vec!["types"];
     args.extend(&names);
-    let report = check_py(&py, &args);
+    let report = ros2::check(&py, &args);
     for t in types::ALL {
         let row = &report[t.name];
         for distro in ["ros2_jazzy", "ros2_kilted"] {
@@ -99,7 +67,7 @@ fn now_ns() -> u64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn ros2_tools_see_the_robot_and_drive_it_through_the_safety_gate() {
-    let Some(py) = python() else { return };
+    let Some(py) = ros2::python() else { return };
     let port = free_port();
     let session = peer_args(Some(port), None).open_session().await.unwrap();
     let keys = Keys::new("test").unwrap();
@@ -149,7 +117,7 @@ async fn ros2_tools_see_the_robot_and_drive_it_through_the_safety_gate() {
     tokio::time::sleep(Duration::from_millis(500)).await;
 
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let py_task = tokio::task::spawn_blocking(move || check_py(&py, &["listen", &endpoint, "0", "6"]));
+    let py_task = tokio::task::spawn_blocking(move || ros2::check(&py, &["listen", &endpoint, "0", "6"]));
     let report = within(Duration::from_secs(60), "the Python reader", py_task).await.unwrap();
     shutdown.cancel();
     within(T, "bridge stop", bridge).await.unwrap().unwrap();

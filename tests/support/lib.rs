@@ -529,3 +529,39 @@ pub mod llm {
         (StatusCode::OK, [(header::CONTENT_TYPE, "application/json")], body)
     }
 }
+
+/// The independent ROS 2 reader (`tests/ros2/check.py`: rosbags, eclipse-zenoh, mcap), which
+/// shares no code with socrates.
+pub mod ros2 {
+    use std::path::Path;
+
+    /// The Python that has the reader's packages (`SOCRATES_ROS_PYTHON`, set by `.ci/run`), or
+    /// `None` with the reason printed; with `SOCRATES_REQUIRE_ROS_PYTHON=1` its absence fails.
+    pub fn python() -> Option<String> {
+        match std::env::var("SOCRATES_ROS_PYTHON") {
+            Ok(p) if !p.is_empty() => Some(p),
+            _ => {
+                assert!(
+                    std::env::var_os("SOCRATES_REQUIRE_ROS_PYTHON").is_none(),
+                    "SOCRATES_REQUIRE_ROS_PYTHON is set but SOCRATES_ROS_PYTHON is not (see .ci/run)"
+                );
+                eprintln!("SOCRATES_ROS_PYTHON not set: the independent ROS 2 reader cannot run; skipped");
+                None
+            }
+        }
+    }
+
+    /// Runs `check.py ARGS` and returns the JSON it prints last.
+    pub fn check(python: &str, args: &[&str]) -> serde_json::Value {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("ros2/check.py");
+        let out = std::process::Command::new(python).arg(script).args(args).output().expect("the ROS 2 reader runs");
+        assert!(
+            out.status.success(),
+            "check.py {args:?} failed:\n{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        serde_json::from_str(stdout.lines().last().unwrap_or("")).expect("check.py prints JSON last")
+    }
+}

@@ -10,24 +10,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use serde_json::Value;
-
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
-}
-
-fn python() -> Option<String> {
-    match std::env::var("SOCRATES_ROS_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
-        _ => {
-            assert!(
-                std::env::var_os("SOCRATES_REQUIRE_ROS_PYTHON").is_none(),
-                "SOCRATES_REQUIRE_ROS_PYTHON is set but SOCRATES_ROS_PYTHON is not (see .ci/run)"
-            );
-            eprintln!("SOCRATES_ROS_PYTHON not set: the MCAP reader cannot run; skipped");
-            None
-        }
-    }
 }
 
 /// `N` from the first line that ends with `suffix` after a number.
@@ -37,7 +21,7 @@ fn number_before(stdout: &str, suffix: &str) -> Option<u64> {
 
 #[test]
 fn a_recorded_mission_opens_in_mcap_readers_with_every_message() {
-    let Some(py) = python() else { return };
+    let Some(py) = socrates_tests::ros2::python() else { return };
     let out = tempfile::tempdir().unwrap();
     let file = out.path().join("mission.mcap");
     let o = Command::new(env!("CARGO_BIN_EXE_socrates"))
@@ -68,10 +52,8 @@ fn a_recorded_mission_opens_in_mcap_readers_with_every_message() {
     assert_eq!(event_lines as u64, events, "replay prints every event:\n{replay}");
 
     // An independent reader.
-    let c = Command::new(&py).arg(repo().join("tests/ros2/check.py")).arg("mcap").arg(&file).output().unwrap();
-    assert!(c.status.success(), "{}{}", String::from_utf8_lossy(&c.stdout), String::from_utf8_lossy(&c.stderr));
-    let text = String::from_utf8_lossy(&c.stdout);
-    let report: Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    let file_arg = file.display().to_string();
+    let report = socrates_tests::ros2::check(&py, &["mcap", &file_arg]);
     let channels = report["channels"].as_object().unwrap();
     for (topic, ch) in channels {
         assert!(ch["schema"].is_string(), "{topic} has no schema: {ch}");
