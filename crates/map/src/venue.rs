@@ -175,7 +175,7 @@ pub fn clue_cases<'a>(venues: impl IntoIterator<Item = &'a Venue>) -> Vec<ClueCa
 /// Why a cases CSV (clue cases here, appearance cases in perception) was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum CasesError {
-    #[error("{path}: {source}")]
+    #[error("reading {path}")]
     Io {
         path: PathBuf,
         #[source]

@@ -447,44 +447,122 @@ fn logistic(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
+/// Every number [`judge`]'s rules compare a measurement against. [`JudgeParams::FITTED`] is what
+/// the model ships with; `socrates appearance-eval --folds K` chooses them again by k-fold
+/// cross-validation on labelled photos and reports the held-out folds' numbers
+/// (docs/perception.md, "Cross-validated").
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct JudgeParams {
+    /// A garment colour agrees at 0.5 when its share is this fraction of the dominant colour's.
+    pub colour_dominance: f32,
+    /// Steepness of that logistic.
+    pub colour_slope: f32,
+    /// The score when the region's median colour has the wanted name.
+    pub median_floor: f32,
+    /// How much a related colour's share counts (navy for blue).
+    pub related_weight: f32,
+    /// How much the region below the torso counts for a long garment.
+    pub lower_weight: f32,
+    /// Hair lightness L* below which hair is black.
+    pub hair_black_l: f32,
+    /// Hair lightness below which hair is brown.
+    pub hair_brown_l: f32,
+    /// Warm (sunlit) brown hair: lighter than `hair_brown_l` up to this L*...
+    pub hair_sunlit_brown_l: f32,
+    /// ... with at least this chroma.
+    pub hair_brown_chroma: f32,
+    /// Blonde hair: lighter than this L* ...
+    pub hair_blonde_l: f32,
+    /// ... with a warm tint of at least this chroma.
+    pub hair_blonde_chroma: f32,
+    /// Gray hair: lighter than this L* ...
+    pub hair_gray_l: f32,
+    /// ... and greyer than this chroma (white hair too).
+    pub hair_grey_chroma: f32,
+    /// White hair: lighter than this L*.
+    pub hair_white_l: f32,
+    /// Headwear at 0.5 when a straight edge spans this many face widths across the head.
+    pub hat_span: f32,
+    /// Stripes at 0.5 at this periodicity of the torso's brightness.
+    pub stripes: f32,
+}
+
+impl JudgeParams {
+    /// The values set by hand on the dev photos before cross-validation (the old constants).
+    pub const HAND_SET: JudgeParams = JudgeParams {
+        colour_dominance: 0.45,
+        colour_slope: 8.0,
+        median_floor: 0.8,
+        related_weight: 0.5,
+        lower_weight: 0.9,
+        hair_black_l: 38.0,
+        hair_brown_l: 56.0,
+        hair_sunlit_brown_l: 80.0,
+        hair_brown_chroma: 8.0,
+        hair_blonde_l: 30.0,
+        hair_blonde_chroma: 5.0,
+        hair_gray_l: 40.0,
+        hair_grey_chroma: 6.0,
+        hair_white_l: 72.0,
+        hat_span: 0.82,
+        stripes: 0.35,
+    };
+
+    /// What the model ships with.
+    pub const FITTED: JudgeParams = JudgeParams::HAND_SET;
+}
+
+impl Default for JudgeParams {
+    fn default() -> Self {
+        Self::FITTED
+    }
+}
+
 /// Agreement of a colour distribution with a wanted colour name, in [0, 1]: the wanted colour's
-/// share (related colours count half) relative to the dominant colour's share, mapped through a
-/// logistic centred where the wanted colour holds 45 % of the dominant share.
-fn colour_agreement(stats: &ColourStats, wanted: &str) -> f32 {
+/// share (related colours count `related_weight`) relative to the dominant colour's share, mapped
+/// through a logistic centred where the wanted colour holds `colour_dominance` of the dominant
+/// share; at least `median_floor` when the median colour is the wanted one.
+fn colour_agreement(p: &JudgeParams, stats: &ColourStats, wanted: &str) -> f32 {
     if stats.pixels == 0 {
         return 0.5;
     }
-    let related: f32 = stats.fractions.iter().filter(|(n, _)| colour::related(n, wanted)).map(|(_, f)| 0.5 * f).sum();
+    let related: f32 =
+        stats.fractions.iter().filter(|(n, _)| colour::related(n, wanted)).map(|(_, f)| p.related_weight * f).sum();
     let share = stats.fraction(wanted) + related;
     let dominance = (share / stats.top().max(1e-6)).min(1.0);
-    let mut s = logistic(8.0 * (dominance - 0.45));
+    let mut s = logistic(p.colour_slope * (dominance - p.colour_dominance));
     if stats.median_name == Some(wanted) {
-        s = s.max(0.8);
+        s = s.max(p.median_floor);
     }
     s
 }
 
 /// Agreement of the hair sample with a hair colour, from its median lightness L and chroma C
-/// (hair colours differ mostly in lightness and in how grey they are): dark for black
-/// (L < 38) and brown (L < 56, or up to L 80 with a warm tint, C > 8: sunlit brown), lighter than L 30 with a warm tint (C > 5) for blonde, light and
-/// nearly colourless (L > 40, C < 6) for gray and white, coloured and warm for red. Each is a
-/// product of logistic ramps, so the score is 0.5 on the boundary. The boundaries were set on
-/// the dev photos (see docs/perception.md); hair in photos is darker than people call it.
-fn hair_agreement(stats: &ColourStats, wanted: &str) -> f32 {
-    let Some(p) = stats.median else { return 0.5 };
-    let dark = |limit: f32| logistic((limit - p.l) / 5.0);
-    let light = |limit: f32| logistic((p.l - limit) / 5.0);
-    let greyish = logistic((6.0 - p.c) / 2.5);
-    let warm = (15.0..100.0).contains(&p.h);
+/// (hair colours differ mostly in lightness and in how grey they are): dark for black and brown
+/// (or lighter with a warm tint: sunlit brown), lighter with a warm tint for blonde, light and
+/// nearly colourless for gray and white, coloured and warm for red. Each is a product of
+/// logistic ramps, so the score is 0.5 on the boundary; the boundaries are [`JudgeParams`]'s.
+/// Hair in photos is darker than people call it.
+fn hair_agreement(p: &JudgeParams, stats: &ColourStats, wanted: &str) -> f32 {
+    let Some(m) = stats.median else { return 0.5 };
+    let dark = |limit: f32| logistic((limit - m.l) / 5.0);
+    let light = |limit: f32| logistic((m.l - limit) / 5.0);
+    let greyish = logistic((p.hair_grey_chroma - m.c) / 2.5);
+    let warm = (15.0..100.0).contains(&m.h);
     match wanted {
-        "black" => dark(38.0),
+        "black" => dark(p.hair_black_l),
         // Brown hair spans dark to sunlit light brown; what it is not is grey.
-        "brown" => dark(56.0).max(if warm { logistic((p.c - 8.0) / 2.5) * dark(80.0) } else { 0.0 }),
-        "blonde" => light(30.0) * if warm { logistic((p.c - 5.0) / 2.5) } else { 0.3 },
-        "gray" => light(40.0) * greyish,
-        "white" => light(72.0) * greyish,
-        "red" => logistic((p.c - 24.0) / 3.0) * if p.h < 50.0 || p.h > 350.0 { 1.0 } else { 0.2 },
-        _ => colour_agreement(stats, wanted),
+        "brown" => dark(p.hair_brown_l).max(if warm {
+            logistic((m.c - p.hair_brown_chroma) / 2.5) * dark(p.hair_sunlit_brown_l)
+        } else {
+            0.0
+        }),
+        "blonde" => light(p.hair_blonde_l) * if warm { logistic((m.c - p.hair_blonde_chroma) / 2.5) } else { 0.3 },
+        "gray" => light(p.hair_gray_l) * greyish,
+        "white" => light(p.hair_white_l) * greyish,
+        "red" => logistic((m.c - 24.0) / 3.0) * if m.h < 50.0 || m.h > 350.0 { 1.0 } else { 0.2 },
+        _ => colour_agreement(p, stats, wanted),
     }
 }
 
@@ -495,19 +573,62 @@ fn fmt_top(stats: &ColourStats) -> String {
 /// Garments long enough to be seen below the torso.
 const LONG_GARMENTS: &[&str] = &["dress", "coat", "overcoat", "trench", "cape", "parka", "jumpsuit"];
 
+/// The upper colour's score and whether it came from below the torso.
+fn upper_colour_score(p: &JudgeParams, c: &Constraints, m: &Measurement, want: &str) -> (f32, bool) {
+    let torso = colour_agreement(p, &m.torso, want);
+    // Garments that reach the hips may show there when the chest is covered.
+    let long = c.garment.as_deref().is_some_and(|g| LONG_GARMENTS.contains(&g));
+    let lower = if long && m.lower.pixels > 0 { p.lower_weight * colour_agreement(p, &m.lower, want) } else { 0.0 };
+    if lower > torso {
+        (lower, true)
+    } else {
+        (torso, false)
+    }
+}
+
+fn stripes_score(p: &JudgeParams, m: &Measurement) -> f32 {
+    logistic(10.0 * (m.stripes - p.stripes))
+}
+
+/// The hat's score, `None` when it cannot be verified (no face).
+fn hat_score(p: &JudgeParams, m: &Measurement, want_hat: bool) -> Option<f32> {
+    hat_probability_with(p, m).map(|h| if want_hat { h } else { 1.0 - h })
+}
+
+/// The score of [`judge_with`]'s answer without its evidence: what cross-validation evaluates
+/// thousands of times.
+pub fn score_with(p: &JudgeParams, c: &Constraints, m: &Measurement) -> f32 {
+    let mut score = 1.0f32;
+    if let Some(want) = c.upper_colour {
+        score = score.min(upper_colour_score(p, c, m, want).0);
+    }
+    if let Some(want) = c.hair_colour {
+        score = score.min(hair_agreement(p, &m.hair, want));
+    }
+    if c.pattern.is_some() {
+        score = score.min(stripes_score(p, m));
+    }
+    if let Some(s) = c.hat.and_then(|want| hat_score(p, m, want)) {
+        score = score.min(s);
+    }
+    score
+}
+
+/// Checks `c` against `m` with the shipped parameters ([`JudgeParams::FITTED`]).
+pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
+    judge_with(&JudgeParams::FITTED, c, m)
+}
+
 /// Checks `c` against `m`: each verifiable constraint gets a score in [0, 1]; the answer's score
 /// is the smallest (a description is true only if all of it is), and it matches at `T_C`.
-pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
+pub fn judge_with(p: &JudgeParams, c: &Constraints, m: &Measurement) -> AppearanceAnswer {
     let mut evidence = Vec::new();
     if let Some(want) = c.upper_colour {
-        let torso = colour_agreement(&m.torso, want);
-        // Garments that reach the hips may show there when the chest is covered.
-        let long = c.garment.as_deref().is_some_and(|g| LONG_GARMENTS.contains(&g));
-        let lower = if long && m.lower.pixels > 0 { 0.9 * colour_agreement(&m.lower, want) } else { 0.0 };
-        let (s, measured, region) = if lower > torso {
-            (lower, fmt_top(&m.lower), format!("below the torso ({})", m.regions_from))
+        let (s, below) = upper_colour_score(p, c, m, want);
+        let (measured, region) = if below {
+            (fmt_top(&m.lower), format!("below the torso ({})", m.regions_from))
         } else {
-            (torso, fmt_top(&m.torso), format!("torso ({})", m.regions_from))
+            (fmt_top(&m.torso), format!("torso ({})", m.regions_from))
         };
         evidence.push(Evidence {
             attribute: "upper_colour".into(),
@@ -519,7 +640,7 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
         });
     }
     if let Some(want) = c.hair_colour {
-        let s = hair_agreement(&m.hair, want);
+        let s = hair_agreement(p, &m.hair, want);
         evidence.push(Evidence {
             attribute: "hair_colour".into(),
             wanted: want.into(),
@@ -529,21 +650,19 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
             verifiable: true,
         });
     }
-    if let Some(p) = c.pattern {
-        let s = logistic(10.0 * (m.stripes - 0.35));
+    if let Some(pattern) = c.pattern {
         evidence.push(Evidence {
             attribute: "pattern".into(),
-            wanted: p.into(),
+            wanted: pattern.into(),
             measured: format!("periodicity {:.2}", m.stripes),
             region: "torso".into(),
-            score: s,
+            score: stripes_score(p, m),
             verifiable: true,
         });
     }
     if let Some(want_hat) = c.hat {
-        let p_hat = hat_probability(m);
-        let (s, verifiable) = match p_hat {
-            Some(p) => (if want_hat { p } else { 1.0 - p }, true),
+        let (s, verifiable) = match hat_score(p, m, want_hat) {
+            Some(s) => (s, true),
             None => (0.5, false),
         };
         evidence.push(Evidence {
@@ -582,11 +701,16 @@ pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
     AppearanceAnswer { matches: score >= T_C, score, bbox: Some(m.bbox), evidence }
 }
 
-/// Probability that the person wears headwear (None without a face): from the longest straight
-/// edge across the head above the forehead (a brim or band), 0.5 at 0.82 face widths.
+/// Probability that the person wears headwear (None without a face), with the shipped parameters.
 pub fn hat_probability(m: &Measurement) -> Option<f32> {
+    hat_probability_with(&JudgeParams::FITTED, m)
+}
+
+/// Probability of headwear from the longest straight edge across the head above the forehead
+/// (a brim or band), 0.5 at `hat_span` face widths.
+fn hat_probability_with(p: &JudgeParams, m: &Measurement) -> Option<f32> {
     let span = m.brim_span?;
-    Some(logistic(12.0 * (span - 0.82)))
+    Some(logistic(12.0 * (span - p.hat_span)))
 }
 
 #[cfg(test)]
@@ -633,5 +757,49 @@ mod tests {
             near += usize::from(brute);
         }
         assert!(near > 100 && near < 2900, "the test colours should be both near and far: {near}");
+    }
+
+    #[test]
+    fn the_fast_score_is_the_judged_answers_score_for_every_kind_of_constraint() {
+        let torso = ColourStats {
+            fractions: vec![("navy", 0.5), ("blue", 0.3), ("white", 0.2)],
+            median: Some(Lch { l: 30.0, c: 20.0, h: 260.0 }),
+            median_name: Some("navy"),
+            pixels: 900,
+        };
+        let hair = ColourStats { median: Some(Lch { l: 44.0, c: 9.0, h: 60.0 }), pixels: 300, ..Default::default() };
+        let with_face = Measurement {
+            torso: torso.clone(),
+            lower: torso,
+            hair,
+            brim_span: Some(0.9),
+            stripes: 0.3,
+            regions_from: "face",
+            ..Default::default()
+        };
+        let no_face = Measurement { brim_span: None, ..with_face.clone() };
+        let texts = [
+            "wearing a blue coat",
+            "wearing a navy shirt with brown hair",
+            "with blonde hair and a hat",
+            "wearing a white striped shirt without a hat",
+            "with gray hair",
+            "wearing a red dress with black hair and a hat",
+        ];
+        let tuned = JudgeParams { hair_brown_l: 40.0, hat_span: 1.0, colour_dominance: 0.6, ..JudgeParams::HAND_SET };
+        for p in [JudgeParams::HAND_SET, JudgeParams::FITTED, tuned] {
+            for m in [&with_face, &no_face] {
+                for t in texts {
+                    let c = crate::text::parse(t).unwrap();
+                    let a = judge_with(&p, &c, m);
+                    assert_eq!(score_with(&p, &c, m), a.score, "{t}");
+                    assert_eq!(a.matches, a.score >= T_C);
+                }
+            }
+        }
+        // The parameters change answers: brown hair at L 44 scores 0.92 with the hand-set limit
+        // (L 56) and 0.6 with a limit at L 40 (then only the sunlit-brown rule holds it).
+        let c = crate::text::parse("with brown hair").unwrap();
+        assert!(score_with(&JudgeParams::HAND_SET, &c, &with_face) > score_with(&tuned, &c, &with_face));
     }
 }

@@ -588,16 +588,36 @@ pub struct PerceiveArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct AppearanceEvalArgs {
-    #[arg(long)]
-    pub cases: PathBuf,
-    /// Print one JSON object with the metrics.
+    /// Case files (`image,appearance,expected`); repeat to pool several.
+    #[arg(long, required = true)]
+    pub cases: Vec<PathBuf>,
+    /// Print one JSON object with the metrics (the cross-validation's with `--folds`).
     #[arg(long)]
     pub json: bool,
-    /// Write per-case results (with the evidence) to this CSV.
+    /// Write per-case results (with the evidence) to this CSV (held-out answers with `--folds`).
     #[arg(long)]
     pub per_case: Option<PathBuf>,
     #[arg(long)]
     pub models: Option<PathBuf>,
+    /// Judge with these parameters (JSON, the fields of `params.json`; missing ones keep the
+    /// shipped values) instead of the shipped ones.
+    #[arg(long, conflicts_with = "folds")]
+    pub params: Option<PathBuf>,
+    /// K-fold cross-validation of the judge's thresholds: each fold of photos is judged by
+    /// parameters fitted on the others; reports the held-out numbers.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(2..=50))]
+    pub folds: Option<u32>,
+    /// The shuffle of photos into folds.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// With `--folds`: fitting maximises balanced accuracy less any shortfall of precision
+    /// below this (0: balanced accuracy alone).
+    #[arg(long, default_value_t = 0.0, requires = "folds")]
+    pub precision_floor: f64,
+    /// With `--folds`: write `cross_validation.json`, `params.json` (fitted on every case) and
+    /// `errors.csv` here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]

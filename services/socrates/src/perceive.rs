@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use image::{Rgb, RgbImage};
 use indicatif::{ProgressBar, ProgressStyle};
+use socrates_perception::appearance::JudgeParams;
 use socrates_perception::{eval, image_io, onnx, text, OfflineBackend};
 
 /// Loads the offline models from `--models` or `SOCRATES_MODELS`: one session of each model per
@@ -106,40 +107,135 @@ pub fn perceive(image: &Path, appearance: &str, out: Option<&Path>, models: Opti
     Ok(())
 }
 
-/// `socrates appearance-eval --cases CASES.csv [--json] [--per-case FILE]`.
-pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, models: Option<&Path>) -> Result<()> {
-    let cases = eval::read_cases(cases)?;
-    let backend = load_backend(models)?;
+/// `socrates appearance-eval --cases CASES.csv... [--json] [--per-case FILE] [--params FILE |
+/// --folds K [--seed S] [--out DIR]]`.
+pub fn appearance_eval_cmd(args: crate::cli::AppearanceEvalArgs) -> Result<()> {
+    let mut cases = Vec::new();
+    for path in &args.cases {
+        cases.extend(eval::read_cases(path)?);
+    }
+    anyhow::ensure!(!cases.is_empty(), "the case files hold no cases");
+    let params = match &args.params {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{}: not judge parameters", path.display()))?
+        }
+        None => JudgeParams::FITTED,
+    };
+    let backend = load_backend(args.models.as_deref())?;
     let pb = ProgressBar::new(eval::image_count(&cases) as u64);
     pb.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} images {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let results = eval::run_offline(&cases, &backend, |n| pb.set_position(n as u64));
+    let measured = eval::measure_cases(&cases, &backend, |n| pb.set_position(n as u64));
     pb.finish_and_clear();
-    let r = eval::report(&results);
-    if let Some(path) = per_case {
-        let mut w = String::from("image,appearance,expected,predicted,score,changed_attribute,evidence,error\n");
-        let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
-        for c in &results {
-            w += &format!(
-                "{},{},{},{},{:.3},{},{},{}\n",
-                c.image,
-                q(&c.appearance),
-                if c.expected { "yes" } else { "no" },
-                if c.predicted { "yes" } else { "no" },
-                c.score,
-                c.error_attribute.as_deref().unwrap_or(""),
-                q(&c.evidence),
-                q(c.error.as_deref().unwrap_or(""))
-            );
+    match args.folds {
+        Some(k) => cross_validate(&measured, k as usize, args.seed, &args),
+        None => {
+            let results = eval::judge_cases(&measured, &params);
+            if let Some(path) = &args.per_case {
+                write_per_case(path, &results)?;
+            }
+            let r = eval::report(&results);
+            if args.json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                print_report(&r);
+                print_errors(&eval::error_table(&results, &measured), 12);
+            }
+            Ok(())
         }
-        std::fs::write(path, w).with_context(|| format!("writing {}", path.display()))?;
     }
-    if json {
-        println!("{}", serde_json::to_string(&r)?);
+}
+
+fn cross_validate(
+    measured: &[eval::MeasuredCase],
+    k: usize,
+    seed: u64,
+    args: &crate::cli::AppearanceEvalArgs,
+) -> Result<()> {
+    let pb = ProgressBar::new(k as u64 + 1);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} fits {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let cv = eval::cross_validate(measured, k, seed, args.precision_floor, |n| pb.set_position(n as u64));
+    pb.finish_and_clear();
+    let held_out = &cv.held_out_cases;
+    let errors = eval::error_table(held_out, measured);
+    if let Some(path) = &args.per_case {
+        write_per_case(path, held_out)?;
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let write = |name: &str, text: String| {
+            let path = dir.join(name);
+            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+        };
+        write("cross_validation.json", serde_json::to_string_pretty(&cv)?)?;
+        write("params.json", serde_json::to_string_pretty(&cv.fitted_on_all)?)?;
+        let mut csv = String::from("kind,attribute,asked,truth,count\n");
+        for (kind, a, w, t, n) in &errors {
+            csv += &format!("{kind},{a},{w},{t},{n}\n");
+        }
+        write("errors.csv", csv)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&cv)?);
         return Ok(());
     }
+    let images: usize = cv.folds.iter().map(|f| f.images).sum();
+    println!(
+        "{k}-fold cross-validation over {} cases of {images} images (seed {seed}, precision floor {})",
+        measured.len(),
+        args.precision_floor
+    );
+    println!("fold  images  train BA / precision  held-out BA / precision");
+    for (f, fold) in cv.folds.iter().enumerate() {
+        println!(
+            "{f:>4}  {:>6}  {:>9.3} / {:.3}  {:>13.3} / {:.3}",
+            fold.images,
+            fold.train.balanced_accuracy,
+            fold.train.precision,
+            fold.test.balanced_accuracy,
+            fold.test.precision
+        );
+    }
+    let row = |name: &str, r: &eval::Report| {
+        println!(
+            "{name:<34} BA {:.3}  precision {:.3}  recall {:.3}  (TP {} FP {} TN {} FN {})",
+            r.balanced_accuracy, r.precision, r.recall, r.tp, r.fp, r.tn, r.fn_
+        )
+    };
+    row("held out (the number to quote)", &cv.held_out);
+    row("hand-set parameters, every case", &cv.hand_set);
+    row("shipped parameters, every case", &cv.shipped);
+    row("fitted on every case, in-sample", &cv.fitted_on_all_in_sample);
+    print_errors(&errors, 15);
+    Ok(())
+}
+
+fn write_per_case(path: &Path, results: &[eval::CaseResult]) -> Result<()> {
+    let mut w = String::from("image,appearance,expected,predicted,score,changed_attribute,evidence,error\n");
+    let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    for c in results {
+        w += &format!(
+            "{},{},{},{},{:.3},{},{},{}\n",
+            c.image,
+            q(&c.appearance),
+            if c.expected { "yes" } else { "no" },
+            if c.predicted { "yes" } else { "no" },
+            c.score,
+            c.error_attribute.as_deref().unwrap_or(""),
+            q(&c.evidence),
+            q(c.error.as_deref().unwrap_or(""))
+        );
+    }
+    std::fs::write(path, w).with_context(|| format!("writing {}", path.display()))
+}
+
+fn print_report(r: &eval::Report) {
     println!("cases {}  (failures counted as no: {})", r.cases, r.failures);
     println!("accuracy {:.3}  balanced accuracy {:.3}", r.accuracy, r.balanced_accuracy);
     println!("precision {:.3}  recall {:.3}  F1 {:.3}", r.precision, r.recall, r.f1);
@@ -150,7 +246,16 @@ pub fn appearance_eval(cases: &Path, json: bool, per_case: Option<&PathBuf>, mod
     for (a, n, accepted) in &r.false_cases_by_attribute {
         println!("  {a:<14} {accepted:>3} of {n}");
     }
-    Ok(())
+}
+
+fn print_errors(rows: &[(String, String, String, String, usize)], most: usize) {
+    if rows.is_empty() {
+        return;
+    }
+    println!("most frequent errors (kind, attribute, asked, truth):");
+    for (kind, a, w, t, n) in rows.iter().take(most) {
+        println!("  {n:>4}  {kind:<14} {a:<13} asked {w:<8} truth {t}");
+    }
 }
 
 /// `socrates bench-perception`'s options.
@@ -463,11 +568,6 @@ pub fn detection_range(sim: socrates_sim::SimConfig, models: Option<&Path>) -> R
 /// `socrates perceive`.
 pub fn perceive_cmd(args: crate::cli::PerceiveArgs) -> Result<()> {
     perceive(&args.image, &args.appearance, args.out.as_deref(), args.models.as_deref())
-}
-
-/// `socrates appearance-eval`.
-pub fn appearance_eval_cmd(args: crate::cli::AppearanceEvalArgs) -> Result<()> {
-    appearance_eval(&args.cases, args.json, args.per_case.as_ref(), args.models.as_deref())
 }
 
 /// `socrates bench-perception`.

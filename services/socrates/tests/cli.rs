@@ -614,6 +614,62 @@ fn perceive_and_appearance_eval_on_real_photos() {
     assert_eq!(n("tp") + n("fn"), yes, "{r}");
     assert_eq!(n("tn") + n("fp"), 6 - yes, "{r}");
     assert_eq!(std::fs::read_to_string(&per_case).unwrap().lines().count(), 7);
+
+    // Two case files pooled, cross-validated in 2 folds of photos: every case is answered once
+    // by a fold that did not fit on it, and the fitted parameters load back with `--params`.
+    let (first, second) = csv_halves(&std::fs::read_to_string(&cases).unwrap());
+    let (a, b) = (out.path().join("a.csv"), out.path().join("b.csv"));
+    std::fs::write(&a, first).unwrap();
+    std::fs::write(&b, second).unwrap();
+    let cv_dir = out.path().join("cv");
+    let o = socrates()
+        .args(["appearance-eval", "--json", "--folds", "2", "--cases"])
+        .arg(&a)
+        .arg("--cases")
+        .arg(&b)
+        .arg("--out")
+        .arg(&cv_dir)
+        .arg("--per-case")
+        .arg(&per_case)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let cv: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(cv["held_out"]["cases"], 6, "{cv}");
+    assert_eq!(cv["folds"].as_array().unwrap().len(), 2, "{cv}");
+    assert_eq!(std::fs::read_to_string(&per_case).unwrap().lines().count(), 7);
+    for f in ["cross_validation.json", "params.json", "errors.csv"] {
+        assert!(cv_dir.join(f).is_file(), "{f}");
+    }
+    let o = socrates()
+        .args(["appearance-eval", "--json", "--cases"])
+        .arg(&cases)
+        .arg("--params")
+        .arg(cv_dir.join("params.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().last().unwrap()).unwrap();
+    assert_eq!(r["tp"], cv["fitted_on_all_in_sample"]["tp"], "{r}\n{cv}");
+    assert_eq!(r["fp"], cv["fitted_on_all_in_sample"]["fp"], "{r}\n{cv}");
+    // Parameters that are not judge parameters are refused by name; one fold is refused.
+    let bad = out.path().join("bad.json");
+    std::fs::write(&bad, r#"{"hair_black": 40}"#).unwrap();
+    let o = socrates().args(["appearance-eval", "--cases"]).arg(&cases).arg("--params").arg(&bad).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("hair_black"));
+    let o = socrates().args(["appearance-eval", "--folds", "1", "--cases"]).arg(&cases).output().unwrap();
+    assert!(!o.status.success());
+}
+
+/// A case file's header with its first three cases, and with the rest.
+fn csv_halves(csv: &str) -> (String, String) {
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    let rows: Vec<&str> = lines.collect();
+    let half = |r: &[&str]| format!("{header}\n{}\n", r.join("\n"));
+    (half(&rows[..3]), half(&rows[3..]))
 }
 
 /// `approach demos` writes the scripted expert's demonstrations: as many per gaze value as
