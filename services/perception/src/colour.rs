@@ -82,8 +82,21 @@ pub fn lch(rgb: [u8; 3]) -> Lch {
 pub const GARMENT_COLOURS: [&str; 12] =
     ["black", "gray", "white", "red", "pink", "orange", "brown", "beige", "yellow", "green", "blue", "purple"];
 
+/// Navy: pixels darker than this L* ...
+///
+/// Chosen on the dev photos (C* from 6 to 15, L* from 25 to 45; dev balanced accuracy 0.880 →
+/// 0.895) and then measured on dev2, never tuned on: 0.803 → 0.822 (docs/perception.md).
+pub const NAVY_MAX_L: f32 = 25.0;
+/// ... with at least this chroma at a blue hue (230-300°) are blue, not black.
+pub const NAVY_MIN_C: f32 = 8.0;
+
 /// The garment colour name of one pixel.
 pub fn garment_name(p: Lch) -> &'static str {
+    // Dark blue (navy) fabric photographs dark with a weak but clearly blue tint, which the
+    // achromatic test below would call black.
+    if p.l < NAVY_MAX_L && p.c >= NAVY_MIN_C && (230.0..300.0).contains(&p.h) {
+        return "blue";
+    }
     let achromatic_limit = if p.l < 20.0 || p.l > 85.0 { 18.0 } else { 12.0 };
     if p.c < achromatic_limit {
         return if p.l < 28.0 {
@@ -200,6 +213,19 @@ mod tests {
                 || (*name == "blonde" && (n == "beige" || n == "yellow"));
             assert!(ok, "{name} {rgb:?} named {n} ({:?})", lch(*rgb));
         }
+    }
+
+    #[test]
+    fn dark_navy_is_blue_and_neutral_or_warm_darks_stay_black() {
+        // A navy jumper in shade: L* 11, C* 11 at 283° (black before the navy rule).
+        assert_eq!(garment_name(lch([25, 30, 45])), "blue");
+        assert_eq!(garment_name(lch([20, 25, 50])), "blue");
+        // Black cloth with a faint cool cast (C* 3), and a dark brown (53°), are not blue.
+        assert_eq!(garment_name(lch([30, 30, 34])), "black");
+        assert_eq!(garment_name(lch([18, 18, 22])), "black");
+        assert_ne!(garment_name(lch([40, 30, 25])), "blue");
+        // Lighter greys with a blue cast are still grey: the rule is for the dark end only.
+        assert_eq!(garment_name(lch([100, 104, 112])), "gray");
     }
 
     #[test]

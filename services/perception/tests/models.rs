@@ -111,10 +111,10 @@ fn appearance_on_the_dev_cases_beats_the_plain_baseline() {
     // The labels were checked by eye and corrected (shared/data/README.md): 302 cases, 100 yes.
     assert_eq!(r.cases, 302);
     assert_eq!(r.failures, 0);
-    // On the corrected labels today's model reaches 0.880 balanced accuracy / 0.909 precision
-    // (the target, cross-validated on dev + dev2, is 0.90 / 0.88: issue 23); this guards
-    // against regressions on the tuning set.
-    assert!(r.balanced_accuracy >= 0.87, "balanced accuracy {:.3}", r.balanced_accuracy);
+    // On the corrected labels today's model reaches 0.895 balanced accuracy / 0.912 precision
+    // (0.880 before dark navy was named blue; the target, cross-validated on dev + dev2, is
+    // 0.90 / 0.88: issue 23); this guards against regressions on the tuning set.
+    assert!(r.balanced_accuracy >= 0.885, "balanced accuracy {:.3}", r.balanced_accuracy);
     assert!(r.precision >= 0.88, "precision {:.3}", r.precision);
 }
 
