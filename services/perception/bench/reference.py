@@ -100,7 +100,9 @@ class Models:
         resized = np.asarray(Image.fromarray(img).resize((nw, nh), Image.BILINEAR), dtype=np.float32)
         canvas = np.full((416, 416, 3), 114.0, dtype=np.float32)
         canvas[:nh, :nw] = resized[:, :, ::-1]  # BGR
-        x = canvas.transpose(2, 0, 1)[None]
+        # Contiguous, as ONNX Runtime wants it: a transposed view would be copied inside the run
+        # and counted as ONNX Runtime's time.
+        x = np.ascontiguousarray(canvas.transpose(2, 0, 1)[None])
         out = run(self.yolox, {"images": x}, ["output"])[0][0]
         dets, row = [], 0
         for s in (8, 16, 32):
@@ -138,7 +140,7 @@ class Models:
         x0, y0, x1, y1 = region
         side = max(x1 - x0, y1 - y0, 2)
         crop = self.square_crop(img, x0, y0, side, 128)
-        x = (crop / 127.5 - 1.0).transpose(2, 0, 1)[None].astype(np.float32)
+        x = np.ascontiguousarray((crop / 127.5 - 1.0).transpose(2, 0, 1)[None], dtype=np.float32)
         reg, cls = run(self.face, {"input": x}, ["regressors", "classificators"])
         score = sigmoid(np.clip(cls[0, :, 0], -80, 80))
         faces = []
@@ -155,7 +157,7 @@ class Models:
         side = max(face[2] - face[0], face[3] - face[1]) * 1.5
         x0, y0 = cx - side / 2, cy - side / 2
         crop = self.square_crop(img, x0, y0, side, 192)
-        x = (crop / 255.0).transpose(2, 0, 1)[None].astype(np.float32)
+        x = np.ascontiguousarray((crop / 255.0).transpose(2, 0, 1)[None], dtype=np.float32)
         pts, presence = run(self.mesh, {"input_1": x}, ["conv2d_20", "conv2d_30"])
         p = pts.reshape(-1, 3) * (side / 192)
         p[:, 0] += x0
