@@ -319,10 +319,11 @@ async fn drive_at_a_person(speed: f64, config: RobotConfig) -> (f64, RobotState)
     let person_at = Pose2D::new(7.5, 6.75, std::f64::consts::PI);
     let rig = rig_configured(
         |world| {
-            let mut person = world.people[0].clone();
+            let people = world.people.get_mut().unwrap();
+            let mut person = people[0].clone();
             person.id = "in-the-way".into();
             person.pose = person_at;
-            world.people.push(person);
+            people.push(person);
         },
         config,
     )

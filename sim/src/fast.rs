@@ -22,7 +22,7 @@ use crate::world::SimWorld;
 /// The planner of a simulated world: its map, with its people as people — passed at reduced
 /// clearance, asked to make way where nothing else fits — rather than walls.
 pub fn people_planner(world: &SimWorld) -> GridPlanner<'_> {
-    let people: Vec<(f64, f64)> = world.people.iter().map(|p| (p.pose.x, p.pose.y)).collect();
+    let people: Vec<(f64, f64)> = world.people().iter().map(|p| (p.pose.x, p.pose.y)).collect();
     GridPlanner::new(&world.map.grid, PLAN_RADIUS_M).with_people(&people, PERSON_RADIUS_M)
 }
 

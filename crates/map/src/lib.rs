@@ -146,6 +146,38 @@ pub struct ScenarioPerson {
     /// Optional sprite file name (in the configured sprite folder) to draw this person with.
     #[serde(default)]
     pub sprite: Option<String>,
+    /// A person who walks: from `pose` through the waypoints (the simulator moves them; see
+    /// docs/maps.md). Absent: they stand still.
+    #[serde(default)]
+    pub route: Option<Route>,
+}
+
+/// Where a walking person goes.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Route {
+    /// `[x, y]` points walked in order, in straight lines, from the person's pose.
+    pub waypoints: Vec<[f64; 2]>,
+    /// Walking speed, m/s.
+    #[serde(default = "Route::default_speed")]
+    pub speed_mps: f64,
+    /// Seconds standing at each waypoint before walking on.
+    #[serde(default)]
+    pub pause_s: f64,
+    /// Walk back the same way after the last waypoint, and on, for ever; otherwise stay there.
+    #[serde(default)]
+    pub repeat: bool,
+}
+
+impl Route {
+    /// People walk at about 1.2 m/s; indoors, among furniture, slower.
+    pub const DEFAULT_SPEED_MPS: f64 = 1.0;
+    /// The fastest walk a route may ask for (a brisk walk, not a run).
+    pub const MAX_SPEED_MPS: f64 = 2.5;
+
+    fn default_speed() -> f64 {
+        Self::DEFAULT_SPEED_MPS
+    }
 }
 
 impl ScenarioPerson {
@@ -211,6 +243,9 @@ pub const ROBOT_RADIUS_M: f64 = 0.3;
 /// Radius of a person, metres: the simulator's collisions and laser, the planner's clearance
 /// around people, and where a person's centre lies behind the surface a camera sees.
 pub const PERSON_RADIUS_M: f64 = 0.25;
+/// How near a wall a walking person's centre comes (shoulders turned, as people pass a door
+/// frame): a route's legs must keep this clear.
+pub const WALK_RADIUS_M: f64 = 0.15;
 
 /// A loaded, checked map folder.
 #[derive(Debug, Clone)]
@@ -245,6 +280,40 @@ impl AnnotatedMap {
         let map = Self { name, dir: dir.to_owned(), grid, areas: areas.areas, scenario };
         map.validate()?;
         Ok(map)
+    }
+
+    /// A route needs waypoints, a walking speed, a pause that is a number of seconds, and
+    /// straight legs that a person fits along (no wall in the way).
+    fn validate_route(&self, id: &str, from: Pose2D, route: &Route) -> Result<(), MapError> {
+        let bad = |reason: String| MapError::BadPerson { id: id.to_owned(), reason };
+        if route.waypoints.is_empty() || route.waypoints.len() > 64 {
+            return Err(bad(format!("a route needs 1-64 waypoints, not {}", route.waypoints.len())));
+        }
+        if !(route.speed_mps > 0.0 && route.speed_mps <= Route::MAX_SPEED_MPS) {
+            return Err(bad(format!("route speed {} m/s is not in (0, {}]", route.speed_mps, Route::MAX_SPEED_MPS)));
+        }
+        if !(route.pause_s.is_finite() && route.pause_s >= 0.0) {
+            return Err(bad(format!("route pause {} s is not a duration", route.pause_s)));
+        }
+        let mut at = (from.x, from.y);
+        for (index, &[x, y]) in route.waypoints.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite()) {
+                return Err(bad(format!("route waypoint {index} is not a point")));
+            }
+            let length = (x - at.0).hypot(y - at.1);
+            let steps = (length / 0.05).ceil().max(1.0) as usize;
+            for k in 0..=steps {
+                let t = k as f64 / steps as f64;
+                let (px, py) = (at.0 + (x - at.0) * t, at.1 + (y - at.1) * t);
+                if !self.grid.disc_is_free(px, py, WALK_RADIUS_M) {
+                    return Err(bad(format!(
+                        "route leg to waypoint {index} ({x:.2}, {y:.2}) runs into a wall at ({px:.2}, {py:.2})"
+                    )));
+                }
+            }
+            at = (x, y);
+        }
+        Ok(())
     }
 
     fn validate(&self) -> Result<(), MapError> {
@@ -308,6 +377,9 @@ impl AnnotatedMap {
                         reason: format!("{name} {value:?} is not in the palette ({})", palette::names().join(", ")),
                     });
                 }
+            }
+            if let Some(route) = &p.route {
+                self.validate_route(&p.id, pose, route)?;
             }
             for (index, s) in p.starts().iter().enumerate() {
                 if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {

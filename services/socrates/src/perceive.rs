@@ -479,7 +479,7 @@ pub fn detection_range(sim: socrates_sim::SimConfig, models: Option<&Path>) -> R
     let pb = ProgressBar::new(distances.len() as u64);
     for &d in &distances {
         let mut row = Row::default();
-        for p in world.people.iter().filter(|p| p.sprite.is_some()) {
+        for p in world.people().iter().filter(|p| p.sprite.is_some()) {
             let appearance = world.map.scenario.person(&p.id).map(|t| t.appearance.clone());
             for k in 0..12 {
                 let a = k as f64 * std::f64::consts::TAU / 12.0;

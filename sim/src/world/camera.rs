@@ -63,8 +63,9 @@ fn wrap(a: f64) -> f64 {
 }
 
 /// A person projected into the image.
-struct Projected<'a> {
-    person: &'a SimPerson,
+struct Projected {
+    /// A copy: the walkers move on while the frame is drawn.
+    person: SimPerson,
     /// Forward distance (depth), metres.
     z: f64,
     lateral: f64,
@@ -79,14 +80,14 @@ struct Projected<'a> {
 
 /// What the camera sees geometrically: wall depth per column and the people in front of it,
 /// farthest first.
-struct Scene<'a> {
+struct Scene {
     wall_z: Vec<f64>,
-    projected: Vec<Projected<'a>>,
+    projected: Vec<Projected>,
     /// Nearest person depth per column, for occlusion between people.
     person_z: Vec<f64>,
 }
 
-fn project(world: &SimWorld, pose: Pose2D) -> Scene<'_> {
+fn project(world: &SimWorld, pose: Pose2D) -> Scene {
     let cfg = &world.camera;
     let w = cfg.width.max(1) as usize;
     let k = cfg.intrinsics();
@@ -100,8 +101,8 @@ fn project(world: &SimWorld, pose: Pose2D) -> Scene<'_> {
         *z = if d >= range { f64::INFINITY } else { (d * a.cos()).max(0.05) };
     }
     let (c, s) = (pose.theta.cos(), pose.theta.sin());
-    let mut projected: Vec<Projected> = world
-        .people
+    let people = world.people();
+    let mut projected: Vec<Projected> = people
         .iter()
         .filter_map(|p| {
             let (dx, dy) = (p.pose.x - pose.x, p.pose.y - pose.y);
@@ -119,7 +120,7 @@ fn project(world: &SimWorld, pose: Pose2D) -> Scene<'_> {
             };
             let hat_px = if p.attributes.hat.is_some() && p.sprite.is_none() { 0.08 * (v_floor - v_top) } else { 0.0 };
             let facing = wrap(p.pose.theta - (-dy).atan2(-dx));
-            Some(Projected { person: p, z, lateral, u_centre, half_width, v_top, v_floor, hat_px, facing })
+            Some(Projected { person: p.clone(), z, lateral, u_centre, half_width, v_top, v_floor, hat_px, facing })
         })
         .collect();
     projected.sort_by(|a, b| b.z.partial_cmp(&a.z).unwrap_or(std::cmp::Ordering::Equal));
@@ -242,7 +243,7 @@ pub fn render(world: &SimWorld, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
                 let t = (p.v_floor - (v as f64 + 0.5)) / (p.v_floor - p.v_top);
                 let colour = match &p.person.sprite {
                     Some(sp) => sprite_pixel(sp, sx, t),
-                    None => figure_pixel(p.person, sx, t, p.facing),
+                    None => figure_pixel(&p.person, sx, t, p.facing),
                 };
                 if let Some(col) = colour {
                     let i = v * w + u;

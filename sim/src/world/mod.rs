@@ -1,5 +1,5 @@
-//! The simulator backend: a holonomic base on an annotated map, static people, a pinhole RGB-D
-//! camera rendered by ray casting, and a planar laser.
+//! The simulator backend: a holonomic base on an annotated map, people who stand or walk their
+//! scenario route (`walk`), a pinhole RGB-D camera rendered by ray casting, and a planar laser.
 //!
 //! Physics: body-frame velocity integrated in sub-steps of at most 2 cm (less than half the
 //! robot radius and under one 5 cm cell), each checked as a 0.3 m disc against the grid and the
@@ -7,7 +7,7 @@
 //! cross a wall, whatever the command or time step.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, RwLock, RwLockReadGuard};
 
 use socrates_map::{AnnotatedMap, Posture, ROBOT_RADIUS_M};
 use socrates_proto::{CameraFrame, LaserScan, PersonAttributes, Pose2D, Twist2D};
@@ -16,6 +16,7 @@ use socrates_robot::{BackendError, RobotBackend, Sensors, StepResult};
 
 mod camera;
 mod sprites;
+pub mod walk;
 
 pub use camera::CameraConfig;
 pub use sprites::{Sprite, SpriteLibrary};
@@ -31,6 +32,8 @@ pub struct SimPerson {
     pub attributes: PersonAttributes,
     /// Drawn as this photo cut-out when set; as a painted figure otherwise.
     pub sprite: Option<Arc<Sprite>>,
+    /// Where a walking person is on their route; `None`: they stand still.
+    pub walk: Option<walk::Walk>,
 }
 
 impl SimPerson {
@@ -72,11 +75,13 @@ impl SimConfig {
     }
 }
 
-/// Everything static about the simulated world, shared by physics and sensors.
+/// The simulated world, shared by physics and sensors: static but for the people who walk.
 #[derive(Debug)]
 pub struct SimWorld {
     pub map: AnnotatedMap,
-    pub people: Vec<SimPerson>,
+    /// Everyone, where they are now (read with [`SimWorld::people`]; the robot's steps move the
+    /// walkers).
+    pub people: RwLock<Vec<SimPerson>>,
     pub camera: CameraConfig,
     pub scan_beams: usize,
     pub scan_range_m: f64,
@@ -100,12 +105,13 @@ impl SimWorld {
                     posture: p.posture,
                     attributes: p.attributes.clone(),
                     sprite,
+                    walk: p.route.as_ref().map(|r| walk::Walk::new(p.pose(), r)),
                 }
             })
             .collect();
         Ok(Self {
             map,
-            people,
+            people: RwLock::new(people),
             camera: config.camera.clone(),
             scan_beams: config.scan_beams,
             scan_range_m: config.scan_range_m,
@@ -118,17 +124,33 @@ impl SimWorld {
         camera::observe(self, pose, stamp_ns)
     }
 
+    /// Everyone, where they are now.
+    pub fn people(&self) -> RwLockReadGuard<'_, Vec<SimPerson>> {
+        // A panic while the walkers moved leaves poses that are still poses.
+        self.people.read().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Moves the walkers on by `dt` seconds, giving way to the robot at `robot`.
+    pub fn advance_people(&self, dt: f64, robot: (f64, f64)) {
+        let mut people = self.people.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+        for p in people.iter_mut() {
+            if let Some(w) = p.walk.as_mut() {
+                w.advance(&mut p.pose, dt, &self.map.grid, robot);
+            }
+        }
+    }
+
     /// True when a robot disc at `(x, y)` touches no wall and no person.
     pub fn robot_fits(&self, x: f64, y: f64) -> bool {
         self.map.grid.disc_is_free(x, y, ROBOT_RADIUS_M)
-            && self.people.iter().all(|p| (p.pose.x - x).hypot(p.pose.y - y) >= ROBOT_RADIUS_M + PERSON_RADIUS_M)
+            && self.people().iter().all(|p| (p.pose.x - x).hypot(p.pose.y - y) >= ROBOT_RADIUS_M + PERSON_RADIUS_M)
     }
 
     /// Distance along a ray to the nearest wall or person, at most `max`.
     pub fn ray(&self, x: f64, y: f64, angle: f64, max: f64) -> f64 {
         let mut d = self.map.grid.ray_cast(x, y, angle, max);
         let (dx, dy) = (angle.cos(), angle.sin());
-        for p in &self.people {
+        for p in self.people().iter() {
             let (ox, oy) = (p.pose.x - x, p.pose.y - y);
             let along = ox * dx + oy * dy;
             if along <= 0.0 {
@@ -220,6 +242,8 @@ impl RobotBackend for SimRobot {
         let n = ((speed * dt / MAX_SUBSTEP_M).ceil() as usize).max(1);
         let h = dt / n as f64;
         let start = self.pose;
+        // The people walk first, giving way to the robot where it stands.
+        self.world.advance_people(dt, (start.x, start.y));
         let mut bumped = false;
         for _ in 0..n {
             let theta = self.pose.theta + cmd.omega * h / 2.0;

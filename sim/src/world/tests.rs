@@ -139,3 +139,122 @@ fn jpeg_frames_decode_at_the_camera_resolution_and_are_compressed() {
     assert_eq!((img.width(), img.height()), (640, 480));
     assert!(frame.image.data.len() < 640 * 480 * 3 / 4, "{} bytes", frame.image.data.len());
 }
+
+/// An empty 8 x 6 m room (one area), the robot's start at `start`, and one person walking
+/// `route` (a YAML flow mapping) from (2, 3).
+fn room_with_walker(dir: &Path, start: [f64; 2], route: &str) -> SimConfig {
+    let (w, h, res) = (160usize, 120usize, 0.05);
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    for row in (0..h).rev() {
+        pgm.extend((0..w).map(|col| {
+            let (x, y) = ((col as f64 + 0.5) * res, (row as f64 + 0.5) * res);
+            if (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y) {
+                254u8
+            } else {
+                0
+            }
+        }));
+    }
+    std::fs::write(dir.join("map.pgm"), pgm).unwrap();
+    std::fs::write(
+        dir.join("map.yaml"),
+        "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("areas.yaml"),
+        "areas:\n  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("scenarios.yaml"),
+        format!(
+            "default_start: [{}, {}, 0.0]\ndistractors:\n  - id: walker\n    pose: [2.0, 3.0, 0.0]\n    route: {route}\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n",
+            start[0], start[1]
+        ),
+    )
+    .unwrap();
+    SimConfig::new(dir)
+}
+
+fn walker(world: &SimWorld) -> Pose2D {
+    world.people().iter().find(|p| p.id == "walker").unwrap().pose
+}
+
+#[test]
+fn a_walking_person_moves_in_the_physics_the_laser_and_the_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut robot =
+        SimRobot::new(&room_with_walker(dir.path(), [1.0, 1.0], "{waypoints: [[6.0, 3.0]], speed_mps: 1.0}")).unwrap();
+    let world = robot.world().clone();
+    let towards = (3.0f64 - 1.0).atan2(4.0 - 1.0); // from the robot to (4, 3)
+    let before = world.ray(1.0, 1.0, towards, 10.0);
+    for _ in 0..20 {
+        robot.step(Twist2D::ZERO, 0.1);
+    }
+    // 2 s at 1 m/s from (2, 3) towards (6, 3), facing the way they walk.
+    let p = walker(&world);
+    assert!((p.x - 4.0).abs() < 1e-6 && (p.y - 3.0).abs() < 1e-9 && p.theta.abs() < 1e-9, "{p:?}");
+    // The laser meets them where they are now (their disc's near side), not the wall beyond.
+    let expected = 3.0f64.hypot(2.0) - PERSON_RADIUS_M;
+    let now = world.ray(1.0, 1.0, towards, 10.0);
+    assert!((now - expected).abs() < 0.01 && before > expected + 1.0, "before {before}, now {now}");
+    let scan = world.scan(Pose2D::new(1.0, 1.0, towards), 0).unwrap();
+    let ahead = scan.ranges[scan.ranges.len() / 2];
+    assert!((f64::from(ahead) - expected).abs() < 0.05, "{ahead}");
+    // The camera (and with it the oracle, which reads the frame's truth) sees them there.
+    let frame = world.observe(Pose2D::new(1.0, 1.0, towards), 0);
+    let seen = frame.sim_truth.unwrap().into_iter().find(|t| t.person_id == "walker").unwrap();
+    assert!((seen.distance_m - 3.0f64.hypot(2.0)).abs() < 0.05 && seen.bearing_rad.abs() < 0.02, "{seen:?}");
+    // And the robot cannot be driven into them.
+    assert!(!world.robot_fits(4.3, 3.0) && world.robot_fits(2.0, 3.0));
+    // At the end of a route that does not repeat they stay.
+    for _ in 0..40 {
+        robot.step(Twist2D::ZERO, 0.1);
+    }
+    let p = walker(&world);
+    assert!((p.x - 6.0).abs() < 1e-6, "{p:?}");
+}
+
+#[test]
+fn a_walker_goes_round_the_robot_standing_on_their_route() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        room_with_walker(dir.path(), [4.0, 3.0], "{waypoints: [[6.5, 3.0], [2.0, 3.0]], speed_mps: 1.2, repeat: true}");
+    let mut robot = SimRobot::new(&cfg).unwrap();
+    let world = robot.world().clone();
+    let mut passes = 0;
+    let mut last_side = walker(&world).x < 4.0;
+    for _ in 0..300 {
+        robot.step(Twist2D::ZERO, 0.05);
+        let p = walker(&world);
+        assert!((p.x - 4.0).hypot(p.y - 3.0) >= walk::GIVE_WAY_M - 1e-9, "walked into the robot: {p:?}");
+        assert!(world.map.grid.disc_is_free(p.x, p.y, socrates_map::WALK_RADIUS_M), "in a wall: {p:?}");
+        let side = p.x < 4.0;
+        passes += usize::from(side != last_side);
+        last_side = side;
+    }
+    // 15 s at 1.2 m/s on a 4.5 m route walked out and back: past the robot several times.
+    assert!(passes >= 3, "{passes} passes");
+}
+
+#[test]
+fn routes_through_walls_too_fast_or_empty_are_refused_and_old_maps_have_none() {
+    for (route, why) in [
+        ("{waypoints: [[9.0, 3.0]]}", "runs into a wall"),
+        ("{waypoints: [[6.0, 3.0]], speed_mps: 0}", "speed"),
+        ("{waypoints: [[6.0, 3.0]], speed_mps: 9}", "speed"),
+        ("{waypoints: []}", "waypoints"),
+        ("{waypoints: [[6.0, 3.0]], pause_s: -1}", "pause"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let err = SimRobot::new(&room_with_walker(dir.path(), [1.0, 1.0], route)).unwrap_err().to_string();
+        assert!(err.contains("walker") && err.contains(why), "{route}: {err}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let err =
+        SimRobot::new(&room_with_walker(dir.path(), [1.0, 1.0], "{waypoints: [[6.0, 3.0]], sped: 1}")).unwrap_err();
+    assert!(err.to_string().contains("sped"), "{err}");
+    let robot = SimRobot::new(&house()).unwrap();
+    assert!(robot.world().people().iter().all(|p| p.walk.is_none()));
+}
