@@ -71,6 +71,53 @@ impl OccupancyGrid {
         Ok(Self { width, height, resolution, origin, cells })
     }
 
+    /// A grid whose cells are free where `free(x, y)` holds at their centres and occupied
+    /// elsewhere: a map built in code (tests, tools).
+    pub fn from_predicate(
+        width: usize,
+        height: usize,
+        resolution: f64,
+        origin: (f64, f64),
+        free: impl Fn(f64, f64) -> bool,
+    ) -> Result<Self, MapError> {
+        let centre = |i: usize| {
+            (origin.0 + ((i % width) as f64 + 0.5) * resolution, origin.1 + ((i / width) as f64 + 0.5) * resolution)
+        };
+        let cells = (0..width * height)
+            .map(|i| {
+                let (x, y) = centre(i);
+                if free(x, y) {
+                    Cell::Free
+                } else {
+                    Cell::Occupied
+                }
+            })
+            .collect();
+        Self::from_cells(width, height, resolution, origin, cells)
+    }
+
+    /// Writes the grid as `map_server` reads it: `dir/map.pgm` (free 254, occupied 0, unknown
+    /// 205, top row first) and `dir/map.yaml` (`map_saver`'s thresholds: 205 reads unknown).
+    pub fn save(&self, dir: &Path) -> Result<(), MapError> {
+        let mut pgm = format!("P5\n{} {}\n255\n", self.width, self.height).into_bytes();
+        for row in self.cells.chunks(self.width).rev() {
+            pgm.extend(row.iter().map(|c| match c {
+                Cell::Free => 254u8,
+                Cell::Occupied => 0,
+                Cell::Unknown => 205,
+            }));
+        }
+        let yaml = format!(
+            "image: map.pgm\nmode: trinary\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+            self.resolution, self.origin.0, self.origin.1
+        );
+        for (name, bytes) in [("map.pgm", pgm), ("map.yaml", yaml.into_bytes())] {
+            let path = dir.join(name);
+            std::fs::write(&path, bytes).map_err(|e| MapError::io(&path, e))?;
+        }
+        Ok(())
+    }
+
     /// Loads `map.yaml` and its image.
     pub fn load(yaml_path: &Path) -> Result<Self, MapError> {
         let text = std::fs::read_to_string(yaml_path).map_err(|e| MapError::io(yaml_path, e))?;

@@ -59,7 +59,7 @@ pub enum MapError {
 }
 
 impl MapError {
-    fn io(path: &Path, source: std::io::Error) -> Self {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io { path: path.to_owned(), source }
     }
     fn yaml(path: &Path, e: serde_yaml_ng::Error) -> Self {

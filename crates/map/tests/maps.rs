@@ -246,3 +246,26 @@ fn path_min_clearance(p: &GridPlanner, path: &[(f64, f64)]) -> f64 {
     }
     best
 }
+
+/// A grid built in code and saved as `map_server` files loads back cell for cell (free,
+/// occupied and unknown), and its metadata round-trips.
+#[test]
+fn a_grid_saved_as_map_server_files_loads_back_cell_for_cell() {
+    let dir = tempfile::tempdir().unwrap();
+    let base =
+        socrates_map::OccupancyGrid::from_predicate(40, 30, 0.1, (-1.0, 2.0), |x, y| x > 0.0 && y < 4.0).unwrap();
+    let mut cells: Vec<socrates_map::Cell> =
+        (0..30).flat_map(|cy| (0..40).map(move |cx| (cx, cy))).map(|(cx, cy)| base.cell(cx, cy)).collect();
+    cells[5] = socrates_map::Cell::Unknown;
+    let grid = socrates_map::OccupancyGrid::from_cells(40, 30, 0.1, (-1.0, 2.0), cells).unwrap();
+    grid.save(dir.path()).unwrap();
+    let back = socrates_map::OccupancyGrid::load(&dir.path().join("map.yaml")).unwrap();
+    assert_eq!((back.width(), back.height(), back.resolution(), back.origin()), (40, 30, 0.1, (-1.0, 2.0)));
+    for cy in 0..30 {
+        for cx in 0..40 {
+            assert_eq!(back.cell(cx, cy), grid.cell(cx, cy), "cell ({cx}, {cy})");
+        }
+    }
+    assert_eq!(back.cell(5, 0), socrates_map::Cell::Unknown);
+    assert!(back.is_free(0.5, 3.0) && !back.is_free(-0.5, 3.0) && !back.is_free(0.5, 4.5));
+}

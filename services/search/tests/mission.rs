@@ -752,27 +752,15 @@ fn a_person_confirmed_from_afar_is_closed_in_on_and_every_search_ends_within_fiv
 /// Two rooms joined by a corridor of `corridor_w` metres with a bystander standing in its middle:
 /// the robot starts in the left room, the target stands in the right one.
 fn pinch_map(dir: &Path, corridor_w: f64) -> EvalMap {
-    let (w, h, res) = (320usize, 120usize, 0.05);
-    let mut free = vec![false; w * h];
-    let mut open = |x0: f64, y0: f64, x1: f64, y1: f64| {
-        for cy in (y0 / res).round() as usize..(y1 / res).round() as usize {
-            for cx in (x0 / res).round() as usize..(x1 / res).round() as usize {
-                free[cy * w + cx] = true;
-            }
-        }
-    };
-    open(0.2, 0.2, 6.0, 5.8);
-    open(10.0, 0.2, 15.8, 5.8);
-    open(6.0, 3.0 - corridor_w / 2.0, 10.0, 3.0 + corridor_w / 2.0);
-    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
-    for row in (0..h).rev() {
-        pgm.extend(free[row * w..(row + 1) * w].iter().map(|&f| if f { 254u8 } else { 0 }));
-    }
-    std::fs::write(dir.join("map.pgm"), pgm).unwrap();
-    std::fs::write(
-        dir.join("map.yaml"),
-        "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
-    )
+    let half = corridor_w / 2.0;
+    let room = |x: f64, y: f64, x0: f64, x1: f64, y0: f64, y1: f64| (x0..x1).contains(&x) && (y0..y1).contains(&y);
+    socrates_map::OccupancyGrid::from_predicate(320, 120, 0.05, (0.0, 0.0), |x, y| {
+        room(x, y, 0.2, 6.0, 0.2, 5.8)
+            || room(x, y, 10.0, 15.8, 0.2, 5.8)
+            || room(x, y, 6.0, 10.0, 3.0 - half, 3.0 + half)
+    })
+    .unwrap()
+    .save(dir)
     .unwrap();
     std::fs::write(
         dir.join("areas.yaml"),

@@ -143,23 +143,11 @@ fn jpeg_frames_decode_at_the_camera_resolution_and_are_compressed() {
 /// An empty 8 x 6 m room (one area), the robot's start at `start`, and one person walking
 /// `route` (a YAML flow mapping) from (2, 3).
 fn room_with_walker(dir: &Path, start: [f64; 2], route: &str) -> SimConfig {
-    let (w, h, res) = (160usize, 120usize, 0.05);
-    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
-    for row in (0..h).rev() {
-        pgm.extend((0..w).map(|col| {
-            let (x, y) = ((col as f64 + 0.5) * res, (row as f64 + 0.5) * res);
-            if (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y) {
-                254u8
-            } else {
-                0
-            }
-        }));
-    }
-    std::fs::write(dir.join("map.pgm"), pgm).unwrap();
-    std::fs::write(
-        dir.join("map.yaml"),
-        "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
-    )
+    socrates_map::OccupancyGrid::from_predicate(160, 120, 0.05, (0.0, 0.0), |x, y| {
+        (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y)
+    })
+    .unwrap()
+    .save(dir)
     .unwrap();
     std::fs::write(
         dir.join("areas.yaml"),

@@ -128,17 +128,7 @@ mod tests {
 
     /// A 10 x 10 m grid of 5 cm cells, free where `free(x, y)` of the cell's centre.
     fn grid_where(free: impl Fn(f64, f64) -> bool) -> OccupancyGrid {
-        let cells = (0..200 * 200)
-            .map(|i| {
-                let (x, y) = ((i % 200) as f64 * 0.05 + 0.025, (i / 200) as f64 * 0.05 + 0.025);
-                if free(x, y) {
-                    socrates_map::Cell::Free
-                } else {
-                    socrates_map::Cell::Occupied
-                }
-            })
-            .collect();
-        OccupancyGrid::from_cells(200, 200, 0.05, (0.0, 0.0), cells).unwrap()
+        OccupancyGrid::from_predicate(200, 200, 0.05, (0.0, 0.0), free).unwrap()
     }
 
     fn open_floor() -> OccupancyGrid {
