@@ -447,9 +447,9 @@ fn logistic(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
-/// Every number [`judge`]'s rules compare a measurement against. [`JudgeParams::FITTED`] is what
-/// the model ships with; `socrates appearance-eval --folds K` chooses them again by k-fold
-/// cross-validation on labelled photos and reports the held-out folds' numbers
+/// Every number [`judge`]'s rules compare a measurement against. The model ships with
+/// [`JudgeParams::HAND_SET`]: `socrates appearance-eval --folds K` fits them again by k-fold
+/// cross-validation on labelled photos, and the fitted values did no better on held-out folds
 /// (docs/perception.md, "Cross-validated").
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -489,7 +489,7 @@ pub struct JudgeParams {
 }
 
 impl JudgeParams {
-    /// The values set by hand on the dev photos before cross-validation (the old constants).
+    /// The values set by hand on the dev photos: what the model ships with.
     pub const HAND_SET: JudgeParams = JudgeParams {
         colour_dominance: 0.45,
         colour_slope: 8.0,
@@ -508,14 +508,11 @@ impl JudgeParams {
         hat_span: 0.82,
         stripes: 0.35,
     };
-
-    /// What the model ships with.
-    pub const FITTED: JudgeParams = JudgeParams::HAND_SET;
 }
 
 impl Default for JudgeParams {
     fn default() -> Self {
-        Self::FITTED
+        Self::HAND_SET
     }
 }
 
@@ -614,9 +611,9 @@ pub fn score_with(p: &JudgeParams, c: &Constraints, m: &Measurement) -> f32 {
     score
 }
 
-/// Checks `c` against `m` with the shipped parameters ([`JudgeParams::FITTED`]).
+/// Checks `c` against `m` with the shipped parameters ([`JudgeParams::HAND_SET`]).
 pub fn judge(c: &Constraints, m: &Measurement) -> AppearanceAnswer {
-    judge_with(&JudgeParams::FITTED, c, m)
+    judge_with(&JudgeParams::HAND_SET, c, m)
 }
 
 /// Checks `c` against `m`: each verifiable constraint gets a score in [0, 1]; the answer's score
@@ -703,7 +700,7 @@ pub fn judge_with(p: &JudgeParams, c: &Constraints, m: &Measurement) -> Appearan
 
 /// Probability that the person wears headwear (None without a face), with the shipped parameters.
 pub fn hat_probability(m: &Measurement) -> Option<f32> {
-    hat_probability_with(&JudgeParams::FITTED, m)
+    hat_probability_with(&JudgeParams::HAND_SET, m)
 }
 
 /// Probability of headwear from the longest straight edge across the head above the forehead
@@ -787,7 +784,7 @@ mod tests {
             "wearing a red dress with black hair and a hat",
         ];
         let tuned = JudgeParams { hair_brown_l: 40.0, hat_span: 1.0, colour_dominance: 0.6, ..JudgeParams::HAND_SET };
-        for p in [JudgeParams::HAND_SET, JudgeParams::FITTED, tuned] {
+        for p in [JudgeParams::HAND_SET, tuned] {
             for m in [&with_face, &no_face] {
                 for t in texts {
                     let c = crate::text::parse(t).unwrap();

@@ -68,6 +68,8 @@ pub struct CaseResult {
     /// The attribute the false description changed (`upper_colour`, `hair_colour`, `hat`), when
     /// the case is a false one and it can be told from the true description of the same image.
     pub error_attribute: Option<String>,
+    /// The verifiable attribute whose evidence scored lowest (what decided a "no").
+    pub weakest_attribute: Option<String>,
     pub evidence: String,
     pub error: Option<String>,
 }
@@ -100,16 +102,23 @@ fn ratio(a: usize, b: usize) -> f64 {
     }
 }
 
+impl Report {
+    /// Counts one answer in the confusion matrix.
+    fn tally(&mut self, expected: bool, predicted: bool) {
+        match (expected, predicted) {
+            (true, true) => self.tp += 1,
+            (false, true) => self.fp += 1,
+            (false, false) => self.tn += 1,
+            (true, false) => self.fn_ += 1,
+        }
+    }
+}
+
 /// Computes the metrics.
 pub fn report(results: &[CaseResult]) -> Report {
     let mut r = Report { cases: results.len(), ..Default::default() };
     for c in results {
-        match (c.expected, c.predicted) {
-            (true, true) => r.tp += 1,
-            (false, true) => r.fp += 1,
-            (false, false) => r.tn += 1,
-            (true, false) => r.fn_ += 1,
-        }
+        r.tally(c.expected, c.predicted);
         r.failures += usize::from(c.error.is_some());
     }
     finish_metrics(&mut r);
@@ -222,9 +231,9 @@ pub fn measure_cases(
 }
 
 /// Judges measured cases with `params`, with each answer's evidence.
-pub fn judge_cases(measured: &[MeasuredCase], params: &JudgeParams) -> Vec<CaseResult> {
+pub fn judge_cases<'a>(measured: impl IntoIterator<Item = &'a MeasuredCase>, params: &JudgeParams) -> Vec<CaseResult> {
     measured
-        .iter()
+        .into_iter()
         .map(|mc| {
             let base = CaseResult {
                 image: mc.case.image.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
@@ -233,13 +242,26 @@ pub fn judge_cases(measured: &[MeasuredCase], params: &JudgeParams) -> Vec<CaseR
                 predicted: false,
                 score: 0.0,
                 error_attribute: mc.error_attribute.clone(),
+                weakest_attribute: None,
                 evidence: String::new(),
                 error: None,
             };
             match (mc.measurement.as_ref(), &mc.constraints) {
                 (Ok(m), Ok(constraints)) => {
                     let a = crate::appearance::judge_with(params, constraints, m);
-                    CaseResult { predicted: a.matches, score: a.score, evidence: evidence_line(&a), ..base }
+                    let weakest = a
+                        .evidence
+                        .iter()
+                        .filter(|e| e.verifiable)
+                        .min_by(|x, y| x.score.total_cmp(&y.score))
+                        .map(|e| e.attribute.clone());
+                    CaseResult {
+                        predicted: a.matches,
+                        score: a.score,
+                        weakest_attribute: weakest,
+                        evidence: evidence_line(&a),
+                        ..base
+                    }
                 }
                 (Err(e), _) | (_, Err(e)) => CaseResult { error: Some(e.clone()), ..base },
             }
@@ -254,7 +276,7 @@ pub fn run_offline(
     backend: &crate::offline::OfflineBackend,
     progress: impl FnMut(usize),
 ) -> Vec<CaseResult> {
-    judge_cases(&measure_cases(cases, backend, progress), &JudgeParams::FITTED)
+    judge_cases(&measure_cases(cases, backend, progress), &JudgeParams::HAND_SET)
 }
 
 /// The confusion counts of `params` on the cases at `idx` (no evidence: the fitting loop).
@@ -266,12 +288,7 @@ fn confusion(measured: &[MeasuredCase], idx: &[usize], params: &JudgeParams) -> 
             (Ok(m), Ok(c)) => crate::appearance::score_with(params, c, m) >= crate::appearance::T_C,
             _ => false,
         };
-        match (mc.case.expected, predicted) {
-            (true, true) => r.tp += 1,
-            (false, true) => r.fp += 1,
-            (false, false) => r.tn += 1,
-            (true, false) => r.fn_ += 1,
-        }
+        r.tally(mc.case.expected, predicted);
     }
     finish_metrics(&mut r);
     r
@@ -424,10 +441,9 @@ pub struct CrossValidation {
     /// Those answers, with their evidence, in case order.
     #[serde(skip)]
     pub held_out_cases: Vec<CaseResult>,
-    /// The hand-set parameters on every case, for comparison.
+    /// The hand-set (shipped) parameters on every case, for comparison: in-sample on the photos
+    /// they were set on.
     pub hand_set: Report,
-    /// The shipped parameters on every case (in-sample where they were fitted on these cases).
-    pub shipped: Report,
     /// The parameters fitted on every case (what to ship).
     pub fitted_on_all: JudgeParams,
     pub fitted_on_all_in_sample: Report,
@@ -470,8 +486,7 @@ pub fn cross_validate(
     for f in 0..k {
         let (test, train): (Vec<usize>, Vec<usize>) = (0..measured.len()).partition(|&i| fold_of[i] == f);
         let params = fit(measured, &train, &start, 4, precision_floor);
-        let test_cases: Vec<MeasuredCase> = test.iter().map(|&i| measured[i].clone()).collect();
-        for (&i, r) in test.iter().zip(judge_cases(&test_cases, &params)) {
+        for (&i, r) in test.iter().zip(judge_cases(test.iter().map(|&i| &measured[i]), &params)) {
             held_out_cases[i] = Some(r);
         }
         let mut images: Vec<usize> = test.iter().map(|&i| measured[i].image_index).collect();
@@ -495,7 +510,6 @@ pub fn cross_validate(
         held_out: report(&held_out_cases),
         held_out_cases,
         hand_set: confusion(measured, &all, &JudgeParams::HAND_SET),
-        shipped: confusion(measured, &all, &JudgeParams::FITTED),
         fitted_on_all_in_sample: confusion(measured, &all, &fitted_on_all),
         fitted_on_all,
     }
@@ -520,16 +534,7 @@ pub fn error_table(results: &[CaseResult], cases: &[MeasuredCase]) -> Vec<(Strin
         let Ok(asked) = &mc.constraints else { continue };
         let truth = truth_of.get(&mc.image_index);
         let (kind, attribute) = if r.expected {
-            // The attribute whose evidence scored lowest.
-            let low = r
-                .evidence
-                .split("; ")
-                .filter_map(|e| {
-                    let (name, rest) = e.split_once(": ")?;
-                    Some((name.to_owned(), rest.rsplit_once("-> ")?.1.trim().parse::<f32>().ok()?))
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            ("rejected true", low.map_or("none".to_owned(), |l| l.0))
+            ("rejected true", r.weakest_attribute.clone().unwrap_or_else(|| "none".into()))
         } else {
             ("accepted false", r.error_attribute.clone().unwrap_or_else(|| "other".into()))
         };

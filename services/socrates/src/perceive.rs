@@ -120,7 +120,7 @@ pub fn appearance_eval_cmd(args: crate::cli::AppearanceEvalArgs) -> Result<()> {
             let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
             serde_json::from_str(&text).with_context(|| format!("{}: not judge parameters", path.display()))?
         }
-        None => JudgeParams::FITTED,
+        None => JudgeParams::HAND_SET,
     };
     let backend = load_backend(args.models.as_deref())?;
     let pb = ProgressBar::new(eval::image_count(&cases) as u64);
@@ -204,13 +204,12 @@ fn cross_validate(
     }
     let row = |name: &str, r: &eval::Report| {
         println!(
-            "{name:<34} BA {:.3}  precision {:.3}  recall {:.3}  (TP {} FP {} TN {} FN {})",
+            "{name:<38} BA {:.3}  precision {:.3}  recall {:.3}  (TP {} FP {} TN {} FN {})",
             r.balanced_accuracy, r.precision, r.recall, r.tp, r.fp, r.tn, r.fn_
         )
     };
     row("held out (the number to quote)", &cv.held_out);
-    row("hand-set parameters, every case", &cv.hand_set);
-    row("shipped parameters, every case", &cv.shipped);
+    row("hand-set (shipped) values, every case", &cv.hand_set);
     row("fitted on every case, in-sample", &cv.fitted_on_all_in_sample);
     print_errors(&errors, 15);
     Ok(())
