@@ -25,7 +25,7 @@ services:
   # ---------------------------------------------------------------- robot laptop
   router:
     <<: *service
-    profiles: [robot]
+    profiles: [robot, robot-spot]
     command: ["router", "--config", "/opt/socrates/deploy/zenoh/router.json5"]
     environment:
       RUST_LOG: ${RUST_LOG:-info}
@@ -50,9 +50,29 @@ services:
       <<: *environment
       SERVICE: robot
 
+  # The same laptop on a Spot instead of the simulator (`--profile robot-spot`; an image built
+  # with SOCRATES_FEATURES=spot). The robot's address in SOCRATES_SPOT_HOSTNAME; its CA and a
+  # credentials file (username=/password= lines) as files beside this one (docs/robot.md,
+  # "Running on a Spot"). Its scans are made from the hand camera's depth.
+  robot-spot:
+    <<: *service
+    profiles: [robot-spot]
+    command: ["robot", "--backend", "spot", "--map", "maps/${SOCRATES_MAP:-house}"]
+    depends_on: [router]
+    # Stop, sit, return the lease and remove the E-stop endpoint before the container goes.
+    stop_grace_period: 15s
+    healthcheck: *alive
+    secrets: [spot-ca, spot-credentials]
+    environment:
+      <<: *environment
+      SERVICE: robot
+      SOCRATES_SPOT_HOSTNAME: ${SOCRATES_SPOT_HOSTNAME:-192.168.80.3}
+      SOCRATES_SPOT_CA: /run/secrets/spot-ca
+      SOCRATES_SPOT_CREDENTIALS: /run/secrets/spot-credentials
+
   search:
     <<: *service
-    profiles: [robot]
+    profiles: [robot, robot-spot]
     command: ["search", "--maps", "/opt/socrates/maps", "--operator-timeout-s", "300"]
     depends_on: [router]
     healthcheck: *alive
@@ -63,7 +83,7 @@ services:
 
   approach:
     <<: *service
-    profiles: [robot]
+    profiles: [robot, robot-spot]
     command: ["approach", "serve", "--maps", "/opt/socrates/maps"]
     depends_on: [router]
     healthcheck: *alive
@@ -73,7 +93,7 @@ services:
 
   console:
     <<: *service
-    profiles: [robot]
+    profiles: [robot, robot-spot]
     # Reachable from this host only; put a TLS proxy in front to open it wider.
     command: ["console", "--bind", "0.0.0.0:8080", "--maps", "/opt/socrates/maps", "--map", "${SOCRATES_MAP:-house}"]
     ports: ["127.0.0.1:8080:8080"]
@@ -127,3 +147,9 @@ services:
     profiles: [mission]
     restart: "no"
     command: ["mission", "--map", "maps/${SOCRATES_MAP:-house}", "--person", "${SOCRATES_PERSON:-mom}", "--out", "/tmp/out", "--timeout-s", "600"]
+
+secrets:
+  spot-ca:
+    file: ${SOCRATES_SPOT_CA_FILE:-./spot-ca.pem}
+  spot-credentials:
+    file: ${SOCRATES_SPOT_CREDENTIALS_FILE:-./spot.cred}

@@ -127,6 +127,7 @@ fn the_workspace_has_the_documented_layers() {
             "socrates-proto",
             "socrates-ros2",
             "socrates-runtime",
+            "socrates-spot",
             "socrates-vision"
         ])
     );

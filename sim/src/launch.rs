@@ -13,8 +13,6 @@ use socrates_search::operator::Answerer;
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
 use tokio::task::JoinHandle;
 
-use crate::SimRobot;
-
 /// A service of a [`Launch`] that failed or panicked.
 #[derive(Debug, thiserror::Error)]
 #[error("the {service} service {what}")]
@@ -52,7 +50,7 @@ impl Launch {
     }
 
     /// The robot service on the simulator.
-    pub fn robot(&mut self, backend: SimRobot, config: RobotConfig) -> &mut Self {
+    pub fn robot<B: socrates_robot::RobotBackend>(&mut self, backend: B, config: RobotConfig) -> &mut Self {
         self.spawn(Service::Robot, move |s, k, stop| socrates_robot::run(s, k, backend, config, stop))
     }
 

@@ -1,9 +1,8 @@
 //! What a robot backend provides. The service owns the safety gate and the network; a backend
 //! only turns gated velocity into motion and produces sensor data.
 //!
-//! `sim` is here. A `spot` backend (Boston Dynamics API: `RobotCommandBuilder.synchro_velocity_command`
-//! with an `end_time`, images from the image service, localisation from GraphNav) implements the
-//! same trait; its `step` sends the command and returns the last reported state.
+//! `sim` is in socrates-sim; `spot` (feature `spot`, [`crate::spot`]) hands each step's command to
+//! a Spot session and returns the last reported state.
 
 use std::sync::Arc;
 
@@ -42,6 +41,23 @@ pub trait RobotBackend: Send + 'static {
     fn step(&mut self, cmd: Twist2D, dt: f64) -> StepResult;
     /// The sensors, shareable with the camera and laser tasks.
     fn sensors(&self) -> Arc<dyn Sensors>;
+    /// How a backend that can be less than ready is (a real robot's link, lease, E-stop);
+    /// `None` for one that always is. The service publishes changes as its health.
+    fn status(&self) -> Option<BackendStatus> {
+        None
+    }
+    /// The operator reset the service's E-stop: a backend with an E-stop of its own that
+    /// latched (a real robot's motor lockout) may power on again.
+    fn reset(&mut self) {}
+}
+
+/// A backend's own state, as [`RobotBackend::status`] reports it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BackendStatus {
+    /// Commands can move the robot (or it is idle and could).
+    pub ok: bool,
+    /// What it is doing, in words (`powered`, `lease lost to tablet`...).
+    pub detail: String,
 }
 
 /// Sensor data at a given pose. Called from blocking threads, so it may take milliseconds.

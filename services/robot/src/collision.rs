@@ -150,33 +150,11 @@ impl CollisionMonitor {
     /// Takes a camera frame's depth image received at `now` (a frame without depth, with a
     /// non-finite pose or with bad intrinsics is ignored).
     pub fn depth(&mut self, frame: &CameraFrame, now: Duration) {
-        let (Some(depth), k) = (&frame.depth, frame.intrinsics) else { return };
-        let (w, h) = (depth.width as usize, depth.height as usize);
-        let good = |v: f64| v.is_finite() && v > 0.0;
-        if !frame.pose.is_finite() || !good(k.fx) || !good(k.fy) || depth.millimetres.len() != w * h {
-            return;
-        }
-        let d = &self.config.depth;
+        let Some(points) = depth_columns(frame, &self.config.depth, self.config.range_m) else { return };
         let p = frame.pose;
         let (sin, cos) = p.theta.sin_cos();
         self.depth_points.clear();
-        for u in 0..w {
-            // Body frame: x forward (the optical axis), y left (image u grows to the right).
-            let nearest = (0..h)
-                .filter_map(|v| {
-                    let z = f64::from(depth.millimetres[v * w + u]) / 1000.0;
-                    if z <= 0.0 || z > self.config.range_m {
-                        return None;
-                    }
-                    let height = d.mount_height_m - (v as f64 + 0.5 - k.cy) / k.fy * z;
-                    (height >= d.min_obstacle_height_m && height <= d.max_obstacle_height_m).then_some(z)
-                })
-                .min_by(f64::total_cmp);
-            if let Some(x) = nearest {
-                let y = -(u as f64 + 0.5 - k.cx) / k.fx * x;
-                self.depth_points.push((p.x + cos * x - sin * y, p.y + sin * x + cos * y));
-            }
-        }
+        self.depth_points.extend(points.iter().map(|&(_, x, y)| (p.x + cos * x - sin * y, p.y + sin * x + cos * y)));
         self.depth_at = Some(now);
     }
 
@@ -243,6 +221,59 @@ impl CollisionMonitor {
             })
             .min_by(f64::total_cmp)
     }
+}
+
+/// The nearest obstacle of each depth-image column, in the camera's body frame: `(column, x
+/// forward, y left)` metres, counting only points between the obstacle heights and within
+/// `range_m`. `None` for a frame without depth or with bad intrinsics.
+pub fn depth_columns(frame: &CameraFrame, d: &DepthConfig, range_m: f64) -> Option<Vec<(usize, f64, f64)>> {
+    let (Some(depth), k) = (&frame.depth, frame.intrinsics) else { return None };
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    let good = |v: f64| v.is_finite() && v > 0.0;
+    if !frame.pose.is_finite() || !good(k.fx) || !good(k.fy) || depth.millimetres.len() != w * h {
+        return None;
+    }
+    Some(
+        (0..w)
+            .filter_map(|u| {
+                // Body frame: x forward (the optical axis), y left (image u grows to the right).
+                let nearest = (0..h)
+                    .filter_map(|v| {
+                        let z = f64::from(depth.millimetres[v * w + u]) / 1000.0;
+                        if z <= 0.0 || z > range_m {
+                            return None;
+                        }
+                        let height = d.mount_height_m - (v as f64 + 0.5 - k.cy) / k.fy * z;
+                        (height >= d.min_obstacle_height_m && height <= d.max_obstacle_height_m).then_some(z)
+                    })
+                    .min_by(f64::total_cmp)?;
+                Some((u, nearest, -(u as f64 + 0.5 - k.cx) / k.fx * nearest))
+            })
+            .collect(),
+    )
+}
+
+/// A planar scan from a depth image, for a robot with no laser: `beams` rays over 360°, each the
+/// nearest obstacle point of the columns it covers, `range_max` (no return) outside the camera's
+/// view.
+pub fn scan_from_depth(frame: &CameraFrame, d: &DepthConfig, range_m: f64, beams: usize) -> Option<LaserScan> {
+    let columns = depth_columns(frame, d, range_m)?;
+    let n = beams.max(8);
+    let inc = std::f64::consts::TAU / n as f64;
+    let angle_min = -std::f64::consts::PI;
+    let mut ranges = vec![range_m as f32; n];
+    for (_, x, y) in columns {
+        let i = (((y.atan2(x) - angle_min) / inc).floor() as usize).min(n - 1);
+        ranges[i] = ranges[i].min(x.hypot(y) as f32);
+    }
+    Some(LaserScan {
+        pose: frame.pose,
+        angle_min,
+        angle_increment: inc,
+        range_max: range_m,
+        ranges,
+        stamp_ns: frame.stamp_ns,
+    })
 }
 
 #[cfg(test)]
@@ -386,6 +417,27 @@ mod tests {
     /// A 64 × 48 depth frame (90° field of view) from a camera 1 m up at `pose`: the floor
     /// below the horizon, and, when given, an upright box `z` metres ahead, `half_width`
     /// either side of the optical axis, from `bottom` to `top` metres above the floor.
+    #[test]
+    fn a_scan_from_depth_sees_the_obstacle_ahead_and_nothing_outside_the_view() {
+        let pose = Pose2D::new(2.0, 1.0, 0.5);
+        let frame = depth_frame(pose, Some((1.5, 0.25, 0.0, 1.7)));
+        let d = DepthConfig::default();
+        let scan = scan_from_depth(&frame, &d, 3.0, 360).unwrap();
+        assert_eq!(scan.ranges.len(), 360);
+        assert_eq!(scan.pose, pose);
+        let ahead = (-scan.angle_min / scan.angle_increment) as usize;
+        let nearest = scan.ranges[ahead - 3..=ahead + 3].iter().copied().fold(f32::INFINITY, f32::min);
+        assert!((nearest - 1.5).abs() < 0.05, "ahead: {nearest}");
+        // Behind the robot the camera sees nothing: no return.
+        assert_eq!(scan.ranges[0], 3.0);
+        assert_eq!(scan.ranges[180 + 90], 3.0);
+        // The floor (all there is without the obstacle) is no obstacle.
+        let floor = scan_from_depth(&depth_frame(pose, None), &d, 3.0, 360).unwrap();
+        assert!(floor.ranges.iter().all(|&r| r == 3.0));
+        // A frame without depth makes no scan.
+        assert!(scan_from_depth(&CameraFrame { depth: None, ..frame }, &d, 3.0, 360).is_none());
+    }
+
     fn depth_frame(pose: Pose2D, obstacle: Option<(f64, f64, f64, f64)>) -> CameraFrame {
         use socrates_proto::{CameraIntrinsics, DepthImage, Image, ImageEncoding};
         let (w, h) = (64usize, 48usize);

@@ -29,8 +29,10 @@ pub mod backend;
 pub mod collision;
 pub mod mux;
 pub mod safety;
+#[cfg(feature = "spot")]
+pub mod spot;
 
-pub use backend::{BackendError, RobotBackend, Sensors, StepResult};
+pub use backend::{BackendError, BackendStatus, RobotBackend, Sensors, StepResult};
 pub use collision::{CollisionConfig, CollisionMonitor, DepthConfig, Verdict};
 pub use mux::{CommandMux, Refused};
 pub use safety::{GateOutput, SafetyGate, SpeedLimits};
@@ -157,6 +159,7 @@ pub async fn run<B: RobotBackend>(
     let mut odometer = 0.0;
     let mut last_out = None;
     let mut last_traceparent: Option<String> = None;
+    let mut backend_status: Option<BackendStatus> = None;
     loop {
         tokio::select! {
             _ = shutdown.cancelled() => break,
@@ -179,7 +182,13 @@ pub async fn run<B: RobotBackend>(
                 RobotControl::Reset => {
                     tracing::info!(from = %c.meta.source_id, "E-stop reset");
                     gate.reset();
-                    health.set(HealthState::Ready, ready.clone());
+                    backend.reset();
+                    match &backend_status {
+                        Some(s) if !s.ok => {
+                            health.set(HealthState::Degraded, format!("{} backend: {}", backend.name(), s.detail))
+                        }
+                        _ => health.set(HealthState::Ready, ready.clone()),
+                    }
                 }
             }
         }
@@ -232,6 +241,20 @@ pub async fn run<B: RobotBackend>(
         let dt = (now - last_step).as_secs_f64();
         last_step = now;
         let step = backend.step(filtered.twist, dt);
+        // A real robot's own state (link, lease, E-stop) is the service's health, under a
+        // latched E-stop of ours.
+        if let Some(status) = backend.status().filter(|s| backend_status.as_ref() != Some(s)) {
+            if status.ok {
+                tracing::info!("{} backend: {}", backend.name(), status.detail);
+            } else {
+                tracing::warn!("{} backend: {}", backend.name(), status.detail);
+            }
+            if !out.estopped {
+                let state = if status.ok { HealthState::Ready } else { HealthState::Degraded };
+                health.set(state, format!("{} backend: {}", backend.name(), status.detail));
+            }
+            backend_status = Some(status);
+        }
         odometer += step.travelled;
         pose_tx.send_replace(step.pose);
         ticks += 1;

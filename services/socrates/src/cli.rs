@@ -246,8 +246,10 @@ pub enum Command {
     /// The paper's simulation benchmark: each scenario person from each start pose, per
     /// method, fast-forward with the sim-oracle perception and the sim operator.
     Eval(EvalArgs),
-    /// Run the robot service alone (simulator backend).
+    /// Run the robot service alone (the simulator, or a Spot with `--backend spot`).
     Robot(RobotArgs),
+    /// Serve a fake Spot whose body and camera are the simulator (for `robot --backend spot`).
+    FakeSpot(FakeSpotArgs),
     /// Run a Zenoh router (for deployments across machines; give `--listen tcp/0.0.0.0:7447`).
     Router(RouterArgs),
     /// For container health checks: exit 0 when SERVICE's liveliness token is visible (with
@@ -524,7 +526,57 @@ pub struct RobotArgs {
     #[command(flatten)]
     pub sim: SimArgs,
     #[command(flatten)]
+    pub spot: SpotArgs,
+    #[command(flatten)]
     pub net: CommonArgs,
+}
+
+/// Which robot the robot service drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendKind {
+    /// The simulator on `--map`.
+    Sim,
+    /// A Boston Dynamics Spot over its gRPC API (a build with `--features spot`; docs/robot.md).
+    Spot,
+}
+
+/// The Spot backend's settings. Credentials never come from the command line.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SpotArgs {
+    #[arg(long, value_enum, default_value = "sim")]
+    pub backend: BackendKind,
+    /// The Spot's address (with `--backend spot`).
+    #[arg(long, env = "SOCRATES_SPOT_HOSTNAME", required_if_eq("backend", "spot"))]
+    pub hostname: Option<String>,
+    /// The Spot API port.
+    #[arg(long, default_value_t = 443)]
+    pub spot_port: u16,
+    /// The CA certificate (PEM) that signed the robot's certificate.
+    #[arg(long, env = "SOCRATES_SPOT_CA", required_if_eq("backend", "spot"))]
+    pub spot_ca: Option<PathBuf>,
+    /// A file of `username=` and `password=` lines, mode 600; without it the credentials come
+    /// from SOCRATES_SPOT_USERNAME and SOCRATES_SPOT_PASSWORD.
+    #[arg(long, env = "SOCRATES_SPOT_CREDENTIALS")]
+    pub spot_credentials: Option<PathBuf>,
+    /// With no E-stop check-in for this long the robot cuts its motors, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    pub spot_estop_timeout_s: f64,
+}
+
+/// `socrates fake-spot`: a fake Spot on the simulator, for trying `--backend spot` without one.
+#[derive(Debug, clap::Args)]
+pub struct FakeSpotArgs {
+    #[command(flatten)]
+    pub sim: SimArgs,
+    /// Where the fake's API listens.
+    #[arg(long, default_value = "127.0.0.1:8443")]
+    pub listen: std::net::SocketAddr,
+    /// Where to write the fake's CA certificate (PEM), for `--spot-ca`.
+    #[arg(long, default_value = "fake-spot-ca.pem")]
+    pub ca_out: PathBuf,
+    /// Where to write its credentials (mode 600), for `--spot-credentials`.
+    #[arg(long, default_value = "fake-spot.cred")]
+    pub credentials_out: PathBuf,
 }
 
 #[derive(Debug, clap::Args)]

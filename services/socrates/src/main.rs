@@ -66,6 +66,7 @@ async fn main() -> std::process::ExitCode {
 fn trace_service_name(command: &Command) -> &'static str {
     match command {
         Command::Robot(_) => "robot",
+        Command::FakeSpot(_) => "fake-spot",
         Command::Perception(_) => "perception",
         Command::Search(_) => "search",
         Command::Approach { .. } => "approach",
@@ -116,6 +117,7 @@ async fn dispatch(command: Command) -> Result<()> {
         Command::Mission(args) => search_cli::mission(args).await,
         Command::Eval(args) => search_cli::eval_cmd(args).await,
         Command::Robot(args) => robot_cli::robot(args).await,
+        Command::FakeSpot(args) => robot_cli::fake_spot(args).await,
         Command::Router(args) => robot_cli::router(args).await,
         Command::Alive(args) => robot_cli::alive(args).await,
         Command::Goto(args) => robot_cli::goto(args).await,

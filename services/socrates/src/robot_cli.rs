@@ -11,17 +11,117 @@ use socrates_runtime::{CommonArgs, Node};
 use socrates_sim::SimRobot;
 
 use crate::cli::{
-    keys, resolve_map, robot_config, sim_config, AliveArgs, EstopArgs, GotoArgs, ResetArgs, RobotArgs, RouterArgs,
+    keys, resolve_map, robot_config, sim_config, AliveArgs, BackendKind, EstopArgs, FakeSpotArgs, GotoArgs, ResetArgs,
+    RobotArgs, RouterArgs,
 };
 
-/// `socrates robot`: the robot service alone, on the simulator.
+/// `socrates robot`: the robot service alone, on the simulator or a Spot.
 pub async fn robot(args: RobotArgs) -> Result<()> {
     let keys = keys(&args.net)?;
-    let backend = SimRobot::new(&sim_config(&args.sim)?)?;
-    let session = args.net.open_session().await?;
-    let shutdown = socrates_runtime::shutdown_signal();
-    socrates_robot::run(session, keys, backend, robot_config(&args.sim), shutdown).await?;
-    Ok(())
+    match args.spot.backend {
+        BackendKind::Sim => {
+            let backend = SimRobot::new(&sim_config(&args.sim)?)?;
+            let session = args.net.open_session().await?;
+            let shutdown = socrates_runtime::shutdown_signal();
+            socrates_robot::run(session, keys, backend, robot_config(&args.sim), shutdown).await?;
+            Ok(())
+        }
+        BackendKind::Spot => spot::robot(args, keys).await,
+    }
+}
+
+/// `socrates fake-spot`.
+pub async fn fake_spot(args: FakeSpotArgs) -> Result<()> {
+    spot::fake(args).await
+}
+
+#[cfg(feature = "spot")]
+mod spot {
+    use anyhow::{Context, Result};
+    use socrates_proto::Keys;
+    use socrates_spot::driver::SpotDriver;
+    use socrates_spot::{Credentials, SpotConfig};
+
+    use crate::cli::{resolve_map, robot_config, sim_config, FakeSpotArgs, RobotArgs};
+
+    pub async fn robot(args: RobotArgs, keys: Keys) -> Result<()> {
+        let spot = &args.spot;
+        let hostname = spot.hostname.clone().context("--hostname is required with --backend spot")?;
+        let ca = spot.spot_ca.as_deref().context("--spot-ca is required with --backend spot")?;
+        let mut config =
+            SpotConfig::new(hostname, SpotConfig::read_ca(ca)?, Credentials::load(spot.spot_credentials.as_deref())?);
+        config.port = spot.spot_port;
+        config.estop_timeout = std::time::Duration::from_secs_f64(spot.spot_estop_timeout_s.max(0.0));
+        config.image_hz = args.sim.camera_hz;
+        config.validate()?;
+        // The map gives the start pose (the robot's odometry is anchored there).
+        let map = socrates_map::AnnotatedMap::load(resolve_map(&args.sim.map)?)?;
+        let start = args.sim.start.unwrap_or_else(|| map.default_start());
+        let backend = socrates_robot::spot::SpotBackend::new(SpotDriver::start(config)?, start);
+        let closed = backend.closed();
+        let session = args.net.open_session().await?;
+        let shutdown = socrates_runtime::shutdown_signal();
+        // No planar laser on a Spot: its scans are made from the hand camera's depth.
+        let result = socrates_robot::run(session, keys, backend, robot_config(&args.sim), shutdown).await;
+        // The backend is gone: the session sits, returns the lease and removes its E-stop
+        // endpoint before the process exits.
+        if tokio::time::timeout(std::time::Duration::from_secs(10), closed.wait()).await.is_err() {
+            tracing::warn!("the Spot session did not close within 10 s");
+        }
+        result?;
+        Ok(())
+    }
+
+    pub async fn fake(args: FakeSpotArgs) -> Result<()> {
+        let config = socrates_spot::fake::FakeSpotConfig::default();
+        let (fake, _world) =
+            socrates_sim::spot::start_sim_spot(&sim_config(&args.sim)?, args.listen, config.clone()).await?;
+        std::fs::write(&args.ca_out, fake.ca_pem()).with_context(|| format!("writing {}", args.ca_out.display()))?;
+        write_private(&args.credentials_out, &format!("username={}\npassword={}\n", config.username, config.password))?;
+        println!(
+            "fake Spot on {} (CA {}, credentials {}): socrates robot --backend spot --hostname {} --spot-port {} --spot-ca {} --spot-credentials {}",
+            fake.addr(),
+            args.ca_out.display(),
+            args.credentials_out.display(),
+            fake.addr().ip(),
+            fake.addr().port(),
+            args.ca_out.display(),
+            args.credentials_out.display()
+        );
+        socrates_runtime::shutdown_signal().cancelled().await;
+        fake.stop().await;
+        Ok(())
+    }
+
+    fn write_private(path: &std::path::Path, text: &str) -> Result<()> {
+        use std::io::Write;
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create(true).truncate(true);
+        #[cfg(unix)]
+        std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+        let mut file = options.open(path).with_context(|| format!("writing {}", path.display()))?;
+        file.write_all(text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        Ok(())
+    }
+}
+
+#[cfg(not(feature = "spot"))]
+mod spot {
+    use anyhow::{bail, Result};
+    use socrates_proto::Keys;
+
+    use crate::cli::{FakeSpotArgs, RobotArgs};
+
+    const MISSING: &str = "this socrates was built without Spot support: build it with `--features spot` \
+        (which needs Python with the bosdyn-api wheel; docs/robot.md, \"Running on a Spot\")";
+
+    pub async fn robot(_: RobotArgs, _: Keys) -> Result<()> {
+        bail!(MISSING)
+    }
+
+    pub async fn fake(_: FakeSpotArgs) -> Result<()> {
+        bail!(MISSING)
+    }
 }
 
 /// `socrates router`.

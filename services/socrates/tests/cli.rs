@@ -815,3 +815,88 @@ fn approach_bench_writes_the_timings_and_the_reference_problems() {
         assert!(String::from_utf8_lossy(&o.stderr).contains("must"), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));
     }
 }
+
+/// A free TCP port on loopback.
+#[cfg(feature = "spot")]
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// `socrates fake-spot` and `socrates robot --backend spot` as a user starts them, and `socrates
+/// goto` driving the Spot through the robot service.
+#[cfg(feature = "spot")]
+#[test]
+fn robot_backend_spot_drives_the_fake_spot_from_the_command_line() {
+    use std::time::{Duration, Instant};
+    struct Killed(std::process::Child);
+    impl Drop for Killed {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (ca, cred) = (dir.path().join("ca.pem"), dir.path().join("spot.cred"));
+    let spot_port = free_port();
+    let _fake = Killed(
+        socrates()
+            .args([
+                "fake-spot",
+                "--map",
+                "maps/house",
+                "--camera-hz",
+                "0",
+                "--listen",
+                &format!("127.0.0.1:{spot_port}"),
+            ])
+            .arg("--ca-out")
+            .arg(&ca)
+            .arg("--credentials-out")
+            .arg(&cred)
+            .spawn()
+            .unwrap(),
+    );
+    let start = Instant::now();
+    while !(ca.exists() && cred.exists()) {
+        assert!(start.elapsed() < Duration::from_secs(20), "the fake wrote no CA or credentials");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        assert_eq!(std::fs::metadata(&cred).unwrap().permissions().mode() & 0o777, 0o600);
+    }
+    // Without credentials the robot service refuses to start, and says where they come from.
+    let o = socrates()
+        .args(["robot", "--backend", "spot", "--hostname", "127.0.0.1", "--spot-port", &spot_port.to_string()])
+        .arg("--spot-ca")
+        .arg(&ca)
+        .env_remove("SOCRATES_SPOT_USERNAME")
+        .env_remove("SOCRATES_SPOT_CREDENTIALS")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("SOCRATES_SPOT_USERNAME"), "{err}");
+    let zenoh = format!("tcp/127.0.0.1:{}", free_port());
+    let _robot = Killed(
+        socrates()
+            .args(["robot", "--backend", "spot", "--map", "maps/house", "--camera-hz", "0", "--hostname", "127.0.0.1"])
+            .args(["--spot-port", &spot_port.to_string(), "--listen", &zenoh])
+            .arg("--spot-ca")
+            .arg(&ca)
+            .arg("--spot-credentials")
+            .arg(&cred)
+            .spawn()
+            .unwrap(),
+    );
+    let o = socrates()
+        .args(["goto", "10", "6.75", "--map", "maps/house", "--timeout-s", "60", "--connect", &zenoh])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
