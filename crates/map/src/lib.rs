@@ -150,6 +150,10 @@ pub struct ScenarioPerson {
     /// docs/maps.md). Absent: they stand still.
     #[serde(default)]
     pub route: Option<Route>,
+    /// A person who potters about one area (`wander: kitchen`): the simulator walks them through
+    /// waypoints drawn inside it (see [`AnnotatedMap::route_of`]). Not with `route`.
+    #[serde(default)]
+    pub wander: Option<String>,
 }
 
 /// Where a walking person goes.
@@ -247,6 +251,11 @@ pub const PERSON_RADIUS_M: f64 = 0.25;
 /// frame): a route's legs must keep this clear.
 pub const WALK_RADIUS_M: f64 = 0.15;
 
+/// A wanderer's walk: this many waypoints, at this speed, pausing this long at each.
+pub const WANDER_WAYPOINTS: usize = 6;
+pub const WANDER_SPEED_MPS: f64 = 0.6;
+pub const WANDER_PAUSE_S: f64 = 3.0;
+
 /// A loaded, checked map folder.
 #[derive(Debug, Clone)]
 pub struct AnnotatedMap {
@@ -280,6 +289,70 @@ impl AnnotatedMap {
         let map = Self { name, dir: dir.to_owned(), grid, areas: areas.areas, scenario };
         map.validate()?;
         Ok(map)
+    }
+
+    /// Where `person` walks: their `route`, or one drawn inside their `wander` area; `None` for
+    /// someone who stands still. A loaded map's people all have a valid one.
+    pub fn route_of(&self, person: &ScenarioPerson) -> Option<Route> {
+        match (&person.route, &person.wander) {
+            (Some(r), _) => Some(r.clone()),
+            (None, Some(area)) => self.wander_route(&person.id, person.pose(), area).ok(),
+            (None, None) => None,
+        }
+    }
+
+    /// A wanderer's route: [`WANDER_WAYPOINTS`] points inside `area`, each reachable in a
+    /// straight line from the one before (the first from `from`), at [`WANDER_SPEED_MPS`] with
+    /// [`WANDER_PAUSE_S`] at each, walked back and forth for ever. Drawn from the person's id, so
+    /// the same map gives the same walk on every run.
+    pub fn wander_route(&self, id: &str, from: Pose2D, area: &str) -> Result<Route, MapError> {
+        let bad = |reason: String| MapError::BadPerson { id: id.to_owned(), reason };
+        let labels = || self.areas.iter().map(|a| a.label.as_str()).collect::<Vec<_>>().join(", ");
+        let a = self
+            .area(area)
+            .map_err(|_| bad(format!("wander area {area:?} is not one of the map's areas ({})", labels())))?;
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for poly in a.polygons() {
+            for &[x, y] in poly {
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            }
+        }
+        // SplitMix64 from the id: deterministic per person.
+        let mut state =
+            id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+        let mut next = move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let leg_is_free = |a: (f64, f64), b: (f64, f64)| {
+            let steps = ((b.0 - a.0).hypot(b.1 - a.1) / 0.05).ceil().max(1.0) as usize;
+            (0..=steps).all(|k| {
+                let t = k as f64 / steps as f64;
+                self.grid.disc_is_free(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t, WALK_RADIUS_M)
+            })
+        };
+        let mut waypoints = Vec::with_capacity(WANDER_WAYPOINTS);
+        let mut at = (from.x, from.y);
+        for _ in 0..WANDER_WAYPOINTS * 200 {
+            if waypoints.len() == WANDER_WAYPOINTS {
+                break;
+            }
+            let p = (x0 + (x1 - x0) * next(), y0 + (y1 - y0) * next());
+            // Steps of at least a metre: a wander, not a shuffle.
+            if a.contains(p.0, p.1) && (p.0 - at.0).hypot(p.1 - at.1) >= 1.0 && leg_is_free(at, p) {
+                waypoints.push([p.0, p.1]);
+                at = p;
+            }
+        }
+        if waypoints.len() < WANDER_WAYPOINTS {
+            return Err(bad(format!(
+                "no walk of {WANDER_WAYPOINTS} legs of a metre or more fits inside {area:?} from where they stand"
+            )));
+        }
+        Ok(Route { waypoints, speed_mps: WANDER_SPEED_MPS, pause_s: WANDER_PAUSE_S, repeat: true })
     }
 
     /// A route needs waypoints, a walking speed, a pause that is a number of seconds, and
@@ -378,8 +451,18 @@ impl AnnotatedMap {
                     });
                 }
             }
+            if p.route.is_some() && p.wander.is_some() {
+                return Err(MapError::BadPerson {
+                    id: p.id.clone(),
+                    reason: "give a route or a wander area, not both".into(),
+                });
+            }
             if let Some(route) = &p.route {
                 self.validate_route(&p.id, pose, route)?;
+            }
+            if let Some(area) = &p.wander {
+                let route = self.wander_route(&p.id, pose, area)?;
+                self.validate_route(&p.id, pose, &route)?;
             }
             for (index, s) in p.starts().iter().enumerate() {
                 if !s.is_finite() || !self.grid.disc_is_free(s.x, s.y, ROBOT_RADIUS_M) {

@@ -22,6 +22,9 @@ use socrates_spot::driver::{Closed, SpotDriver, SpotHealth};
 use crate::backend::{BackendStatus, RobotBackend, Sensors, StepResult};
 use crate::collision::DepthConfig;
 
+/// Captures older than this (robot time) are not published.
+const MAX_FRAME_AGE_NS: i128 = 1_000_000_000;
+
 /// `map → odom`, fixed at the first state.
 #[derive(Debug, Clone, Copy)]
 struct Anchor {
@@ -182,6 +185,15 @@ impl SpotSensors {
                 return None;
             }
             *last = image.robot_time_ns;
+        }
+        // A capture that waited (a slow link, a stalled image service) shows the world as it
+        // was: dropped rather than published as now.
+        if let Some(clock) = self.driver.clock() {
+            let age_ns = socrates_spot::time::ns_of(&clock.robot_now()) - image.robot_time_ns;
+            if age_ns > MAX_FRAME_AGE_NS {
+                tracing::debug!(age_ms = age_ns as f64 / 1e6, "spot: stale camera frame dropped");
+                return None;
+            }
         }
         let anchor = *self.anchor.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let at = match (anchor, image.odom_body) {

@@ -105,7 +105,7 @@ impl SimWorld {
                     posture: p.posture,
                     attributes: p.attributes.clone(),
                     sprite,
-                    walk: p.route.as_ref().map(|r| walk::Walk::new(p.pose(), r)),
+                    walk: map.route_of(p).map(|r| walk::Walk::new(p.pose(), &r)),
                 }
             })
             .collect();

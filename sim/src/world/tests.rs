@@ -246,3 +246,64 @@ fn routes_through_walls_too_fast_or_empty_are_refused_and_old_maps_have_none() {
     let robot = SimRobot::new(&house()).unwrap();
     assert!(robot.world().people().iter().all(|p| p.walk.is_none()));
 }
+
+/// The 8 x 6 m room split into two areas, one person given `walk` (a YAML line: `route: …` or
+/// `wander: …`).
+fn room_with_wanderer(dir: &Path, walk: &str) -> SimConfig {
+    socrates_map::OccupancyGrid::from_predicate(160, 120, 0.05, (0.0, 0.0), |x, y| {
+        (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y)
+    })
+    .unwrap()
+    .save(dir)
+    .unwrap();
+    std::fs::write(
+        dir.join("areas.yaml"),
+        "areas:\n  - label: left\n    polygon: [[0.2, 0.2], [4.0, 0.2], [4.0, 5.8], [0.2, 5.8]]\n  - label: right\n    polygon: [[4.0, 0.2], [7.8, 0.2], [7.8, 5.8], [4.0, 5.8]]\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("scenarios.yaml"),
+        format!("default_start: [7.0, 1.0, 0.0]\ndistractors:\n  - id: walker\n    pose: [2.0, 3.0, 0.0]\n    {walk}\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n"),
+    )
+    .unwrap();
+    SimConfig::new(dir)
+}
+
+#[test]
+fn a_wanderer_walks_about_their_area_and_stays_in_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut robot = SimRobot::new(&room_with_wanderer(dir.path(), "wander: left")).unwrap();
+    let world = robot.world().clone();
+    let map = &world.map;
+    let person = map.scenario.everyone().next().unwrap();
+    // The same walk on every load, drawn inside the area.
+    let route = map.route_of(person).unwrap();
+    assert_eq!(Some(route.clone()), map.route_of(person));
+    assert_eq!(route.waypoints.len(), socrates_map::WANDER_WAYPOINTS);
+    assert!(route.waypoints.iter().all(|&[x, y]| map.area("left").unwrap().contains(x, y)), "{route:?}");
+    let mut last = walker(&world);
+    let mut walked = 0.0;
+    for _ in 0..(120 * 20) {
+        robot.step(Twist2D::ZERO, 0.05);
+        let now = walker(&world);
+        walked += last.distance(&now);
+        last = now;
+        assert!(
+            now.x < 4.0 + 0.3 && map.grid.disc_is_free(now.x, now.y, socrates_map::WALK_RADIUS_M),
+            "left the area: {now:?}"
+        );
+    }
+    assert!(walked > 10.0, "walked only {walked:.1} m in two minutes");
+}
+
+#[test]
+fn a_wander_area_the_map_lacks_or_a_route_and_a_wander_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = SimRobot::new(&room_with_wanderer(dir.path(), "wander: kitchen")).unwrap_err().to_string();
+    assert!(err.contains("walker") && err.contains("\"kitchen\"") && err.contains("left, right"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let err = SimRobot::new(&room_with_wanderer(dir.path(), "wander: left\n    route: {waypoints: [[3.0, 3.0]]}"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not both"), "{err}");
+}
