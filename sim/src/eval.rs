@@ -24,7 +24,7 @@ use socrates_search::mission::{self, Failure, SearchConfig};
 use socrates_search::operator::SimOperator;
 use socrates_search::prior::Prior;
 
-use crate::fast::{people_planner, FastSim};
+use crate::fast::{people_planner, standing_people_planner, FastSim};
 use crate::oracle::{OracleNoise, SimOracle};
 use crate::world::{SimConfig, SimWorld};
 
@@ -116,13 +116,22 @@ pub struct EvalMap {
     pub world: SimWorld,
     /// Prior per target person id (computed once; the methods that ignore it use uniform).
     pub priors: HashMap<String, Prior>,
+    /// People walk (their routes; everyone else wanders about their area): each episode gets
+    /// a world of its own, and time passes with the robot's actions.
+    pub moving: bool,
 }
 
 impl EvalMap {
     pub fn load(dir: &Path) -> Result<Self, String> {
+        Self::load_with(dir, false)
+    }
+
+    /// With `moving`, people walk ([`EvalMap::moving`]).
+    pub fn load_with(dir: &Path, moving: bool) -> Result<Self, String> {
         let map = AnnotatedMap::load(dir).map_err(|e| e.to_string())?;
-        let world = SimWorld::new(map.clone(), &SimConfig::new(dir)).map_err(|e| e.to_string())?;
-        Ok(Self { map: Arc::new(map), world, priors: HashMap::new() })
+        let config = SimConfig { wander_all: moving, ..SimConfig::new(dir) };
+        let world = SimWorld::new(map.clone(), &config).map_err(|e| e.to_string())?;
+        Ok(Self { map: Arc::new(map), world, priors: HashMap::new(), moving })
     }
 
     /// Every (person, start) of the scenario, for each method and noise seed.
@@ -184,7 +193,18 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
     let seed = spec.seed ^ hash(&request.mission_id);
     let oracle = SimOracle { noise: OracleNoise { seed, ..noise } };
     let operator = SimOperator::new(&m.map, Some(spec.person.clone()));
-    let mut platform = FastSim::new(&m.world, planner, spec.start, oracle, operator);
+    // Walking people need a world of the episode's own (episodes run in parallel), planned
+    // around only those who stand still.
+    let own_world;
+    let own_planner;
+    let (world, planner) = if m.moving {
+        own_world = m.world.fresh();
+        own_planner = standing_people_planner(&own_world);
+        (&own_world, &own_planner)
+    } else {
+        (&m.world, planner)
+    };
+    let mut platform = FastSim::new(world, planner, spec.start, oracle, operator).moving(m.moving);
     let prior = m.priors.get(&spec.person).cloned().unwrap_or_else(|| Prior::uniform(m.map.areas.len()));
     let shortest = shortest_to_success(&m.map, planner, spec.start, (target.x, target.y), cfg.view_distance_m);
     let outcome = block_on(mission::run(&mut platform, m.map.clone(), &request, prior, &cfg));
@@ -227,7 +247,7 @@ fn hash(s: &str) -> u64 {
 
 /// Polls a future that never waits on anything external (the fast-forward platform) to
 /// completion on this thread.
-fn block_on<F: std::future::Future>(f: F) -> F::Output {
+pub(crate) fn block_on<F: std::future::Future>(f: F) -> F::Output {
     let mut f = std::pin::pin!(f);
     let waker = std::task::Waker::noop();
     let mut cx = std::task::Context::from_waker(waker);

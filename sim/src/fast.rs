@@ -19,6 +19,24 @@ use socrates_search::platform::{Platform, PlatformError};
 use crate::oracle::SimOracle;
 use crate::world::SimWorld;
 
+/// How long the fast-forward robot's actions take when people walk ([`FastSim::moving`]): it
+/// drives at this speed, a turn takes this long, a capture this long, an operator's answer
+/// this long.
+pub const DRIVE_MPS: f64 = 0.5;
+pub const TURN_S: f64 = 1.0;
+pub const CAPTURE_S: f64 = 0.2;
+pub const ANSWER_S: f64 = 4.0;
+/// The people's time step.
+const WALK_STEP_S: f64 = 0.1;
+
+/// The planner of a world whose walkers move: its map with only the people who stand still;
+/// walkers give way to the robot instead.
+pub fn standing_people_planner(world: &SimWorld) -> GridPlanner<'_> {
+    let people: Vec<(f64, f64)> =
+        world.people().iter().filter(|p| p.walk.is_none()).map(|p| (p.pose.x, p.pose.y)).collect();
+    GridPlanner::new(&world.map.grid, PLAN_RADIUS_M).with_people(&people, PERSON_RADIUS_M)
+}
+
 /// The planner of a simulated world: its map, with its people as people — passed at reduced
 /// clearance, asked to make way where nothing else fits — rather than walls.
 pub fn people_planner(world: &SimWorld) -> GridPlanner<'_> {
@@ -37,6 +55,8 @@ pub struct FastSim<'w> {
     pose: Pose2D,
     odometer: f64,
     stamp_ns: u64,
+    /// Time passes and the walkers walk (see [`DRIVE_MPS`]).
+    moving: bool,
     pub trajectory: Vec<(f64, f64)>,
     pub events: Vec<MissionEvent>,
 }
@@ -58,8 +78,47 @@ impl<'w> FastSim<'w> {
             pose: start,
             odometer: 0.0,
             stamp_ns: 1,
+            moving: false,
             trajectory: vec![(start.x, start.y)],
             events: Vec::new(),
+        }
+    }
+
+    /// Time passes with each action and the people who walk (routes, wanderers) move on while
+    /// the robot drives, turns, looks and waits for answers. Without it, nobody moves.
+    pub fn moving(mut self, moving: bool) -> Self {
+        self.moving = moving;
+        self
+    }
+
+    /// Lets `seconds` pass with the robot at `at`.
+    fn pass(&self, seconds: f64, at: (f64, f64)) {
+        if !self.moving {
+            return;
+        }
+        let mut left = seconds;
+        while left > 1e-9 {
+            let dt = left.min(WALK_STEP_S);
+            self.world.advance_people(dt, at);
+            left -= dt;
+        }
+    }
+
+    /// Drives `path` at [`DRIVE_MPS`], the people walking meanwhile.
+    fn drive(&self, path: &[(f64, f64)]) {
+        if !self.moving {
+            return;
+        }
+        for w in path.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let steps = ((a.0 - b.0).hypot(a.1 - b.1) / (DRIVE_MPS * WALK_STEP_S)).ceil().max(1.0) as usize;
+            for k in 1..=steps {
+                let t = k as f64 / steps as f64;
+                self.world.advance_people(
+                    (a.0 - b.0).hypot(a.1 - b.1) / DRIVE_MPS / steps as f64,
+                    (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t),
+                );
+            }
         }
     }
 
@@ -113,6 +172,7 @@ impl Platform for FastSim<'_> {
                 stamp_ns: self.stamp_ns,
             });
         }
+        self.drive(&path);
         self.odometer += socrates_map::path_length(&path);
         if let [.., a, b] = path.as_slice() {
             self.pose.theta = (b.1 - a.1).atan2(b.0 - a.0);
@@ -125,12 +185,14 @@ impl Platform for FastSim<'_> {
     }
 
     async fn turn_to(&mut self, heading: f64) -> Result<Pose2D, PlatformError> {
+        self.pass(TURN_S, (self.pose.x, self.pose.y));
         self.pose.theta = heading.sin().atan2(heading.cos());
         self.stamp_ns += 1;
         Ok(self.pose)
     }
 
     async fn capture(&mut self) -> Result<CameraFrame, PlatformError> {
+        self.pass(CAPTURE_S, (self.pose.x, self.pose.y));
         self.stamp_ns += 1;
         Ok(self.world.observe(self.pose, self.stamp_ns))
     }
@@ -151,12 +213,58 @@ impl Platform for FastSim<'_> {
     }
 
     async fn ask(&mut self, q: OperatorQuestion, _timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
-        Ok(Some(self.operator.answer(&q)))
+        let answer = self.operator.answer(&q);
+        self.pass(ANSWER_S, (self.pose.x, self.pose.y));
+        Ok(Some(answer))
     }
 
     async fn status(&mut self, _status: &MissionStatus) {}
 
     async fn event(&mut self, event: MissionEvent) {
         self.events.push(event);
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use std::path::Path;
+
+    use socrates_map::AnnotatedMap;
+
+    use super::*;
+    use crate::eval::block_on;
+    use crate::world::SimConfig;
+
+    fn poses(world: &SimWorld) -> Vec<Pose2D> {
+        world.people().iter().map(|p| p.pose).collect()
+    }
+
+    #[test]
+    fn walkers_move_only_while_time_passes_and_the_planner_leaves_them_out() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../maps/house");
+        let map = AnnotatedMap::load(&dir).unwrap();
+        let world = SimWorld::new(map.clone(), &SimConfig { wander_all: true, ..SimConfig::new(&dir) }).unwrap();
+        let walkers = world.people().iter().filter(|p| p.walk.is_some()).count();
+        assert!(walkers >= 3, "only {walkers} of the house's people wander");
+        let planner = standing_people_planner(&world);
+        let start = map.default_start();
+        let before = poses(&world);
+        // Without `moving`, a turn, a look and an answer leave everyone where they were.
+        let mut still = FastSim::new(&world, &planner, start, SimOracle::default(), SimOperator::new(&map, None));
+        block_on(still.turn_to(1.0)).unwrap();
+        block_on(still.capture()).unwrap();
+        assert_eq!(poses(&world), before);
+        // With it, a 3 m drive (6 s) and a turn move the walkers on.
+        let mut moving =
+            FastSim::new(&world, &planner, start, SimOracle::default(), SimOperator::new(&map, None)).moving(true);
+        block_on(moving.go_to((start.x - 3.0, start.y))).unwrap();
+        block_on(moving.turn_to(0.0)).unwrap();
+        let moved = before.iter().zip(poses(&world)).map(|(a, b)| a.distance(&b)).fold(0.0, f64::max);
+        assert!(moved > 1.0, "the farthest walker moved {moved:.2} m");
+        // Each walker is still in a free spot of the map.
+        assert!(poses(&world).iter().all(|p| map.grid.disc_is_free(p.x, p.y, socrates_map::WALK_RADIUS_M)));
+        // A fresh world starts from where this one's people are.
+        assert_eq!(poses(&world.fresh()), poses(&world));
     }
 }

@@ -515,6 +515,10 @@ pub struct EvalArgs {
     /// Folder of venue files, for --generated.
     #[arg(long, default_value = "maps/venues")]
     pub venue_dir: PathBuf,
+    /// People walk: their routes, and everyone without one wanders about the area they stand in;
+    /// time passes with the robot's actions (0.5 m/s driving, 1 s a turn, 4 s an answer).
+    #[arg(long)]
+    pub moving: bool,
     /// Diagnostic: a prior from an LLM whose every answer names the target's true area
     /// (how well the search does with a perfect language model).
     #[arg(long)]

@@ -280,18 +280,19 @@ pub async fn eval_cmd(args: EvalArgs) -> Result<()> {
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
     let seeds: Vec<u64> = (args.seed..args.seed.saturating_add(args.seeds)).collect();
     let out = &args.out;
+    let world = EvalWorld { oracle_llm: args.oracle_llm, moving: args.moving };
     match args.generated {
         Some(n) => {
             let made = crate::map_cli::generate_set(&args.venue_dir, n, &args.venues, args.split, &out.join("maps"))?;
             let dirs: Vec<PathBuf> = made.iter().map(|m| m.dir.clone()).collect();
             // Hundreds of trajectory plots help nobody: only with --no-plots unset and few maps.
             let plots = !args.no_plots && dirs.len() <= 4;
-            let (_, episodes) = eval(&dirs, &methods, out, &seeds, threads, plots, args.oracle_llm).await?;
+            let (_, episodes) = eval(&dirs, &methods, out, &seeds, threads, plots, world).await?;
             crate::map_cli::report_generated(&methods, &episodes, &made, out)?;
         }
         None => {
             let maps: Vec<PathBuf> = args.maps.iter().map(|m| crate::cli::resolve_map(m)).collect::<Result<_>>()?;
-            eval(&maps, &methods, out, &seeds, threads, !args.no_plots, args.oracle_llm).await?;
+            eval(&maps, &methods, out, &seeds, threads, !args.no_plots, world).await?;
         }
     }
     Ok(())
@@ -307,6 +308,15 @@ pub async fn wait_for_services(node: &Node, services: &[Service]) -> Result<()> 
     Ok(())
 }
 
+/// What the benchmark's world is like beyond its maps.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EvalWorld {
+    /// Diagnostic: an LLM prior that always names the target's area.
+    pub oracle_llm: bool,
+    /// People walk (`--moving`).
+    pub moving: bool,
+}
+
 /// `socrates eval`.
 pub async fn eval(
     maps: &[PathBuf],
@@ -315,13 +325,14 @@ pub async fn eval(
     seeds: &[u64],
     threads: usize,
     plots: bool,
-    oracle_llm: bool,
+    world: EvalWorld,
 ) -> Result<(eval::Results, Vec<eval::Episode>)> {
+    let EvalWorld { oracle_llm, moving } = world;
     anyhow::ensure!(!seeds.is_empty(), "no noise seeds to run");
     let priors = PriorEngine::from_env();
     let mut loaded = Vec::new();
     for dir in maps {
-        let mut m = EvalMap::load(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+        let mut m = EvalMap::load_with(dir, moving).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
         let people: Vec<(String, String)> =
             m.map.scenario.people.iter().map(|p| (p.id.clone(), p.clue.clone())).collect();
         for (id, clue) in people {
@@ -373,7 +384,26 @@ pub async fn eval(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let json = serde_json::to_string_pretty(&results)?;
     std::fs::write(out.join("results.json"), &json)?;
-    let table = eval::table(&results);
+    let mut table = eval::table(&results);
+    // How often the operator was asked, per method: what a memory of who was judged saves.
+    table += &format!(
+        "\nQuestions per episode{}: {}\n",
+        if moving { " (people walk)" } else { "" },
+        results
+            .methods
+            .iter()
+            .map(|m| {
+                let of: Vec<&eval::Episode> = episodes.iter().filter(|e| &e.method == m).collect();
+                let q = of.iter().map(|e| f64::from(e.questions)).sum::<f64>() / of.len().max(1) as f64;
+                format!("{m} {q:.2}")
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if moving {
+        table =
+            format!("People walk: routes as written, everyone else wanders about their area (--moving).\n\n{table}");
+    }
     std::fs::write(out.join("results.md"), &table)?;
     std::fs::write(out.join("episodes.csv"), eval::csv(&episodes))?;
     let logs = out.join("logs");

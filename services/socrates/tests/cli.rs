@@ -900,3 +900,22 @@ fn robot_backend_spot_drives_the_fake_spot_from_the_command_line() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// `eval --moving`: the people walk, and the report says so and counts the questions.
+#[test]
+fn eval_with_walking_people_says_so_and_counts_the_questions() {
+    let out = tempfile::tempdir().unwrap();
+    let o = socrates()
+        .args(["eval", "--maps", "maps/house", "--methods", "socrates", "--moving", "--no-plots", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.path().join("results.md")).unwrap();
+    assert!(md.starts_with("People walk:"), "{md}");
+    let questions = md
+        .lines()
+        .find_map(|l| l.strip_prefix("Questions per episode (people walk): socrates "))
+        .expect("no questions line");
+    assert!(questions.trim().parse::<f64>().unwrap() >= 1.0, "{md}");
+}

@@ -60,6 +60,9 @@ pub struct SimConfig {
     /// Laser: number of beams over 360° and range.
     pub scan_beams: usize,
     pub scan_range_m: f64,
+    /// Everyone without a route of their own wanders about the area they stand in (`socrates
+    /// eval --moving`); those whose area is too small for a wander stand still.
+    pub wander_all: bool,
 }
 
 impl SimConfig {
@@ -71,6 +74,7 @@ impl SimConfig {
             camera: CameraConfig::default(),
             scan_beams: 360,
             scan_range_m: 10.0,
+            wander_all: false,
         }
     }
 }
@@ -105,7 +109,14 @@ impl SimWorld {
                     posture: p.posture,
                     attributes: p.attributes.clone(),
                     sprite,
-                    walk: map.route_of(p).map(|r| walk::Walk::new(p.pose(), &r)),
+                    walk: map
+                        .route_of(p)
+                        .or_else(|| {
+                            let pose = p.pose();
+                            let area = map.area_at(pose.x, pose.y).filter(|_| config.wander_all)?;
+                            map.wander_route(&p.id, pose, &area.label).ok()
+                        })
+                        .map(|r| walk::Walk::new(p.pose(), &r)),
                 }
             })
             .collect();
@@ -122,6 +133,18 @@ impl SimWorld {
     /// see [`camera::observe`]).
     pub fn observe(&self, pose: Pose2D, stamp_ns: u64) -> CameraFrame {
         camera::observe(self, pose, stamp_ns)
+    }
+
+    /// A world of its own with the same map, sensors and people where they are now (one per
+    /// benchmark episode when people walk: episodes run in parallel).
+    pub fn fresh(&self) -> SimWorld {
+        SimWorld {
+            map: self.map.clone(),
+            people: RwLock::new(self.people().clone()),
+            camera: self.camera.clone(),
+            scan_beams: self.scan_beams,
+            scan_range_m: self.scan_range_m,
+        }
     }
 
     /// Everyone, where they are now.
