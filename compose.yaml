@@ -52,7 +52,7 @@ services:
 
   # The same laptop on a Spot instead of the simulator (`--profile robot-spot`; an image built
   # with SOCRATES_FEATURES=spot). The robot's address in SOCRATES_SPOT_HOSTNAME; its CA and a
-  # credentials file (username=/password= lines) as files beside this one (docs/robot.md,
+  # credentials file (username=/password= lines, mode 600) in ./spot/ (docs/robot.md,
   # "Running on a Spot"). Its scans are made from the hand camera's depth.
   robot-spot:
     <<: *service
@@ -62,13 +62,14 @@ services:
     # Stop, sit, return the lease and remove the E-stop endpoint before the container goes.
     stop_grace_period: 15s
     healthcheck: *alive
-    secrets: [spot-ca, spot-credentials]
+    # The robot's CA (ca.pem) and a credentials file (credentials, mode 600) from this folder.
+    volumes: ["${SOCRATES_SPOT_DIR:-./spot}:/run/spot:ro"]
     environment:
       <<: *environment
       SERVICE: robot
       SOCRATES_SPOT_HOSTNAME: ${SOCRATES_SPOT_HOSTNAME:-192.168.80.3}
-      SOCRATES_SPOT_CA: /run/secrets/spot-ca
-      SOCRATES_SPOT_CREDENTIALS: /run/secrets/spot-credentials
+      SOCRATES_SPOT_CA: /run/spot/ca.pem
+      SOCRATES_SPOT_CREDENTIALS: /run/spot/credentials
 
   search:
     <<: *service
@@ -148,8 +149,3 @@ services:
     restart: "no"
     command: ["mission", "--map", "maps/${SOCRATES_MAP:-house}", "--person", "${SOCRATES_PERSON:-mom}", "--out", "/tmp/out", "--timeout-s", "600"]
 
-secrets:
-  spot-ca:
-    file: ${SOCRATES_SPOT_CA_FILE:-./spot-ca.pem}
-  spot-credentials:
-    file: ${SOCRATES_SPOT_CREDENTIALS_FILE:-./spot.cred}

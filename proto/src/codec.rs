@@ -13,11 +13,12 @@
 
 use serde::{de::DeserializeOwned, Serialize};
 
-/// Version of the wire format. Bump on any change to a message's layout. 4: `MissionEvent.person`.
+/// Version of the wire format. Bump on any change to a message's layout. 5:
+/// `AppearanceAnswer.signature`. 4: `MissionEvent.person`.
 /// 3: `MissionEvent.kind` and
 /// `ApproachResult.side` are enums. 2: `VelocityCommand.source`;
 /// `RobotState.driver`, `refused_commands`, `blocked_m`.
-pub const WIRE_VERSION: u16 = 4;
+pub const WIRE_VERSION: u16 = 5;
 
 /// Largest payload any message may have (a 4K RGB frame with depth fits; a 30000x30000 image
 /// does not). Individual message kinds lower this through [`Message::MAX_BYTES`].

@@ -445,6 +445,24 @@ pub struct Evidence {
     pub verifiable: bool,
 }
 
+/// A person's colours by region as perception measured them: each region's colour names with
+/// their shares of its pixels (the offline models: torso, below the torso, hair; the simulator's
+/// oracle: its perceived truth). What re-identifies a person across sightings without a model
+/// (`socrates_search::reid`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ColourSignature {
+    pub regions: Vec<RegionColours>,
+}
+
+/// One region of a [`ColourSignature`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionColours {
+    /// `torso`, `below torso`, `hair`, ... (compared only with the same region).
+    pub region: String,
+    /// `(colour name, share)`, largest first; the shares sum to at most 1.
+    pub shares: Vec<(String, f32)>,
+}
+
 /// The answer to "Is a person [appearance]?" for one person.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AppearanceAnswer {
@@ -454,6 +472,9 @@ pub struct AppearanceAnswer {
     /// The person the answer is about.
     pub bbox: Option<BoundingBox>,
     pub evidence: Vec<Evidence>,
+    /// The person's colours by region, whatever the description asked (`None` from a backend
+    /// that does not measure them).
+    pub signature: Option<ColourSignature>,
 }
 
 /// Face orientation of one person.

@@ -249,8 +249,8 @@ fn a_version_1_velocity_command_is_refused_with_a_clear_error() {
     // Version 1's layout: the twist and the ttl, nothing after.
     let old_payload = &wire.payload[..wire.payload.len() - 1];
     let err = decode::<VelocityCommand>(old_payload, Some(&att)).unwrap_err();
-    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 4 });
-    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 4)");
+    assert_eq!(err, DecodeError::WireVersion { found: 1, expected: 5 });
+    assert_eq!(err.to_string(), "unsupported wire version 1 (this build speaks 5)");
 }
 
 /// Senders of wire versions 2 (events whose kind was free text) and 3 (events without the
@@ -267,11 +267,11 @@ fn older_mission_events_are_refused_with_a_clear_error() {
         stamp_ns: 1,
     };
     let wire = encode(&event, &meta::<MissionEvent>()).unwrap();
-    for old in [2u16, 3] {
+    for old in [2u16, 3, 4] {
         let mut att = wire.attachment.clone();
         att[..2].copy_from_slice(&old.to_le_bytes());
         let err = decode::<MissionEvent>(&wire.payload, Some(&att)).unwrap_err();
-        assert_eq!(err.to_string(), format!("unsupported wire version {old} (this build speaks 4)"));
+        assert_eq!(err.to_string(), format!("unsupported wire version {old} (this build speaks 5)"));
     }
 }
 
@@ -279,7 +279,7 @@ fn older_mission_events_are_refused_with_a_clear_error() {
 /// without a wire-version bump fails here.
 #[test]
 fn golden_bytes_of_the_velocity_command_and_the_robot_state() {
-    assert_eq!(WIRE_VERSION, 4, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 5, "a wire-version bump: update the golden bytes below with it");
     let cmd = VelocityCommand::new(CommandSource::Teleop, Twist2D { vx: 0.5, vy: -0.25, omega: 1.0 }, 300);
     let wire = encode(&cmd, &meta::<VelocityCommand>()).unwrap();
     assert_eq!(hex(&wire.payload), GOLDEN_VELOCITY);
@@ -488,7 +488,7 @@ fn golden_samples() -> Vec<(&'static str, String)> {
 
 #[test]
 fn golden_bytes_of_every_other_message() {
-    assert_eq!(WIRE_VERSION, 4, "a wire-version bump: update the golden bytes below with it");
+    assert_eq!(WIRE_VERSION, 5, "a wire-version bump: update the golden bytes below with it");
     let got = golden_samples();
     let table: Vec<String> = got.iter().map(|(k, h)| format!("    (\"{k}\", \"{h}\"),")).collect();
     assert_eq!(got.len(), GOLDEN_OTHERS.len(), "the table, as encoded now:\n{}", table.join("\n"));

@@ -119,6 +119,9 @@ pub struct EvalMap {
     /// People walk (their routes; everyone else wanders about their area): each episode gets
     /// a world of its own, and time passes with the robot's actions.
     pub moving: bool,
+    /// The search remembers rejected people by appearance ([`SearchConfig`]'s
+    /// `remember_by_appearance`); off compares with position alone.
+    pub remember_by_appearance: bool,
 }
 
 impl EvalMap {
@@ -131,7 +134,7 @@ impl EvalMap {
         let map = AnnotatedMap::load(dir).map_err(|e| e.to_string())?;
         let config = SimConfig { wander_all: moving, ..SimConfig::new(dir) };
         let world = SimWorld::new(map.clone(), &config).map_err(|e| e.to_string())?;
-        Ok(Self { map: Arc::new(map), world, priors: HashMap::new(), moving })
+        Ok(Self { map: Arc::new(map), world, priors: HashMap::new(), moving, remember_by_appearance: false })
     }
 
     /// Every (person, start) of the scenario, for each method and noise seed.
@@ -189,6 +192,7 @@ pub fn run_episode(m: &EvalMap, spec: &EpisodeSpec, noise: OracleNoise, planner:
     };
     let mut cfg = SearchConfig::new(spec.method, m.map.scenario.budget);
     cfg.hfov_rad = m.world.camera.hfov_deg.to_radians();
+    cfg.remember_by_appearance = m.remember_by_appearance;
     // Each episode draws its own perception noise.
     let seed = spec.seed ^ hash(&request.mission_id);
     let oracle = SimOracle { noise: OracleNoise { seed, ..noise } };

@@ -91,11 +91,12 @@ impl<'w> FastSim<'w> {
         self
     }
 
-    /// Lets `seconds` pass with the robot at `at`.
-    fn pass(&self, seconds: f64, at: (f64, f64)) {
+    /// Lets `seconds` pass with the robot at `at` (the stamps keep the simulated time).
+    fn pass(&mut self, seconds: f64, at: (f64, f64)) {
         if !self.moving {
             return;
         }
+        self.stamp_ns += (seconds * 1e9) as u64;
         let mut left = seconds;
         while left > 1e-9 {
             let dt = left.min(WALK_STEP_S);
@@ -105,10 +106,11 @@ impl<'w> FastSim<'w> {
     }
 
     /// Drives `path` at [`DRIVE_MPS`], the people walking meanwhile.
-    fn drive(&self, path: &[(f64, f64)]) {
+    fn drive(&mut self, path: &[(f64, f64)]) {
         if !self.moving {
             return;
         }
+        self.stamp_ns += (socrates_map::path_length(path) / DRIVE_MPS * 1e9) as u64;
         for w in path.windows(2) {
             let (a, b) = (w[0], w[1]);
             let steps = ((a.0 - b.0).hypot(a.1 - b.1) / (DRIVE_MPS * WALK_STEP_S)).ceil().max(1.0) as usize;

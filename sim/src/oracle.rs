@@ -7,8 +7,8 @@ use socrates_perception::backend::{compose_caption, perr, text_error};
 use socrates_perception::offline::GAZE_LIMIT_DEG;
 use socrates_perception::{text, PerceptionBackend};
 use socrates_proto::{
-    AppearanceAnswer, BoundingBox, Evidence, Gaze, PerceptionError, PerceptionErrorKind, PerceptionInput,
-    PersonDetection, SimPersonInView,
+    AppearanceAnswer, BoundingBox, ColourSignature, Evidence, Gaze, PerceptionError, PerceptionErrorKind,
+    PerceptionInput, PersonDetection, RegionColours, SimPersonInView,
 };
 
 /// Noise model of the simulator oracle. Detection probability of a person in view:
@@ -169,6 +169,26 @@ impl SimOracle {
         }
     }
 
+    /// What the oracle "measures" of a person's colours, whatever was asked: the perceived
+    /// upper colour, garment, pattern, hair colour and hat, each under the same noise as the
+    /// evidence (so a misread colour reads the same in both).
+    fn signature(&self, p: &SimPersonInView, frame: u64, whole: bool) -> ColourSignature {
+        let a = &p.attributes;
+        let region = |name: &str, value: String| RegionColours { region: name.into(), shares: vec![(value, 1.0)] };
+        let q = self.confusion_probability(p, whole);
+        let has = a.hat.is_some();
+        let hat = if draw(key(self.noise.seed, &p.person_id, "hat", frame)) < q { !has } else { has };
+        ColourSignature {
+            regions: vec![
+                region("torso", self.perceived(p, "upper_colour", &a.upper_colour, frame, whole)),
+                region("garment", a.upper_garment.clone()),
+                region("pattern", self.perceived(p, "pattern", &a.pattern, frame, whole)),
+                region("hair", self.perceived(p, "hair_colour", &a.hair_colour, frame, whole)),
+                region("hat", if hat { "hat" } else { "none" }.to_owned()),
+            ],
+        }
+    }
+
     fn person<'a>(
         &self,
         input: &'a PerceptionInput,
@@ -223,7 +243,13 @@ impl PerceptionBackend for SimOracle {
         let whole = person.is_none();
         let found = if whole { self.grounded(input)? } else { self.person(input, person)? };
         let Some(p) = found else {
-            return Ok(AppearanceAnswer { matches: false, score: 0.0, bbox: None, evidence: Vec::new() });
+            return Ok(AppearanceAnswer {
+                matches: false,
+                score: 0.0,
+                bbox: None,
+                evidence: Vec::new(),
+                signature: None,
+            });
         };
         let frame = Self::frame_key(input);
         let a = &p.attributes;
@@ -262,7 +288,8 @@ impl PerceptionBackend for SimOracle {
             });
         }
         let score = evidence.iter().map(|e| e.score).fold(1.0f32, f32::min);
-        Ok(AppearanceAnswer { matches: score >= T_C, score, bbox: Some(p.bbox), evidence })
+        let signature = Some(self.signature(p, frame, whole));
+        Ok(AppearanceAnswer { matches: score >= T_C, score, bbox: Some(p.bbox), evidence, signature })
     }
 
     fn caption(

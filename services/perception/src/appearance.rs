@@ -695,7 +695,32 @@ pub fn judge_with(p: &JudgeParams, c: &Constraints, m: &Measurement) -> Appearan
         });
     }
     let score = evidence.iter().filter(|e| e.verifiable).map(|e| e.score).fold(1.0f32, f32::min);
-    AppearanceAnswer { matches: score >= T_C, score, bbox: Some(m.bbox), evidence }
+    AppearanceAnswer { matches: score >= T_C, score, bbox: Some(m.bbox), evidence, signature: Some(signature(m)) }
+}
+
+/// Colour names with at least this share of a region make its signature.
+const SIGNATURE_MIN_SHARE: f32 = 0.05;
+
+/// The measured regions' colour shares (torso, below the torso, hair), for re-identification.
+pub fn signature(m: &Measurement) -> socrates_proto::ColourSignature {
+    let region = |name: &str, stats: &ColourStats| {
+        (stats.pixels > 0).then(|| socrates_proto::RegionColours {
+            region: name.into(),
+            shares: stats
+                .fractions
+                .iter()
+                .filter(|(_, f)| *f >= SIGNATURE_MIN_SHARE)
+                .map(|(n, f)| ((*n).to_owned(), *f))
+                .collect(),
+        })
+    };
+    socrates_proto::ColourSignature {
+        regions: [region("torso", &m.torso), region("below torso", &m.lower), region("hair", &m.hair)]
+            .into_iter()
+            .flatten()
+            .filter(|r| !r.shares.is_empty())
+            .collect(),
+    }
 }
 
 /// Probability that the person wears headwear (None without a face), with the shipped parameters.

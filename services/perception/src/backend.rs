@@ -178,6 +178,7 @@ impl PerceptionBackend for OfflineBackend {
                     score: 0.0,
                     verifiable: true,
                 }],
+                signature: None,
             }),
         }
     }

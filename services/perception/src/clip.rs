@@ -212,6 +212,7 @@ impl PerceptionBackend for ClipBackend {
                 score,
                 verifiable: true,
             }],
+            signature: None,
         })
     }
 

@@ -161,6 +161,7 @@ impl PerceptionBackend for VlmBackend {
                 score,
                 verifiable: true,
             }],
+            signature: None,
         })
     }
 

@@ -24,6 +24,7 @@ pub mod operator;
 pub mod platform;
 pub mod prior;
 pub mod prior_eval;
+pub mod reid;
 pub mod service;
 
 pub use mission::{MissionOutcome, SearchConfig};

@@ -54,6 +54,12 @@ pub struct SearchConfig {
     pub hfov_rad: f64,
     /// Two sightings closer than this are the same person, metres.
     pub same_person_m: f64,
+    /// Remember rejected people by appearance ([`crate::reid`]): a sighting whose colours match
+    /// one of them (at least `reid_min_similarity`) where they could have walked (at
+    /// `walk_speed_mps`) is not asked about again. Off: by position alone.
+    pub remember_by_appearance: bool,
+    pub reid_min_similarity: f64,
+    pub walk_speed_mps: f64,
     pub budget: Budget,
     /// How long to wait for the operator's answer; no answer skips the candidate.
     pub operator_timeout: Duration,
@@ -102,6 +108,14 @@ impl SearchConfig {
             look_headings: 6,
             hfov_rad: std::f64::consts::FRAC_PI_2,
             same_person_m: 1.0,
+            // Off by default: measured with walking people it asks less but finds the target less
+            // often, since a rejected look-alike's colours (read as the description, or misread
+            // into it) are the target's (docs/search.md, "Walking people").
+            remember_by_appearance: false,
+            // Every region alike (the oracle's 5 regions: one misread gives 0.8; the offline
+            // models' shares: chosen on the simulator only, not measured on photos).
+            reid_min_similarity: 0.85,
+            walk_speed_mps: 1.5,
             budget,
             operator_timeout: Duration::from_secs(60),
             glance_every_m: 2.0,
@@ -277,6 +291,8 @@ struct Search<'a, P: Platform> {
     coverage: Coverage,
     history: Vec<(f64, f64)>,
     rejected: Vec<(f64, f64)>,
+    /// Rejected people by appearance, place and time.
+    memory: crate::reid::Memory,
     checked: Checks,
     /// People whose appearance nearly matched (some of the description did, some did not:
     /// what one misread colour looks like), and whether they had their second look.
@@ -332,6 +348,12 @@ pub async fn run<P: Platform>(
         coverage: Coverage::new(map_ref),
         history: Vec::new(),
         rejected: Vec::new(),
+        memory: crate::reid::Memory::new(
+            Box::new(crate::reid::ColourShares),
+            cfg.reid_min_similarity,
+            cfg.walk_speed_mps,
+            cfg.same_person_m,
+        ),
         checked: Checks::default(),
         near_misses: Vec::new(),
         questions: 0,
@@ -824,7 +846,7 @@ impl<P: Platform> Search<'_, P> {
         if self.is_rejected(person) {
             return Ok(Step::Continue);
         }
-        self.ask(frame, bbox, answer.score, answer.evidence, person).await
+        self.ask(frame, bbox, answer, person).await
     }
 
     /// Indirect search: every person in view, from a good viewpoint.
@@ -890,7 +912,7 @@ impl<P: Platform> Search<'_, P> {
                             ),
                         )
                         .await;
-                        if let Step::Found(f) = self.ask(frame, bbox, answer.score, answer.evidence, person).await? {
+                        if let Step::Found(f) = self.ask(frame, bbox, answer, person).await? {
                             return Ok(Step::Found(f));
                         }
                     }
@@ -1018,21 +1040,39 @@ impl<P: Platform> Search<'_, P> {
             }
             return Ok(Check::Checked);
         }
-        Ok(match self.ask(&frame, bbox, answer.score, answer.evidence, person).await? {
+        Ok(match self.ask(&frame, bbox, answer, person).await? {
             Step::Found(f) => Check::Found(f),
             Step::Continue => Check::Checked,
         })
     }
 
-    /// "Is this the person?"
+    /// "Is this the person?" — unless they look like someone the operator already rejected who
+    /// could have walked here since.
     async fn ask(
         &mut self,
         frame: &CameraFrame,
         bbox: BoundingBox,
-        score: f32,
-        evidence: Vec<socrates_proto::Evidence>,
+        answer: socrates_proto::AppearanceAnswer,
         person: (f64, f64),
     ) -> Result<Step, Failure> {
+        let socrates_proto::AppearanceAnswer { score, evidence, signature, .. } = answer;
+        if let Some(sig) = signature.as_ref().filter(|_| self.cfg.remember_by_appearance) {
+            if let Some((j, similarity)) = self.memory.recognise(sig, person, frame.stamp_ns) {
+                let (at, ago) = (j.at, frame.stamp_ns.saturating_sub(j.stamp_ns) as f64 / 1e9);
+                self.rejected.push(person);
+                self.event_about(
+                    Severity::Info,
+                    EventKind::RuledOut,
+                    format!(
+                        "the person at ({:.1}, {:.1}) looks like the one rejected at ({:.1}, {:.1}) {ago:.0} s ago (similarity {similarity:.2}): not asked again",
+                        person.0, person.1, at.0, at.1
+                    ),
+                    person,
+                )
+                .await;
+                return Ok(Step::Continue);
+            }
+        }
         self.set_phase(MissionPhase::AwaitingOperator).await;
         self.questions += 1;
         let question = OperatorQuestion {
@@ -1068,6 +1108,9 @@ impl<P: Platform> Search<'_, P> {
             Some(a) => {
                 self.status.false_detections += 1;
                 self.rejected.push(person);
+                if let Some(signature) = signature {
+                    self.memory.reject(crate::reid::Judged { signature, at: person, stamp_ns: frame.stamp_ns });
+                }
                 self.event_about(
                     Severity::Info,
                     EventKind::FalseDetection,

@@ -519,6 +519,10 @@ pub struct EvalArgs {
     /// time passes with the robot's actions (0.5 m/s driving, 1 s a turn, 4 s an answer).
     #[arg(long)]
     pub moving: bool,
+    /// The search remembers the people the operator rejected by their colours too, not by
+    /// position alone (off by default; docs/search.md, "Walking people").
+    #[arg(long)]
+    pub reid: bool,
     /// Diagnostic: a prior from an LLM whose every answer names the target's true area
     /// (how well the search does with a perfect language model).
     #[arg(long)]

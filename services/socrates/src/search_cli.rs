@@ -280,7 +280,7 @@ pub async fn eval_cmd(args: EvalArgs) -> Result<()> {
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
     let seeds: Vec<u64> = (args.seed..args.seed.saturating_add(args.seeds)).collect();
     let out = &args.out;
-    let world = EvalWorld { oracle_llm: args.oracle_llm, moving: args.moving };
+    let world = EvalWorld { oracle_llm: args.oracle_llm, moving: args.moving, remember_by_appearance: args.reid };
     match args.generated {
         Some(n) => {
             let made = crate::map_cli::generate_set(&args.venue_dir, n, &args.venues, args.split, &out.join("maps"))?;
@@ -315,6 +315,8 @@ pub struct EvalWorld {
     pub oracle_llm: bool,
     /// People walk (`--moving`).
     pub moving: bool,
+    /// The search also remembers rejected people by appearance (`--reid`).
+    pub remember_by_appearance: bool,
 }
 
 /// `socrates eval`.
@@ -327,12 +329,13 @@ pub async fn eval(
     plots: bool,
     world: EvalWorld,
 ) -> Result<(eval::Results, Vec<eval::Episode>)> {
-    let EvalWorld { oracle_llm, moving } = world;
+    let EvalWorld { oracle_llm, moving, remember_by_appearance } = world;
     anyhow::ensure!(!seeds.is_empty(), "no noise seeds to run");
     let priors = PriorEngine::from_env();
     let mut loaded = Vec::new();
     for dir in maps {
         let mut m = EvalMap::load_with(dir, moving).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+        m.remember_by_appearance = remember_by_appearance;
         let people: Vec<(String, String)> =
             m.map.scenario.people.iter().map(|p| (p.id.clone(), p.clue.clone())).collect();
         for (id, clue) in people {
@@ -403,6 +406,9 @@ pub async fn eval(
     if moving {
         table =
             format!("People walk: routes as written, everyone else wanders about their area (--moving).\n\n{table}");
+    }
+    if remember_by_appearance {
+        table = format!("Rejected people remembered by appearance too (--reid).\n\n{table}");
     }
     std::fs::write(out.join("results.md"), &table)?;
     std::fs::write(out.join("episodes.csv"), eval::csv(&episodes))?;

@@ -919,3 +919,52 @@ fn eval_with_walking_people_says_so_and_counts_the_questions() {
         .expect("no questions line");
     assert!(questions.trim().parse::<f64>().unwrap() >= 1.0, "{md}");
 }
+
+/// With walking people, remembering rejected people by appearance (`--reid`) asks the operator
+/// less and counts fewer false detections than remembering them by position alone. (It also
+/// finds the target less often on these maps, which is why it is off by default: see
+/// docs/search.md.)
+#[test]
+fn remembering_rejected_people_by_appearance_asks_less_when_people_walk() {
+    let run = |extra: &[&str]| {
+        let out = tempfile::tempdir().unwrap();
+        let o = socrates()
+            .args([
+                "eval",
+                "--maps",
+                "maps/house,maps/office",
+                "--methods",
+                "socrates",
+                "--moving",
+                "--no-plots",
+                "--out",
+            ])
+            .arg(out.path())
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json")).unwrap()).unwrap();
+        let md = std::fs::read_to_string(out.path().join("results.md")).unwrap();
+        let questions: f64 = md
+            .lines()
+            .find_map(|l| l.strip_prefix("Questions per episode (people walk): socrates "))
+            .expect("no questions line")
+            .trim()
+            .parse()
+            .unwrap();
+        (
+            json["overall"]["socrates"]["fd"].as_f64().unwrap(),
+            questions,
+            json["overall"]["socrates"]["sr"].as_f64().unwrap(),
+        )
+    };
+    let (fd_memory, q_memory, sr_memory) = run(&["--reid"]);
+    let (fd_position, q_position, sr_position) = run(&[]);
+    eprintln!(
+        "per episode: {fd_memory:.2} / {fd_position:.2} false detections, {q_memory:.2} / {q_position:.2} questions, SR {sr_memory:.3} / {sr_position:.3} (by appearance / by position)"
+    );
+    assert!(fd_memory < fd_position, "{fd_memory} vs {fd_position}");
+    assert!(q_memory < q_position, "{q_memory} vs {q_position}");
+}
