@@ -16,6 +16,18 @@ use crate::api::*;
 use crate::config::SpotConfig;
 use crate::time::{local_ns, ns_of, round_trip_estimate, timestamp, RobotClock};
 
+/// The services socrates uses, by directory name and type (the directory itself first).
+pub const SERVICES: [(&str, &str); 8] = [
+    ("directory", "bosdyn.api.DirectoryService"),
+    ("time-sync", "bosdyn.api.TimeSyncService"),
+    ("lease", "bosdyn.api.LeaseService"),
+    ("estop", "bosdyn.api.EstopService"),
+    ("power", "bosdyn.api.PowerService"),
+    ("robot-command", "bosdyn.api.RobotCommandService"),
+    ("robot-state", "bosdyn.api.RobotStateService"),
+    ("image", "bosdyn.api.ImageService"),
+];
+
 /// Why a Spot call failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SpotError {
@@ -251,15 +263,7 @@ impl SpotClient {
                 async move { c.list_service_entries(ListServiceEntriesRequest { header }).await.map(|r| r.into_inner()) }
             })
             .await?;
-        for (name, kind) in [
-            ("time-sync", "bosdyn.api.TimeSyncService"),
-            ("lease", "bosdyn.api.LeaseService"),
-            ("estop", "bosdyn.api.EstopService"),
-            ("power", "bosdyn.api.PowerService"),
-            ("robot-command", "bosdyn.api.RobotCommandService"),
-            ("robot-state", "bosdyn.api.RobotStateService"),
-            ("image", "bosdyn.api.ImageService"),
-        ] {
+        for &(name, kind) in &SERVICES[1..] {
             let found = reply.service_entries.iter().any(|e| {
                 e.name == name || matches!(&e.service_type, Some(service_entry::ServiceType::Type(t)) if t == kind)
             });

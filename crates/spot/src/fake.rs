@@ -20,6 +20,7 @@ use tonic::transport::{Identity, Server, ServerTlsConfig};
 use tonic::{Request, Response, Status};
 
 use crate::api::*;
+use crate::client::SERVICES;
 use crate::time::{duration_ns, local_ns, ns_of, timestamp};
 
 /// The authorities the fake's certificate names (the real robot's are `*.spot.robot` too).
@@ -367,17 +368,6 @@ impl auth_service_server::AuthService for Fake {
         Ok(Response::new(GetAuthTokenResponse { header: header(r.header.as_ref()), status: status as i32, token }))
     }
 }
-
-const SERVICES: [(&str, &str); 8] = [
-    ("directory", "bosdyn.api.DirectoryService"),
-    ("time-sync", "bosdyn.api.TimeSyncService"),
-    ("lease", "bosdyn.api.LeaseService"),
-    ("estop", "bosdyn.api.EstopService"),
-    ("power", "bosdyn.api.PowerService"),
-    ("robot-command", "bosdyn.api.RobotCommandService"),
-    ("robot-state", "bosdyn.api.RobotStateService"),
-    ("image", "bosdyn.api.ImageService"),
-];
 
 fn entry(name: &str, kind: &str) -> ServiceEntry {
     ServiceEntry {
