@@ -140,29 +140,35 @@ fn jpeg_frames_decode_at_the_camera_resolution_and_are_compressed() {
     assert!(frame.image.data.len() < 640 * 480 * 3 / 4, "{} bytes", frame.image.data.len());
 }
 
-/// An empty 8 x 6 m room (one area), the robot's start at `start`, and one person walking
-/// `route` (a YAML flow mapping) from (2, 3).
-fn room_with_walker(dir: &Path, start: [f64; 2], route: &str) -> SimConfig {
+/// An empty 8 x 6 m room with `areas` (YAML list items), the robot's start at `start`, and one
+/// person at (2, 3) given `walk` (a YAML line: `route: …` or `wander: …`).
+fn room(dir: &Path, areas: &str, start: [f64; 2], walk: &str) -> SimConfig {
     socrates_map::OccupancyGrid::from_predicate(160, 120, 0.05, (0.0, 0.0), |x, y| {
         (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y)
     })
     .unwrap()
     .save(dir)
     .unwrap();
-    std::fs::write(
-        dir.join("areas.yaml"),
-        "areas:\n  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n",
-    )
-    .unwrap();
+    std::fs::write(dir.join("areas.yaml"), format!("areas:\n{areas}")).unwrap();
     std::fs::write(
         dir.join("scenarios.yaml"),
         format!(
-            "default_start: [{}, {}, 0.0]\ndistractors:\n  - id: walker\n    pose: [2.0, 3.0, 0.0]\n    route: {route}\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n",
+            "default_start: [{}, {}, 0.0]\ndistractors:\n  - id: walker\n    pose: [2.0, 3.0, 0.0]\n    {walk}\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n",
             start[0], start[1]
         ),
     )
     .unwrap();
     SimConfig::new(dir)
+}
+
+/// The room as one area, the person walking `route` (a YAML flow mapping).
+fn room_with_walker(dir: &Path, start: [f64; 2], route: &str) -> SimConfig {
+    room(
+        dir,
+        "  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n",
+        start,
+        &format!("route: {route}"),
+    )
 }
 
 fn walker(world: &SimWorld) -> Pose2D {
@@ -247,26 +253,14 @@ fn routes_through_walls_too_fast_or_empty_are_refused_and_old_maps_have_none() {
     assert!(robot.world().people().iter().all(|p| p.walk.is_none()));
 }
 
-/// The 8 x 6 m room split into two areas, one person given `walk` (a YAML line: `route: …` or
-/// `wander: …`).
+/// The room split into two areas, `left` and `right`, the robot at (7, 1).
 fn room_with_wanderer(dir: &Path, walk: &str) -> SimConfig {
-    socrates_map::OccupancyGrid::from_predicate(160, 120, 0.05, (0.0, 0.0), |x, y| {
-        (0.2..7.8).contains(&x) && (0.2..5.8).contains(&y)
-    })
-    .unwrap()
-    .save(dir)
-    .unwrap();
-    std::fs::write(
-        dir.join("areas.yaml"),
-        "areas:\n  - label: left\n    polygon: [[0.2, 0.2], [4.0, 0.2], [4.0, 5.8], [0.2, 5.8]]\n  - label: right\n    polygon: [[4.0, 0.2], [7.8, 0.2], [7.8, 5.8], [4.0, 5.8]]\n",
+    room(
+        dir,
+        "  - label: left\n    polygon: [[0.2, 0.2], [4.0, 0.2], [4.0, 5.8], [0.2, 5.8]]\n  - label: right\n    polygon: [[4.0, 0.2], [7.8, 0.2], [7.8, 5.8], [4.0, 5.8]]\n",
+        [7.0, 1.0],
+        walk,
     )
-    .unwrap();
-    std::fs::write(
-        dir.join("scenarios.yaml"),
-        format!("default_start: [7.0, 1.0, 0.0]\ndistractors:\n  - id: walker\n    pose: [2.0, 3.0, 0.0]\n    {walk}\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n"),
-    )
-    .unwrap();
-    SimConfig::new(dir)
 }
 
 #[test]
