@@ -71,6 +71,15 @@ impl std::fmt::Display for Method {
     }
 }
 
+/// Per (x, y, θ) cell of `values` (grid order, speed fastest-varying): the best value over
+/// speeds and that speed's index.
+fn best_per_cell(grid: &StateGrid, values: &[f64]) -> Vec<(f64, usize)> {
+    values
+        .chunks(grid.axes[3].len())
+        .map(|speeds| speeds.iter().enumerate().fold((f64::NEG_INFINITY, 0), |b, (i, &v)| if v > b.0 { (v, i) } else { b }))
+        .collect()
+}
+
 fn scaled(values: &[f64]) -> Vec<f64> {
     let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
     let span = hi - lo;
@@ -88,6 +97,8 @@ pub struct ApproachReward {
     pub values: Vec<f64>,
     /// Per (x, y, θ) cell: the best value over speeds and that speed's index.
     best: Vec<(f64, usize)>,
+    /// Per (x, y, θ) cell: the speed to drive there (see [`ApproachReward::speed`]).
+    cell_speeds: Vec<f64>,
 }
 
 impl ApproachReward {
@@ -95,14 +106,28 @@ impl ApproachReward {
     /// learned reward is used alone (and the caller says so).
     pub fn combine(learned: &LearnedReward, gaze: bool, distilled: Option<&Distilled>, w_r: f64) -> Self {
         let r_i = scaled(&learned.reward[usize::from(gaze)]);
-        let values = match distilled {
-            Some(d) => {
-                let r_l = scaled(&d.smoothed);
-                r_i.iter().zip(&r_l).map(|(i, l)| w_r * i + (1.0 - w_r) * l).collect()
+        let Some(d) = distilled else { return Self::from_values(learned.grid.clone(), r_i) };
+        let blend = |r_l: &[f64]| -> Vec<f64> { r_i.iter().zip(r_l).map(|(i, l)| w_r * i + (1.0 - w_r) * l).collect() };
+        let values = blend(&scaled(&d.smoothed));
+        // The advice's speed word is about the path it describes: within one cell of the
+        // (x, y) cells Algorithm 1 wrote before the smoothing, the speed comes from R_T as
+        // everywhere else; farther out, from the learned reward alone, so "approach slowly"
+        // slows the advised last metre rather than the two metres the kernel blurs it over.
+        let mut reward = Self::from_values(learned.grid.clone(), values);
+        let learned_speeds = Self::cell_speeds(&reward.grid, &r_i, &best_per_cell(&reward.grid, &r_i));
+        let [nx, ny, nt, nv] = reward.grid.shape();
+        let written: Vec<bool> = d.raw.chunks(nt * nv).map(|counts| counts.iter().any(|&c| c > 0.0)).collect();
+        for i in 0..nx {
+            for j in 0..ny {
+                let near = (i.saturating_sub(1)..=(i + 1).min(nx - 1))
+                    .any(|a| (j.saturating_sub(1)..=(j + 1).min(ny - 1)).any(|b| written[a * ny + b]));
+                if !near {
+                    let cells = (i * ny + j) * nt..(i * ny + j + 1) * nt;
+                    reward.cell_speeds[cells.clone()].copy_from_slice(&learned_speeds[cells]);
+                }
             }
-            None => r_i,
-        };
-        Self::from_values(learned.grid.clone(), values)
+        }
+        reward
     }
 
     /// R_L alone.
@@ -111,14 +136,9 @@ impl ApproachReward {
     }
 
     pub fn from_values(grid: StateGrid, values: Vec<f64>) -> Self {
-        let nv = grid.axes[3].len();
-        let best = values
-            .chunks(nv)
-            .map(|speeds| {
-                speeds.iter().enumerate().fold((f64::NEG_INFINITY, 0), |b, (i, &v)| if v > b.0 { (v, i) } else { b })
-            })
-            .collect();
-        Self { grid, values, best }
+        let best = best_per_cell(&grid, &values);
+        let cell_speeds = Self::cell_speeds(&grid, &values, &best);
+        Self { grid, values, best, cell_speeds }
     }
 
     fn cell(&self, i: usize, j: usize, t: usize) -> usize {
@@ -155,18 +175,24 @@ impl ApproachReward {
     pub fn speed(&self, x: f64, y: f64, theta: f64) -> f64 {
         // Blended between the surrounding cells as `value` is: a nearest-cell lookup steps the
         // speed every half metre.
-        self.trilinear(x, y, theta, |cell| self.cell_speed(cell))
+        self.trilinear(x, y, theta, |cell| self.cell_speeds[cell])
     }
 
-    fn cell_speed(&self, cell: usize) -> f64 {
-        let speeds = &self.grid.axes[3].values;
-        let (value, _) = self.best[cell];
-        if value < UNINFORMED {
-            return speeds.iter().cloned().fold(0.0, f64::max);
-        }
-        let nv = speeds.len();
-        let at_cell = &self.values[cell * nv..(cell + 1) * nv];
-        speeds.iter().zip(at_cell).filter(|(_, &r)| r >= value - SPEED_TIE).map(|(&v, _)| v).fold(0.0, f64::max)
+    /// Per (x, y, θ) cell: of the speeds within [`SPEED_TIE`] of the best, the fastest; where
+    /// the best is under [`UNINFORMED`], the fastest grid speed.
+    fn cell_speeds(grid: &StateGrid, values: &[f64], best: &[(f64, usize)]) -> Vec<f64> {
+        let speeds = &grid.axes[3].values;
+        let fastest = speeds.iter().cloned().fold(0.0, f64::max);
+        values
+            .chunks(speeds.len())
+            .zip(best)
+            .map(|(at_cell, &(value, _))| {
+                if value < UNINFORMED {
+                    return fastest;
+                }
+                speeds.iter().zip(at_cell).filter(|(_, &r)| r >= value - SPEED_TIE).map(|(&v, _)| v).fold(0.0, f64::max)
+            })
+            .collect()
     }
 
     /// Best heading and speed per (x, y) cell, for the reward plots: (x, y, θ, v, value).
@@ -195,6 +221,45 @@ impl ApproachReward {
 mod tests {
     use super::*;
     use crate::grid::State;
+
+    #[test]
+    fn the_advices_speed_holds_near_the_path_it_describes_and_the_learned_speed_elsewhere() {
+        use std::f64::consts::PI;
+        let grid = StateGrid::paper();
+        let at = |x: f64, v: f64| grid.nearest(&State { x, y: 0.0, theta: PI, v });
+        // The demonstrations say "fast" everywhere along the front line.
+        let mut learned_values = vec![0.0; grid.len()];
+        for x in [0.5, 1.0, 1.5, 2.0, 2.5, 3.0] {
+            learned_values[at(x, 0.65)] = 1.0;
+        }
+        let learned = crate::kdmrl::LearnedReward {
+            format: 1,
+            grid: grid.clone(),
+            params: crate::kdmrl::KdmrlParams::default(),
+            reward: [learned_values.clone(), learned_values],
+            alpha: [Vec::new(), Vec::new()],
+            samples: [0, 0],
+            off_grid: [0, 0],
+            source: "test".into(),
+            synthetic: true,
+        };
+        // The advice wrote "slow" at half a metre; the smoothing spread it along the line.
+        let mut raw = vec![0.0; grid.len()];
+        raw[at(0.5, 0.15)] = 1.0;
+        let mut smoothed = vec![0.0; grid.len()];
+        for x in [0.5, 1.0, 1.5, 2.0, 2.5, 3.0] {
+            smoothed[at(x, 0.15)] = 1.0;
+        }
+        let d = Distilled { raw, smoothed, used_answers: 1, keywords: Vec::new() };
+        let r = ApproachReward::combine(&learned, true, Some(&d), W_R);
+        assert!((r.speed(0.5, 0.0, PI) - 0.15).abs() < 1e-12, "on the advised path: slow");
+        assert!((r.speed(1.0, 0.0, PI) - 0.15).abs() < 1e-12, "a cell from it: slow");
+        assert!((r.speed(2.0, 0.0, PI) - 0.65).abs() < 1e-12, "the blur alone does not slow the robot");
+        // Where to go is still R_T's: the blurred advice counts for the value.
+        assert!((r.value(2.0, 0.0, PI) - (1.0 - W_R)).abs() < 1e-12);
+        let alone = ApproachReward::combine(&learned, true, None, W_R);
+        assert!((alone.speed(1.0, 0.0, PI) - 0.65).abs() < 1e-12);
+    }
 
     #[test]
     fn values_interpolate_and_speeds_come_from_the_best_cell() {

@@ -268,7 +268,9 @@ async fn drive(
             Some(first.pose),
         ))
         .await;
-    let (mut travelled, mut last, mut replans) = (0.0, first.pose, 0u32);
+    // Re-plans for a person who moved are the approach following them; only paths that ran
+    // out (or a stalled robot) count toward giving up.
+    let (mut travelled, mut last, mut replans, mut ran_out) = (0.0, first.pose, 0u32, 0u32);
     let mut progress = (first.pose, Instant::now());
     let mut ticker = tokio::time::interval(TICK);
     loop {
@@ -289,7 +291,9 @@ async fn drive(
         last = s.pose;
         if person_rx.has_changed().unwrap_or(false) {
             let fresh = *person_rx.borrow_and_update();
-            if fresh.distance(&person) > cfg.replan_on_move_m || (fresh.theta - person.theta).abs() > 0.5 {
+            let turned = (fresh.theta - person.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            if fresh.distance(&person) > cfg.replan_on_move_m || turned.abs() > 0.5 {
                 person = fresh;
                 let speed = s.velocity.vx.hypot(s.velocity.vy);
                 match plan(s.pose, speed, person) {
@@ -346,10 +350,11 @@ async fn drive(
         }
         if step.replan || stalled {
             progress = (s.pose, Instant::now());
-            if replans >= 5 {
+            if ran_out >= 5 {
                 stop().await;
                 return Err("the path ran out five times".into());
             }
+            ran_out += 1;
             replans += 1;
             match plan(s.pose, s.velocity.vx.hypot(s.velocity.vy), person) {
                 Ok(t) => follower = Follower::new(t, cfg),

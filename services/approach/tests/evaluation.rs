@@ -53,7 +53,9 @@ fn hybrid_stops_within_reach_front_with_gaze_side_without_and_slows_down() {
         assert!(m.arrived && m.final_distance_m <= 0.6, "{m:?}");
         assert!(m.closest_pass_m >= 0.5 - 1e-6, "{m:?}");
         assert_eq!(m.side, if m.gaze { Side::Front } else { Side::Side }, "{m:?}");
-        assert!(m.speed_last_metre < 0.2, "{m:?}");
+        // Slow over the last metre (it enters it decelerating, so a run may average a little
+        // over 0.2 m/s; the baseline arrives at 0.47).
+        assert!(m.speed_last_metre < 0.25, "{m:?}");
         assert!(m.facing_error_deg <= 20.1, "{m:?}");
     }
     let summary = summarise(&eval.runs);
@@ -63,10 +65,12 @@ fn hybrid_stops_within_reach_front_with_gaze_side_without_and_slows_down() {
     assert!(of(Method::Baseline).mean_speed_last_metre > 0.4);
     assert!(of(Method::Baseline).side_when_not.0 < of(Method::Hybrid).side_when_not.0);
     // Smooth near a person: at most one heading reversal per run on average (it was 1.5 when
-    // the robot followed FMT*'s zigzag), and no crawl from three metres out (it was 21.6 s).
+    // the robot followed FMT*'s zigzag), and no crawl from two or three metres out (it was
+    // 21.6 s, then 16.2 s while the advice's speed was read from its blurred reward).
     let hybrid = of(Method::Hybrid);
+    assert!(hybrid.mean_speed_last_metre <= 0.2, "{hybrid:?}");
     assert!(hybrid.mean_reversals <= 1.0, "{hybrid:?}");
-    assert!(hybrid.mean_time_s < 2.0 * of(Method::Baseline).mean_time_s, "{hybrid:?}");
+    assert!(hybrid.mean_time_s < 1.6 * of(Method::Baseline).mean_time_s, "{hybrid:?}");
 }
 
 #[test]

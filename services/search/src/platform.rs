@@ -154,6 +154,54 @@ impl Default for ZenohTimeouts {
     }
 }
 
+/// How often the search looks at the person while the approach walks up to them.
+pub const FOLLOW_PERIOD: Duration = Duration::from_millis(500);
+/// A person walks at most this fast (m/s): a sighting farther from the estimate than this
+/// allows since the last one (plus [`FOLLOW_GATE_M`]) is someone else.
+pub const FOLLOW_WALK_MPS: f64 = 1.5;
+pub const FOLLOW_GATE_M: f64 = 0.6;
+/// The approach is told of moves larger than this (it re-plans beyond 0.4 m).
+pub const FOLLOW_REPORT_M: f64 = 0.3;
+
+/// The approach's target as the search keeps seeing them: the sighting nearest the last
+/// estimate, if a walker could have got there; a move of [`FOLLOW_REPORT_M`] is reported with
+/// the person facing the way they walked.
+#[derive(Debug, Clone)]
+pub struct Follow {
+    /// What the approach was last told.
+    told: Pose2D,
+    /// The latest estimate and when it was seen (ns; 0 before any sighting).
+    at: (f64, f64),
+    seen_ns: u64,
+}
+
+impl Follow {
+    pub fn new(person: Pose2D) -> Self {
+        Self { told: person, at: (person.x, person.y), seen_ns: 0 }
+    }
+
+    /// Takes the people seen in one frame (map positions) at `stamp_ns`.
+    pub fn sighting(&mut self, seen: &[(f64, f64)], stamp_ns: u64) -> Option<Pose2D> {
+        let dt = if self.seen_ns == 0 { 1.0 } else { stamp_ns.saturating_sub(self.seen_ns) as f64 * 1e-9 };
+        let gate = FOLLOW_GATE_M + FOLLOW_WALK_MPS * dt.min(5.0);
+        let (x, y) = seen
+            .iter()
+            .copied()
+            .map(|p| (p, (p.0 - self.at.0).hypot(p.1 - self.at.1)))
+            .filter(|&(_, d)| d <= gate)
+            .min_by(|a, b| a.1.total_cmp(&b.1))?
+            .0;
+        self.at = (x, y);
+        self.seen_ns = stamp_ns;
+        let (dx, dy) = (x - self.told.x, y - self.told.y);
+        if dx.hypot(dy) < FOLLOW_REPORT_M {
+            return None;
+        }
+        self.told = Pose2D::new(x, y, dy.atan2(dx));
+        Some(self.told)
+    }
+}
+
 /// The mission's world over Zenoh.
 #[derive(Debug)]
 pub struct ZenohPlatform {
@@ -328,19 +376,61 @@ impl ZenohPlatform {
     }
 
     /// Asks the approach service to walk up to the person and waits until it has (an action);
-    /// cancelling the mission cancels the approach.
+    /// cancelling the mission cancels the approach. Meanwhile it keeps looking at the person
+    /// and tells the approach where they went ([`Follow`]), so a target who walks is followed.
     pub async fn approach(&mut self, req: ApproachRequest, timeout: Duration) -> Result<ApproachReply, PlatformError> {
         let mission_id = req.mission_id.clone();
+        let mut follow = Follow::new(req.person);
         let start = ApproachCommand::Start(req);
-        let query = self.node.query::<ApproachCommand, ApproachReply>(self.keys.svc_approach(), &start, timeout);
-        tokio::select! {
-            _ = self.cancel.cancelled() => {
-                let cancel = ApproachCommand::Cancel { mission_id };
-                let _ = self.node.query::<ApproachCommand, ApproachReply>(self.keys.svc_approach(), &cancel, Duration::from_secs(2)).await;
-                Err(PlatformError::Cancelled)
+        let node = self.node.clone();
+        let key = self.keys.svc_approach();
+        let query = node.query::<ApproachCommand, ApproachReply>(key.clone(), &start, timeout);
+        tokio::pin!(query);
+        let cancel = self.cancel.clone();
+        let mut look = tokio::time::interval(FOLLOW_PERIOD);
+        look.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        look.tick().await;
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => {
+                    let cancel = ApproachCommand::Cancel { mission_id };
+                    let _ = node.query::<ApproachCommand, ApproachReply>(key, &cancel, Duration::from_secs(2)).await;
+                    return Err(PlatformError::Cancelled);
+                }
+                r = &mut query => {
+                    return r.map(|r| r.msg).map_err(|e| PlatformError::Robot(format!("approach service: {e}")));
+                }
+                _ = look.tick() => {}
             }
-            r = query => r.map(|r| r.msg).map_err(|e| PlatformError::Robot(format!("approach service: {e}"))),
+            // Cancellation is seen by the select above on the next turn.
+            let Some(moved) = self.look_for(&mut follow).await else { continue };
+            let update = ApproachCommand::UpdatePerson { mission_id: mission_id.clone(), person: moved };
+            match node.query::<ApproachCommand, ApproachReply>(key.clone(), &update, Duration::from_secs(2)).await {
+                Ok(_) => tracing::debug!(?moved, "the person moved: told the approach"),
+                Err(e) => tracing::warn!("could not tell the approach where the person went: {e}"),
+            }
         }
+    }
+
+    /// One look at the person during the approach: `Some(pose)` when they were seen to have
+    /// moved. A failed look (no frame, perception down) leaves the estimate as it was.
+    async fn look_for(&mut self, follow: &mut Follow) -> Option<Pose2D> {
+        let frame = match Platform::capture(self).await {
+            Ok(f) => f,
+            Err(e) => {
+                tracing::debug!("no frame to follow the person: {e}");
+                return None;
+            }
+        };
+        let detections = match Platform::detect(self, &frame).await {
+            Ok(d) => d,
+            Err(e) => {
+                tracing::debug!("no detections to follow the person: {e}");
+                return None;
+            }
+        };
+        let seen: Vec<(f64, f64)> = detections.iter().filter_map(|d| locate(&frame, &d.bbox)).collect();
+        follow.sighting(&seen, frame.stamp_ns)
     }
 
     async fn warn(&mut self, kind: EventKind, message: String) {
@@ -545,5 +635,29 @@ impl Platform for ZenohPlatform {
         if let Err(e) = self.event_pub.put(&event).await {
             tracing::warn!("publishing mission event: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const S: u64 = 1_000_000_000;
+
+    #[test]
+    fn following_takes_the_nearest_sighting_a_walker_could_reach_and_reports_real_moves() {
+        let mut f = Follow::new(Pose2D::new(2.0, 0.0, 0.0));
+        // Jitter under the report distance is not a move; someone 3 m off is someone else.
+        assert_eq!(f.sighting(&[(2.1, 0.05), (5.0, 0.0)], S), None);
+        // Half a second later they are 0.5 m on: reported, facing the way they walked (+y).
+        let moved = f.sighting(&[(2.1, 0.55), (2.0, 2.5)], S + S / 2).unwrap();
+        assert!((moved.x - 2.1).abs() < 1e-9 && (moved.y - 0.55).abs() < 1e-9, "{moved:?}");
+        assert!((moved.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{moved:?}");
+        // A stranger 2 m away a tenth of a second later is not them.
+        assert_eq!(f.sighting(&[(2.1, 2.6)], S + S / 2 + S / 10), None);
+        // Nobody in view: the estimate stays.
+        assert_eq!(f.sighting(&[], 2 * S), None);
+        let next = f.sighting(&[(2.1, 1.0)], 2 * S).unwrap();
+        assert!((next.y - 1.0).abs() < 1e-9);
     }
 }
