@@ -215,7 +215,10 @@ impl Platform for FastSim<'_> {
     }
 
     async fn ask(&mut self, q: OperatorQuestion, _timeout: Duration) -> Result<Option<OperatorAnswer>, PlatformError> {
-        let answer = self.operator.answer(&q);
+        // People walk: the operator sees where everyone is now, not where they started.
+        let now: Vec<(String, (f64, f64))> =
+            self.world.people().iter().map(|p| (p.id.clone(), (p.pose.x, p.pose.y))).collect();
+        let answer = self.operator.answer_among(&q, &now);
         self.pass(ANSWER_S, (self.pose.x, self.pose.y));
         Ok(Some(answer))
     }

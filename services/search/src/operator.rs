@@ -14,14 +14,30 @@ use socrates_runtime::{CancellationToken, Node, RuntimeError};
 /// the target and within this distance, metres.
 pub const SIM_MATCH_RADIUS_M: f64 = 1.5;
 
-/// The simulated operator: knows where everyone in the scenario stands.
-#[derive(Debug, Clone)]
+/// Where everyone is now: (id, map position). The simulator's people walk, so the simulated
+/// operator asks this at every question rather than reading the scenario's start poses.
+pub type WhereEveryoneIs = std::sync::Arc<dyn Fn() -> Vec<(String, (f64, f64))> + Send + Sync>;
+
+/// The simulated operator: knows where everyone in the scenario is.
+#[derive(Clone)]
 pub struct SimOperator {
-    /// (id, position, appearance) of every scenario person.
+    /// (id, position, appearance) of every scenario person, positions as in the scenario.
     people: Vec<(String, (f64, f64), String)>,
     /// The person being looked for; when `None`, any scenario target whose appearance text is
     /// the question's.
     target: Option<String>,
+    /// Where they are now, when someone (the simulator) knows; else the scenario's poses.
+    live: Option<WhereEveryoneIs>,
+}
+
+impl std::fmt::Debug for SimOperator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimOperator")
+            .field("people", &self.people)
+            .field("target", &self.target)
+            .field("live", &self.live.is_some())
+            .finish()
+    }
 }
 
 impl SimOperator {
@@ -34,15 +50,35 @@ impl SimOperator {
                 (p.id.clone(), (pose.x, pose.y), p.appearance.trim().to_lowercase())
             })
             .collect();
-        Self { people, target }
+        Self { people, target, live: None }
+    }
+
+    /// Answers from where everyone is at the time of the question (people who walk).
+    pub fn live(mut self, now: WhereEveryoneIs) -> Self {
+        self.live = Some(now);
+        self
     }
 
     pub fn answer(&self, q: &OperatorQuestion) -> OperatorAnswer {
+        match &self.live {
+            Some(now) => self.answer_among(q, &now()),
+            None => {
+                let start: Vec<(String, (f64, f64))> = self.people.iter().map(|(id, p, _)| (id.clone(), *p)).collect();
+                self.answer_among(q, &start)
+            }
+        }
+    }
+
+    /// The answer with everyone at `now` (id, map position); ids not in the scenario are
+    /// nobody the operator knows.
+    pub fn answer_among(&self, q: &OperatorQuestion, now: &[(String, (f64, f64))]) -> OperatorAnswer {
         let is_target = q.candidate_pose.is_some_and(|c| {
-            let nearest = self
-                .people
+            let nearest = now
                 .iter()
-                .map(|(id, p, a)| (id, a, (p.0 - c.x).hypot(p.1 - c.y)))
+                .filter_map(|(id, p)| {
+                    let appearance = &self.people.iter().find(|(known, ..)| known == id)?.2;
+                    Some((id, appearance, (p.0 - c.x).hypot(p.1 - c.y)))
+                })
                 .min_by(|a, b| a.2.total_cmp(&b.2));
             match nearest {
                 Some((id, appearance, d)) if d <= SIM_MATCH_RADIUS_M => match &self.target {
@@ -162,6 +198,25 @@ mod tests {
         let mut out = Vec::new();
         let answer = ask(&question(), &mut typed.as_bytes(), &mut out);
         (answer, String::from_utf8(out).unwrap())
+    }
+
+    #[test]
+    fn the_sim_operator_answers_from_where_people_are_now_when_it_knows() {
+        let house = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../maps/house");
+        let map = AnnotatedMap::load(house).unwrap();
+        // The question is about someone at the mom's scenario pose (5.0, 4.8).
+        let still = SimOperator::new(&map, Some("mom".into()));
+        assert!(still.answer(&question()).is_target);
+        // She walked to the hall and the dad stands where she stood: that is the dad.
+        let walked: WhereEveryoneIs = std::sync::Arc::new(|| {
+            vec![("mom".into(), (9.0, 6.0)), ("dad".into(), (5.1, 4.7)), ("stranger".into(), (5.0, 4.8))]
+        });
+        let live = SimOperator::new(&map, Some("mom".into())).live(walked);
+        assert!(!live.answer(&question()).is_target, "ids not in the scenario are nobody");
+        let mut there = question();
+        there.candidate_pose = Some(Pose2D::new(9.2, 6.1, 0.0));
+        assert!(live.answer(&there).is_target);
+        assert!(!still.answer(&there).is_target, "by the scenario's poses nobody is there");
     }
 
     #[test]

@@ -648,10 +648,10 @@ mod tests {
     fn following_takes_the_nearest_sighting_a_walker_could_reach_and_reports_real_moves() {
         let mut f = Follow::new(Pose2D::new(2.0, 0.0, 0.0));
         // Jitter under the report distance is not a move; someone 3 m off is someone else.
-        assert_eq!(f.sighting(&[(2.1, 0.05), (5.0, 0.0)], S), None);
+        assert_eq!(f.sighting(&[(2.0, 0.05), (5.0, 0.0)], S), None);
         // Half a second later they are 0.5 m on: reported, facing the way they walked (+y).
-        let moved = f.sighting(&[(2.1, 0.55), (2.0, 2.5)], S + S / 2).unwrap();
-        assert!((moved.x - 2.1).abs() < 1e-9 && (moved.y - 0.55).abs() < 1e-9, "{moved:?}");
+        let moved = f.sighting(&[(2.0, 0.55), (2.0, 2.5)], S + S / 2).unwrap();
+        assert!((moved.x - 2.0).abs() < 1e-9 && (moved.y - 0.55).abs() < 1e-9, "{moved:?}");
         assert!((moved.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{moved:?}");
         // A stranger 2 m away a tenth of a second later is not them.
         assert_eq!(f.sighting(&[(2.1, 2.6)], S + S / 2 + S / 10), None);

@@ -53,12 +53,22 @@ pub fn target(
     Ok(Target { appearance, clue, person: scenario_person.map(|p| p.id.clone()) })
 }
 
-/// The operator to serve in this process.
-pub fn answerer(kind: &str, map: &AnnotatedMap, target: Option<String>) -> Result<Option<Arc<dyn Answerer>>> {
+/// The operator to serve in this process; `live` says where the simulator's people are now
+/// (they may walk), else the sim operator goes by the scenario's poses.
+pub fn answerer(
+    kind: &str,
+    map: &AnnotatedMap,
+    target: Option<String>,
+    live: Option<socrates_search::operator::WhereEveryoneIs>,
+) -> Result<Option<Arc<dyn Answerer>>> {
     Ok(match kind {
         "sim" => {
             println!("operator: sim (answers from the simulator's ground truth)");
-            Some(Arc::new(SimOperator::new(map, target)))
+            let operator = SimOperator::new(map, target);
+            Some(Arc::new(match live {
+                Some(now) => operator.live(now),
+                None => operator,
+            }))
         }
         "cli" => Some(Arc::new(TerminalOperator)),
         "none" => None,

@@ -153,6 +153,12 @@ impl SimWorld {
         self.people.read().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
+    /// Everyone's position now, as the simulated operator asks for it at each question.
+    pub fn where_everyone_is(self: &Arc<Self>) -> socrates_search::operator::WhereEveryoneIs {
+        let world = Arc::clone(self);
+        Arc::new(move || world.people().iter().map(|p| (p.id.clone(), (p.pose.x, p.pose.y))).collect())
+    }
+
     /// Moves the walkers on by `dt` seconds, giving way to the robot at `robot`.
     pub fn advance_people(&self, dt: f64, robot: (f64, f64)) {
         let mut people = self.people.write().unwrap_or_else(std::sync::PoisonError::into_inner);
