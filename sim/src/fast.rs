@@ -272,4 +272,124 @@ mod tests {
         // A fresh world starts from where this one's people are.
         assert_eq!(poses(&world.fresh()), poses(&world));
     }
+
+    /// Two 6 x 6 m rooms side by side, a 1 m door between them: `left` (x < 6) and `right`.
+    fn two_rooms(dir: &Path, people: &str, distractors: &str, start: [f64; 3]) -> AnnotatedMap {
+        socrates_map::OccupancyGrid::from_predicate(240, 120, 0.05, (0.0, 0.0), |x, y| {
+            let inside = (0.2..11.8).contains(&x) && (0.2..5.8).contains(&y);
+            let wall = (5.9..6.1).contains(&x) && !(2.5..3.5).contains(&y);
+            inside && !wall
+        })
+        .unwrap()
+        .save(dir)
+        .unwrap();
+        std::fs::write(
+            dir.join("areas.yaml"),
+            "areas:\n  - label: left\n    polygon: [[0.2, 0.2], [6.0, 0.2], [6.0, 5.8], [0.2, 5.8]]\n  - label: right\n    polygon: [[6.0, 0.2], [11.8, 0.2], [11.8, 5.8], [6.0, 5.8]]\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("scenarios.yaml"),
+            format!(
+                "default_start: [{}, {}, {}]\nbudget: {{path_length_m: 80, max_false_detections: 6}}\npeople:\n{people}distractors:\n{distractors}",
+                start[0], start[1], start[2]
+            ),
+        )
+        .unwrap();
+        AnnotatedMap::load(dir).unwrap()
+    }
+
+    fn person(id: &str, pose: [f64; 2], shirt: &str, hair: &str, walk: &str) -> String {
+        format!(
+            "  - id: {id}\n    appearance: \"wearing a {shirt} shirt\"\n    clue: \"someone\"\n    pose: [{}, {}, 0.0]\n    attributes: {{upper_colour: {shirt}, upper_garment: shirt, pattern: plain, hair_colour: {hair}, hat: null}}\n{walk}",
+            pose[0], pose[1]
+        )
+    }
+
+    /// One mission for `target` in a world where people walk, with an exact oracle and the
+    /// simulated operator; `prior` over (left, right).
+    fn walking_mission(
+        map: &AnnotatedMap,
+        dir: &Path,
+        target: &str,
+        prior: [f64; 2],
+        memory: bool,
+    ) -> (socrates_search::mission::MissionOutcome, Vec<String>, SimWorld) {
+        let world = SimWorld::new(map.clone(), &SimConfig::new(dir)).unwrap();
+        let planner = standing_people_planner(&world);
+        let person = map.scenario.person(target).unwrap();
+        let request = socrates_proto::MissionRequest {
+            mission_id: "walking".into(),
+            appearance: person.appearance.clone(),
+            clue: person.clue.clone(),
+            map: map.name.clone(),
+            search: socrates_proto::SearchMethod::Socrates,
+            approach: socrates_proto::ApproachMethod::Baseline,
+        };
+        let mut cfg =
+            socrates_search::mission::SearchConfig::new(socrates_proto::SearchMethod::Socrates, map.scenario.budget);
+        cfg.hfov_rad = world.camera.hfov_deg.to_radians();
+        cfg.remember_by_appearance = memory;
+        let oracle = SimOracle { noise: crate::OracleNoise::exact() };
+        let operator = SimOperator::new(map, Some(target.into()));
+        let mut platform = FastSim::new(&world, &planner, map.default_start(), oracle, operator).moving(true);
+        let prior = socrates_search::prior::Prior { source: socrates_proto::PriorSource::Uniform, p: prior.to_vec() };
+        let outcome = block_on(socrates_search::mission::run(
+            &mut platform,
+            std::sync::Arc::new(map.clone()),
+            &request,
+            prior,
+            &cfg,
+        ));
+        let log = platform.events.iter().map(|e| format!("{} {}", e.kind, e.message)).collect();
+        let world = world.fresh();
+        (outcome, log, world)
+    }
+
+    #[test]
+    fn a_target_who_left_the_room_before_the_robot_arrived_is_still_found() {
+        let dir = tempfile::tempdir().unwrap();
+        // The prior sends the robot to the left room, where the target stood; they walk out
+        // through the door to the far corner of the right room as the mission starts.
+        let walk = "    route: {waypoints: [[5.0, 3.0], [7.0, 3.0], [11.2, 0.7]], speed_mps: 1.2}\n";
+        let map = two_rooms(
+            dir.path(),
+            &person("target", [1.5, 4.5], "red", "white", walk),
+            "  - id: bystander\n    pose: [3.0, 1.0, 0.0]\n    attributes: {upper_colour: green, upper_garment: shirt, pattern: plain, hair_colour: brown, hat: null}\n",
+            [11.0, 5.0, 3.1],
+        );
+        let (outcome, log, world) = walking_mission(&map, dir.path(), "target", [0.95, 0.05], false);
+        let found = outcome.result.as_ref().unwrap_or_else(|e| panic!("{e}: {log:#?}"));
+        let now = world.people().iter().find(|p| p.id == "target").unwrap().pose;
+        assert!(now.x > 6.0, "the target walked into the right room: {now:?}");
+        // Seen and confirmed on their way (they walk on while the operator answers), far from
+        // where the scenario put them, with nobody else asked about.
+        assert!(found.person.0 > 5.5, "found at {:?}", found.person);
+        assert_eq!((outcome.questions, outcome.false_detections), (1, 0), "{log:#?}");
+    }
+
+    #[test]
+    fn a_rejected_look_alike_who_keeps_walking_past_is_asked_about_once_with_the_memory() {
+        let dir = tempfile::tempdir().unwrap();
+        // A look-alike (red shirt, black hair) paces the left room, where the prior sends the
+        // robot; the target (red shirt, white hair) stands in the right room.
+        let pacing = "    route: {waypoints: [[5.2, 1.0], [0.8, 1.0]], speed_mps: 0.8, repeat: true}\n";
+        let map = two_rooms(
+            dir.path(),
+            &person("target", [10.5, 4.5], "red", "white", ""),
+            &format!(
+                "  - id: lookalike\n    pose: [0.8, 4.8, 0.0]\n    attributes: {{upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}}\n{}",
+                pacing.replace("[0.8, 1.0]", "[0.8, 4.8]").replace("[5.2, 1.0]", "[5.2, 1.0], [5.2, 4.8]")
+            ),
+            [0.8, 0.6, 0.0],
+        );
+        let (with_memory, log, _) = walking_mission(&map, dir.path(), "target", [0.9, 0.1], true);
+        let (by_position, log_position, _) = walking_mission(&map, dir.path(), "target", [0.9, 0.1], false);
+        eprintln!("questions: {} with the memory, {} by position", with_memory.questions, by_position.questions);
+        assert!(with_memory.result.is_ok(), "{log:#?}");
+        // One question about the look-alike, one about the target.
+        assert_eq!((with_memory.questions, with_memory.false_detections), (2, 1), "{log:#?}");
+        // By position alone the look-alike, met again elsewhere, is asked about again.
+        assert!(by_position.questions > with_memory.questions, "{log_position:#?}");
+    }
 }

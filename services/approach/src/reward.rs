@@ -76,7 +76,9 @@ impl std::fmt::Display for Method {
 fn best_per_cell(grid: &StateGrid, values: &[f64]) -> Vec<(f64, usize)> {
     values
         .chunks(grid.axes[3].len())
-        .map(|speeds| speeds.iter().enumerate().fold((f64::NEG_INFINITY, 0), |b, (i, &v)| if v > b.0 { (v, i) } else { b }))
+        .map(|speeds| {
+            speeds.iter().enumerate().fold((f64::NEG_INFINITY, 0), |b, (i, &v)| if v > b.0 { (v, i) } else { b })
+        })
         .collect()
 }
 

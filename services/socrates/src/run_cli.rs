@@ -42,7 +42,8 @@ pub async fn run(args: RunArgs) -> Result<()> {
     // With the console, the person at the page answers.
     let operator = if console.is_some() { "none" } else { args.operator.as_str() };
     let backend = SimRobot::new(&cfg)?;
-    let answerer = search_cli::answerer(operator, &map, target.person.clone(), Some(backend.world().where_everyone_is()))?;
+    let answerer =
+        search_cli::answerer(operator, &map, target.person.clone(), Some(backend.world().where_everyone_is()))?;
     let maps_dir = cfg.map_dir.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     let prior = if std::env::var_os("SOCRATES_LLM_URL").is_some() {
         "LLM prior"
