@@ -3,10 +3,10 @@
 //! up to them.
 
 use socrates_map::AnnotatedMap;
-use socrates_proto::{ApproachReply, ApproachRequest, ApproachResult, Pose2D};
+use socrates_proto::{ApproachReply, ApproachRequest, ApproachResult, EventKind, MissionEvent, Pose2D, Severity};
 
 use crate::mission::{Failure, Found};
-use crate::platform::{locate, Platform, PlatformError, ZenohPlatform};
+use crate::platform::{locate, Follow, Platform, PlatformError, ZenohPlatform};
 
 /// The person's pose from where they stand, where the robot is and the head yaw perception
 /// measured (0 = facing the camera). With no face visible they face away from the robot.
@@ -58,7 +58,7 @@ pub async fn approach(
         }
     };
     let person = person_pose(position, robot, gaze.as_ref().map(|g| g.yaw_deg));
-    let request = ApproachRequest {
+    let mut request = ApproachRequest {
         mission_id: req.mission_id.clone(),
         map: req.map.clone(),
         person,
@@ -66,12 +66,67 @@ pub async fn approach(
         captions: caption,
         method: req.approach,
     };
-    tracing::info!(?person, gaze = request.gaze, "handing off to the approach");
-    match platform.approach(request, timeout).await.map_err(failure)? {
-        ApproachReply::Arrived(r) => Ok(r),
-        ApproachReply::Failed { reason } | ApproachReply::Rejected { reason } => Err(Failure::Approach(reason)),
-        ApproachReply::Ok => Err(Failure::Approach("unexpected reply to start".into())),
+    let mut follow = Follow::new(person);
+    let mut round = 1;
+    loop {
+        tracing::info!(?request.person, gaze = request.gaze, round, "handing off to the approach");
+        let arrived = match platform.approach(request.clone(), timeout, &mut follow).await.map_err(failure)? {
+            ApproachReply::Arrived(r) => r,
+            ApproachReply::Failed { reason } | ApproachReply::Rejected { reason } => {
+                return Err(Failure::Approach(reason))
+            }
+            ApproachReply::Ok => return Err(Failure::Approach("unexpected reply to start".into())),
+        };
+        if round == FOLLOW_ROUNDS {
+            return Ok(arrived);
+        }
+        // A person who walked on while the robot closed in (out of the camera's view on the
+        // way round to their side) is not reached: look where they should be by now, and walk
+        // up to them again if they are out of reach.
+        let Some(person) = still_walking(platform, &mut follow).await? else { return Ok(arrived) };
+        tracing::info!(?person, "the person walked on: approaching again");
+        platform
+            .event(MissionEvent {
+                mission_id: req.mission_id.clone(),
+                severity: Severity::Info,
+                kind: EventKind::ApproachReplan,
+                message: format!("the person moved on to ({:.1}, {:.1}): approaching again", person.x, person.y),
+                pose: None,
+                person: Some(Pose2D::new(person.x, person.y, 0.0)),
+                stamp_ns: socrates_proto::now_ns(),
+            })
+            .await;
+        request.person = person;
+        round += 1;
     }
+}
+
+/// Approaches in a row at most: a person who keeps walking is followed this many times.
+pub const FOLLOW_ROUNDS: u32 = 4;
+/// After an arrival, a person farther than this from the robot has walked on.
+pub const OUT_OF_REACH_M: f64 = 1.0;
+
+/// Where the person went if they are now out of reach: turn to where they should be, look,
+/// and take the nearest sighting a walker could have reached. Not seen there: the approach's
+/// arrival stands.
+async fn still_walking(platform: &mut ZenohPlatform, follow: &mut Follow) -> Result<Option<Pose2D>, Failure> {
+    let robot = platform.state().await.map_err(failure)?.pose;
+    let (x, y) = follow.predicted(socrates_proto::now_ns());
+    if (x - robot.x).hypot(y - robot.y) > 0.3 {
+        platform.turn_to((y - robot.y).atan2(x - robot.x)).await.map_err(failure)?;
+    }
+    let looked = socrates_proto::now_ns();
+    platform.look_for(follow).await;
+    if follow.seen_ns() < looked {
+        return Ok(None);
+    }
+    let at = follow.last_seen();
+    let robot = platform.state().await.map_err(failure)?.pose;
+    if (at.0 - robot.x).hypot(at.1 - robot.y) <= OUT_OF_REACH_M {
+        return Ok(None);
+    }
+    // Facing the way they were last seen to walk.
+    Ok(Some(Pose2D::new(at.0, at.1, follow.told().theta)))
 }
 
 #[cfg(test)]

@@ -162,10 +162,13 @@ pub const FOLLOW_WALK_MPS: f64 = 1.5;
 pub const FOLLOW_GATE_M: f64 = 0.6;
 /// The approach is told of moves larger than this (it re-plans beyond 0.4 m).
 pub const FOLLOW_REPORT_M: f64 = 0.3;
+/// A person out of sight is assumed to have walked on at most this far.
+pub const FOLLOW_PREDICT_M: f64 = 3.0;
 
-/// The approach's target as the search keeps seeing them: the sighting nearest the last
-/// estimate, if a walker could have got there; a move of [`FOLLOW_REPORT_M`] is reported with
-/// the person facing the way they walked.
+/// The approach's target as the search keeps seeing them: the sighting nearest where they
+/// should be by now (the last estimate moved on at their walking velocity), if a walker could
+/// have got there; a move of [`FOLLOW_REPORT_M`] is reported with the person facing the way
+/// they walked.
 #[derive(Debug, Clone)]
 pub struct Follow {
     /// What the approach was last told.
@@ -173,24 +176,58 @@ pub struct Follow {
     /// The latest estimate and when it was seen (ns; 0 before any sighting).
     at: (f64, f64),
     seen_ns: u64,
+    /// Their walking velocity, m/s (smoothed over sightings).
+    velocity: (f64, f64),
 }
 
 impl Follow {
     pub fn new(person: Pose2D) -> Self {
-        Self { told: person, at: (person.x, person.y), seen_ns: 0 }
+        Self { told: person, at: (person.x, person.y), seen_ns: 0, velocity: (0.0, 0.0) }
+    }
+
+    /// What the approach was last told.
+    pub fn told(&self) -> Pose2D {
+        self.told
+    }
+
+    /// Where they should be at `now_ns`: the last sighting moved on at their velocity, at most
+    /// [`FOLLOW_PREDICT_M`] (people stop).
+    pub fn predicted(&self, now_ns: u64) -> (f64, f64) {
+        if self.seen_ns == 0 {
+            return self.at;
+        }
+        let dt = now_ns.saturating_sub(self.seen_ns) as f64 * 1e-9;
+        let (dx, dy) = (self.velocity.0 * dt, self.velocity.1 * dt);
+        let scale = (FOLLOW_PREDICT_M / dx.hypot(dy).max(1e-9)).min(1.0);
+        (self.at.0 + dx * scale, self.at.1 + dy * scale)
+    }
+
+    /// When they were last seen (ns since the epoch; 0: not since the approach began).
+    pub fn seen_ns(&self) -> u64 {
+        self.seen_ns
+    }
+
+    /// Where they were last seen.
+    pub fn last_seen(&self) -> (f64, f64) {
+        self.at
     }
 
     /// Takes the people seen in one frame (map positions) at `stamp_ns`.
     pub fn sighting(&mut self, seen: &[(f64, f64)], stamp_ns: u64) -> Option<Pose2D> {
         let dt = if self.seen_ns == 0 { 1.0 } else { stamp_ns.saturating_sub(self.seen_ns) as f64 * 1e-9 };
         let gate = FOLLOW_GATE_M + FOLLOW_WALK_MPS * dt.min(5.0);
+        let expected = self.predicted(stamp_ns);
         let (x, y) = seen
             .iter()
             .copied()
-            .map(|p| (p, (p.0 - self.at.0).hypot(p.1 - self.at.1)))
+            .map(|p| (p, (p.0 - expected.0).hypot(p.1 - expected.1)))
             .filter(|&(_, d)| d <= gate)
             .min_by(|a, b| a.1.total_cmp(&b.1))?
             .0;
+        if self.seen_ns != 0 && dt > 0.05 {
+            let v = ((x - self.at.0) / dt, (y - self.at.1) / dt);
+            self.velocity = (0.5 * (self.velocity.0 + v.0), 0.5 * (self.velocity.1 + v.1));
+        }
         self.at = (x, y);
         self.seen_ns = stamp_ns;
         let (dx, dy) = (x - self.told.x, y - self.told.y);
@@ -378,9 +415,13 @@ impl ZenohPlatform {
     /// Asks the approach service to walk up to the person and waits until it has (an action);
     /// cancelling the mission cancels the approach. Meanwhile it keeps looking at the person
     /// and tells the approach where they went ([`Follow`]), so a target who walks is followed.
-    pub async fn approach(&mut self, req: ApproachRequest, timeout: Duration) -> Result<ApproachReply, PlatformError> {
+    pub async fn approach(
+        &mut self,
+        req: ApproachRequest,
+        timeout: Duration,
+        follow: &mut Follow,
+    ) -> Result<ApproachReply, PlatformError> {
         let mission_id = req.mission_id.clone();
-        let mut follow = Follow::new(req.person);
         let start = ApproachCommand::Start(req);
         let node = self.node.clone();
         let key = self.keys.svc_approach();
@@ -403,7 +444,7 @@ impl ZenohPlatform {
                 _ = look.tick() => {}
             }
             // Cancellation is seen by the select above on the next turn.
-            let Some(moved) = self.look_for(&mut follow).await else { continue };
+            let Some(moved) = self.look_for(follow).await else { continue };
             let update = ApproachCommand::UpdatePerson { mission_id: mission_id.clone(), person: moved };
             match node.query::<ApproachCommand, ApproachReply>(key.clone(), &update, Duration::from_secs(2)).await {
                 Ok(_) => tracing::debug!(?moved, "the person moved: told the approach"),
@@ -414,7 +455,7 @@ impl ZenohPlatform {
 
     /// One look at the person during the approach: `Some(pose)` when they were seen to have
     /// moved. A failed look (no frame, perception down) leaves the estimate as it was.
-    async fn look_for(&mut self, follow: &mut Follow) -> Option<Pose2D> {
+    pub async fn look_for(&mut self, follow: &mut Follow) -> Option<Pose2D> {
         let frame = match Platform::capture(self).await {
             Ok(f) => f,
             Err(e) => {
@@ -639,6 +680,7 @@ impl Platform for ZenohPlatform {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -657,7 +699,13 @@ mod tests {
         assert_eq!(f.sighting(&[(2.1, 2.6)], S + S / 2 + S / 10), None);
         // Nobody in view: the estimate stays.
         assert_eq!(f.sighting(&[], 2 * S), None);
+        // Out of sight they are expected to walk on at their pace (0.5 m/s, smoothed), at most
+        // FOLLOW_PREDICT_M.
+        let ahead = f.predicted(2 * S);
+        assert!((ahead.1 - 0.8).abs() < 1e-9, "{ahead:?}");
+        assert!((f.predicted(60 * S).1 - (0.55 + FOLLOW_PREDICT_M)).abs() < 1e-9);
         let next = f.sighting(&[(2.1, 1.0)], 2 * S).unwrap();
         assert!((next.y - 1.0).abs() < 1e-9);
+        assert_eq!((f.seen_ns(), f.last_seen()), (2 * S, (2.1, 1.0)));
     }
 }
