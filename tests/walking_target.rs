@@ -1,5 +1,5 @@
-//! A whole mission in real time over Zenoh where the target walks away while the robot walks up
-//! to them: the search keeps looking during the approach and sends where they went
+//! A whole mission in real time over Zenoh where the target walks away as the robot starts to
+//! walk up to them (4 m at 0.25 m/s, set off when the mission hands off to the approach): the search keeps looking during the approach and sends where they went
 //! (`UpdatePerson`), the approach re-plans, and the robot ends within reach of where they
 //! stopped.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -17,8 +17,7 @@ use socrates_search::service::{PriorEngine, SearchServiceConfig};
 use socrates_sim::{Launch, SimConfig, SimRobot};
 use socrates_tests::{exact_oracle, maps, within};
 
-/// A 10 x 6 m hall; the target sets off from (4, 3) towards (8, 3) at 0.25 m/s (16 s), away
-/// from the robot at (1, 1).
+/// A 10 x 6 m hall; the target stands at (4, 3), the robot starts at (1, 1).
 fn hall(maps_dir: &Path) -> std::path::PathBuf {
     let dir = maps_dir.join("hall");
     std::fs::create_dir_all(&dir).unwrap();
@@ -35,7 +34,7 @@ fn hall(maps_dir: &Path) -> std::path::PathBuf {
     .unwrap();
     std::fs::write(
         dir.join("scenarios.yaml"),
-        "default_start: [1.0, 1.0, 0.6]\npeople:\n  - id: walker\n    appearance: \"wearing a red shirt with black hair\"\n    clue: \"someone crossing the hall\"\n    pose: [4.0, 3.0, 0.0]\n    attributes: {upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}\n    route: {waypoints: [[8.0, 3.0]], speed_mps: 0.25}\ndistractors: []\n",
+        "default_start: [1.0, 1.0, 0.6]\npeople:\n  - id: walker\n    appearance: \"wearing a red shirt with black hair\"\n    clue: \"someone crossing the hall\"\n    pose: [4.0, 3.0, 0.0]\n    attributes: {upper_colour: red, upper_garment: shirt, pattern: plain, hair_colour: black, hat: null}\ndistractors: []\n",
     )
     .unwrap();
     dir
@@ -103,11 +102,17 @@ async fn an_approach_to_a_walking_target_ends_within_reach_of_where_they_stopped
         .unwrap();
     assert!(matches!(reply.msg, MissionReply::Accepted { .. }), "{:?}", reply.msg);
     let mut log = Vec::new();
+    let away = socrates_map::Route { waypoints: vec![[8.0, 3.0]], speed_mps: 0.25, pause_s: 0.0, repeat: false };
+    let mut walking = false;
     let done = within(Duration::from_secs(120), "the mission to end", async {
         loop {
             tokio::select! {
                 s = status.recv() => {
                     let s = s.unwrap().msg;
+                    if s.phase == MissionPhase::Approaching && !walking {
+                        walking = true;
+                        world.send_on_route("walker", &away).unwrap();
+                    }
                     if matches!(s.phase, MissionPhase::Succeeded | MissionPhase::Failed { .. } | MissionPhase::Cancelled) {
                         return s;
                     }
@@ -124,6 +129,7 @@ async fn an_approach_to_a_walking_target_ends_within_reach_of_where_they_stopped
         log.push((e.msg.kind, e.msg.message));
     }
     assert_eq!(done.phase, MissionPhase::Succeeded, "{done:?}\n{log:#?}");
+    assert!(walking, "the mission never handed off to the approach");
 
     // The approach was told they moved and followed them.
     let followed = log.iter().filter(|(k, m)| *k == EventKind::ApproachReplan && m.contains("moved")).count();

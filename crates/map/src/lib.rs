@@ -357,7 +357,7 @@ impl AnnotatedMap {
 
     /// A route needs waypoints, a walking speed, a pause that is a number of seconds, and
     /// straight legs that a person fits along (no wall in the way).
-    fn validate_route(&self, id: &str, from: Pose2D, route: &Route) -> Result<(), MapError> {
+    pub fn validate_route(&self, id: &str, from: Pose2D, route: &Route) -> Result<(), MapError> {
         let bad = |reason: String| MapError::BadPerson { id: id.to_owned(), reason };
         if route.waypoints.is_empty() || route.waypoints.len() > 64 {
             return Err(bad(format!("a route needs 1-64 waypoints, not {}", route.waypoints.len())));

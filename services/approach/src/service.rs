@@ -271,6 +271,7 @@ async fn drive(
     // Re-plans for a person who moved are the approach following them; only paths that ran
     // out (or a stalled robot) count toward giving up.
     let (mut travelled, mut last, mut replans, mut ran_out) = (0.0, first.pose, 0u32, 0u32);
+    let mut replan_error: Option<String> = None;
     let mut progress = (first.pose, Instant::now());
     let mut ticker = tokio::time::interval(TICK);
     loop {
@@ -310,10 +311,9 @@ async fn drive(
                             .await;
                     }
                     Err(ApproachError::AlreadyThere) => {}
-                    Err(err) => {
-                        stop().await;
-                        return Err(format!("approach re-plan: {err}"));
-                    }
+                    // No plan from here to where they went (they stepped up close to the
+                    // robot, say): keep to the plan there is and try again with their next move.
+                    Err(err) => tracing::warn!("re-plan for the person's move: {err}; keeping the plan"),
                 }
             } else {
                 person = fresh;
@@ -352,16 +352,25 @@ async fn drive(
             progress = (s.pose, Instant::now());
             if ran_out >= 5 {
                 stop().await;
-                return Err("the path ran out five times".into());
+                return Err(match replan_error.take() {
+                    Some(e) => format!("the path ran out five times (the last re-plan: {e})"),
+                    None => "the path ran out five times".into(),
+                });
             }
             ran_out += 1;
             replans += 1;
             match plan(s.pose, s.velocity.vx.hypot(s.velocity.vy), person) {
                 Ok(t) => follower = Follower::new(t, cfg),
                 Err(ApproachError::AlreadyThere) => {}
+                // Stand still a moment and try again: five of these and the approach gives up.
                 Err(err) => {
+                    tracing::warn!("re-plan: {err}");
+                    replan_error = Some(err.to_string());
                     stop().await;
-                    return Err(format!("approach re-plan: {err}"));
+                    tokio::select! {
+                        _ = cancel.cancelled() => return Err("approach cancelled".into()),
+                        _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                    }
                 }
             }
             continue;

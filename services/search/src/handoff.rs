@@ -110,14 +110,24 @@ pub const OUT_OF_REACH_M: f64 = 1.0;
 /// and take the nearest sighting a walker could have reached. Not seen there: the approach's
 /// arrival stands.
 async fn still_walking(platform: &mut ZenohPlatform, follow: &mut Follow) -> Result<Option<Pose2D>, Failure> {
-    let robot = platform.state().await.map_err(failure)?.pose;
-    let (x, y) = follow.predicted(socrates_proto::now_ns());
-    if (x - robot.x).hypot(y - robot.y) > 0.3 {
-        platform.turn_to((y - robot.y).atan2(x - robot.x)).await.map_err(failure)?;
-    }
     let looked = socrates_proto::now_ns();
-    platform.look_for(follow).await;
+    // Where they should be by now, then where they were last seen; two frames each (a look
+    // can miss: a frame too slow, perception busy).
+    let places = [follow.predicted(looked), follow.last_seen()];
+    'search: for (x, y) in places {
+        let robot = platform.state().await.map_err(failure)?.pose;
+        if (x - robot.x).hypot(y - robot.y) > 0.3 {
+            platform.turn_to((y - robot.y).atan2(x - robot.x)).await.map_err(failure)?;
+        }
+        for _ in 0..2 {
+            platform.look_for(follow).await;
+            if follow.seen_ns() >= looked {
+                break 'search;
+            }
+        }
+    }
     if follow.seen_ns() < looked {
+        tracing::info!("the person was not seen again after the approach: its arrival stands");
         return Ok(None);
     }
     let at = follow.last_seen();

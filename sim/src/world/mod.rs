@@ -159,6 +159,18 @@ impl SimWorld {
         Arc::new(move || world.people().iter().map(|p| (p.id.clone(), (p.pose.x, p.pose.y))).collect())
     }
 
+    /// Sends person `id` off on `route` from where they stand now (a scenario event: someone
+    /// sets off when the robot comes for them). The route is checked as a map's are.
+    pub fn send_on_route(&self, id: &str, route: &socrates_map::Route) -> Result<(), socrates_map::MapError> {
+        let mut people = self.people.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let Some(p) = people.iter_mut().find(|p| p.id == id) else {
+            return Err(socrates_map::MapError::BadPerson { id: id.to_owned(), reason: "nobody of that id".into() });
+        };
+        self.map.validate_route(id, p.pose, route)?;
+        p.walk = Some(walk::Walk::new(p.pose, route));
+        Ok(())
+    }
+
     /// Moves the walkers on by `dt` seconds, giving way to the robot at `robot`.
     pub fn advance_people(&self, dt: f64, robot: (f64, f64)) {
         let mut people = self.people.write().unwrap_or_else(std::sync::PoisonError::into_inner);

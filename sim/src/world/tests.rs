@@ -301,3 +301,21 @@ fn a_wander_area_the_map_lacks_or_a_route_and_a_wander_are_refused_by_name() {
         .to_string();
     assert!(err.contains("not both"), "{err}");
 }
+
+#[test]
+fn someone_standing_can_be_sent_off_on_a_route_checked_as_a_maps_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = room(dir.path(), "  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n", [1.0, 1.0], "");
+    let mut robot = SimRobot::new(&cfg).unwrap();
+    let world = robot.world().clone();
+    let route = |to: [f64; 2]| socrates_map::Route { waypoints: vec![to], speed_mps: 1.0, pause_s: 0.0, repeat: false };
+    assert!(world.send_on_route("nobody", &route([5.0, 3.0])).is_err());
+    assert!(world.send_on_route("walker", &route([9.0, 3.0])).is_err(), "through the wall");
+    robot.step(Twist2D::ZERO, 1.0);
+    assert_eq!(walker(&world).x, 2.0, "standing until sent");
+    world.send_on_route("walker", &route([5.0, 3.0])).unwrap();
+    for _ in 0..10 {
+        robot.step(Twist2D::ZERO, 0.1);
+    }
+    assert!((walker(&world).x - 3.0).abs() < 1e-6, "{:?}", walker(&world));
+}
