@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
+use socrates_approach::kdmrl;
 use socrates_approach::service::ApproachServiceConfig;
-use socrates_approach::{kdmrl, DemoSet, KdmrlParams, StateGrid};
 use socrates_map::AnnotatedMap;
 use socrates_proto::{
     ApproachCommand, ApproachMethod, ApproachReply, ApproachRequest, Keys, Pose2D, RobotState, Service,
@@ -25,8 +25,7 @@ fn root() -> PathBuf {
 }
 
 fn learned() -> Arc<kdmrl::LearnedReward> {
-    let set = DemoSet::load(&root().join("data/approach/demonstrations.json")).unwrap();
-    Arc::new(kdmrl::learn(&set, &StateGrid::paper(), &KdmrlParams::default()).unwrap())
+    Arc::new(socrates_tests::shipped_learned_reward())
 }
 
 fn mom() -> Pose2D {

@@ -776,13 +776,7 @@ impl ApproachRig {
         let stop = CancellationToken::new();
         let mut tasks = spawn_laptop(&laptop, &keys, PriorEngine::default(), &stop);
         tasks.push(spawn_perception(&workstation, &keys, &stop));
-        let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
-        let learned = socrates_approach::kdmrl::learn(
-            &demos,
-            &socrates_approach::StateGrid::paper(),
-            &socrates_approach::KdmrlParams::default(),
-        )
-        .unwrap();
+        let learned = socrates_tests::shipped_learned_reward();
         let approach_stop = CancellationToken::new();
         let approach = tokio::spawn(socrates_approach::service::run(
             laptop.clone(),

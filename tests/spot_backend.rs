@@ -40,13 +40,7 @@ async fn a_mission_through_the_spot_backend_finds_the_mom_and_walks_up_to_her() 
     let (session, _peer) = socrates_tests::session_pair().await;
     let keys = Keys::new("spot-mission").unwrap();
     let mut launch = Launch::new(session.clone(), keys.clone());
-    let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
-    let learned = socrates_approach::kdmrl::learn(
-        &demos,
-        &socrates_approach::StateGrid::paper(),
-        &socrates_approach::KdmrlParams::default(),
-    )
-    .unwrap();
+    let learned = socrates_tests::shipped_learned_reward();
     let house = socrates_map::AnnotatedMap::load(maps().join("house")).unwrap();
     launch
         .robot(WithTruth { inner: backend, world }, RobotConfig::default())

@@ -15,7 +15,7 @@ use socrates_robot::RobotConfig;
 use socrates_runtime::Node;
 use socrates_search::service::{PriorEngine, SearchServiceConfig};
 use socrates_sim::{Launch, SimConfig, SimRobot};
-use socrates_tests::{exact_oracle, maps, within};
+use socrates_tests::{exact_oracle, within};
 
 /// A 10 x 6 m hall; the target stands at (4, 3), the robot starts at (1, 1).
 fn hall(maps_dir: &Path) -> std::path::PathBuf {
@@ -50,13 +50,7 @@ async fn an_approach_to_a_walking_target_ends_within_reach_of_where_they_stopped
 
     let (session, _peer) = socrates_tests::session_pair().await;
     let keys = Keys::new("walking-target").unwrap();
-    let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json")).unwrap();
-    let learned = socrates_approach::kdmrl::learn(
-        &demos,
-        &socrates_approach::StateGrid::paper(),
-        &socrates_approach::KdmrlParams::default(),
-    )
-    .unwrap();
+    let learned = socrates_tests::shipped_learned_reward();
     let operator =
         socrates_search::operator::SimOperator::new(&map, Some("walker".into())).live(world.where_everyone_is());
     let approach_maps = maps_dir.path().to_path_buf();

@@ -182,6 +182,19 @@ pub fn mom_request(id: &str) -> socrates_proto::MissionRequest {
     }
 }
 
+/// The approach's learned reward (KDMRL) from the shipped demonstrations, as
+/// `socrates approach serve` learns it.
+pub fn shipped_learned_reward() -> socrates_approach::kdmrl::LearnedReward {
+    let demos = socrates_approach::DemoSet::load(&maps().join("../data/approach/demonstrations.json"))
+        .expect("the shipped demonstrations load");
+    socrates_approach::kdmrl::learn(
+        &demos,
+        &socrates_approach::StateGrid::paper(),
+        &socrates_approach::KdmrlParams::default(),
+    )
+    .expect("KDMRL learns from the shipped demonstrations")
+}
+
 /// The sim oracle without misreads: for tests about the services or the network, not
 /// perception noise (a misread would send a real-time mission on a long tour of the house).
 pub fn exact_oracle() -> socrates_sim::SimOracle {

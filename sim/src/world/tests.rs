@@ -305,7 +305,12 @@ fn a_wander_area_the_map_lacks_or_a_route_and_a_wander_are_refused_by_name() {
 #[test]
 fn someone_standing_can_be_sent_off_on_a_route_checked_as_a_maps_are() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = room(dir.path(), "  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n", [1.0, 1.0], "");
+    let cfg = room(
+        dir.path(),
+        "  - label: hall\n    polygon: [[0.2, 0.2], [7.8, 0.2], [7.8, 5.8], [0.2, 5.8]]\n",
+        [1.0, 1.0],
+        "",
+    );
     let mut robot = SimRobot::new(&cfg).unwrap();
     let world = robot.world().clone();
     let route = |to: [f64; 2]| socrates_map::Route { waypoints: vec![to], speed_mps: 1.0, pause_s: 0.0, repeat: false };
