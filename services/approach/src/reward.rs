@@ -116,7 +116,7 @@ impl ApproachReward {
         // everywhere else; farther out, from the learned reward alone, so "approach slowly"
         // slows the advised last metre rather than the two metres the kernel blurs it over.
         let mut reward = Self::from_values(learned.grid.clone(), values);
-        let learned_speeds = Self::cell_speeds(&reward.grid, &r_i, &best_per_cell(&reward.grid, &r_i));
+        let learned_speeds = Self::cell_speeds(&reward.grid, &r_i);
         let [nx, ny, nt, nv] = reward.grid.shape();
         let written: Vec<bool> = d.raw.chunks(nt * nv).map(|counts| counts.iter().any(|&c| c > 0.0)).collect();
         for i in 0..nx {
@@ -139,7 +139,7 @@ impl ApproachReward {
 
     pub fn from_values(grid: StateGrid, values: Vec<f64>) -> Self {
         let best = best_per_cell(&grid, &values);
-        let cell_speeds = Self::cell_speeds(&grid, &values, &best);
+        let cell_speeds = Self::cell_speeds(&grid, &values);
         Self { grid, values, best, cell_speeds }
     }
 
@@ -182,13 +182,13 @@ impl ApproachReward {
 
     /// Per (x, y, θ) cell: of the speeds within [`SPEED_TIE`] of the best, the fastest; where
     /// the best is under [`UNINFORMED`], the fastest grid speed.
-    fn cell_speeds(grid: &StateGrid, values: &[f64], best: &[(f64, usize)]) -> Vec<f64> {
+    fn cell_speeds(grid: &StateGrid, values: &[f64]) -> Vec<f64> {
         let speeds = &grid.axes[3].values;
         let fastest = speeds.iter().cloned().fold(0.0, f64::max);
         values
             .chunks(speeds.len())
-            .zip(best)
-            .map(|(at_cell, &(value, _))| {
+            .map(|at_cell| {
+                let value = at_cell.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
                 if value < UNINFORMED {
                     return fastest;
                 }

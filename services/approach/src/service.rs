@@ -292,9 +292,9 @@ async fn drive(
         last = s.pose;
         if person_rx.has_changed().unwrap_or(false) {
             let fresh = *person_rx.borrow_and_update();
-            let turned = (fresh.theta - person.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
-            if fresh.distance(&person) > cfg.replan_on_move_m || turned.abs() > 0.5 {
+            if fresh.distance(&person) > cfg.replan_on_move_m
+                || crate::grid::wrap(fresh.theta - person.theta).abs() > 0.5
+            {
                 person = fresh;
                 let speed = s.velocity.vx.hypot(s.velocity.vy);
                 match plan(s.pose, speed, person) {
