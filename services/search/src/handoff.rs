@@ -103,6 +103,8 @@ pub async fn approach(
 
 /// Approaches in a row at most: a person who keeps walking is followed this many times.
 pub const FOLLOW_ROUNDS: u32 = 4;
+/// Headings of the look all round after an arrival when the person is not where expected.
+pub const LOOK_ROUND_STEPS: u32 = 6;
 /// After an arrival, a person farther than this from the robot has walked on.
 pub const OUT_OF_REACH_M: f64 = 1.0;
 
@@ -123,6 +125,18 @@ async fn still_walking(platform: &mut ZenohPlatform, follow: &mut Follow) -> Res
             platform.look_for(follow).await;
             if follow.seen_ns() >= looked {
                 break 'search;
+            }
+        }
+    }
+    // Not there: look all round (they may have walked past the edge of the view).
+    if follow.seen_ns() < looked {
+        let robot = platform.state().await.map_err(failure)?.pose;
+        for k in 1..=LOOK_ROUND_STEPS {
+            let heading = robot.theta + std::f64::consts::TAU * f64::from(k) / f64::from(LOOK_ROUND_STEPS);
+            platform.turn_to(heading).await.map_err(failure)?;
+            platform.look_for(follow).await;
+            if follow.seen_ns() >= looked {
+                break;
             }
         }
     }
